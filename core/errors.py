@@ -1,0 +1,52 @@
+"""The one exception hierarchy of ExploreBench.
+
+Every error a user can cause (a bad experiment file, a broken plugin, a scene that will not load)
+is an :class:`ExploreError`. The CLI prints ``str(error)`` without a traceback and exits with the
+error's ``exit_code``; messages therefore name the file, key or plugin at fault and the fix.
+"""
+
+from __future__ import annotations
+
+
+class ExploreError(Exception):
+    """Base of every error ExploreBench raises on purpose."""
+
+    exit_code: int = 1
+
+
+class ConfigError(ExploreError):
+    """An experiment file (or plugin options) is malformed: names file, key path and expectation."""
+
+    exit_code = 2
+
+
+class UnknownComponent(ConfigError):
+    """A plugin id, scene id or scene set that is not installed; the message suggests close names."""
+
+
+class PluginValidationError(ExploreError):
+    """A plugin failed to load or registered something invalid; names the distribution and the fix."""
+
+
+class BackendCheckError(ExploreError):
+    """A scene backend broke its contract (wrong dtype, shape, range...)."""
+
+
+class SceneLoadError(ExploreError):
+    """A scene (procedural, mesh scan, graph cache, AVD folder) could not be loaded."""
+
+
+class CheckpointError(ExploreError):
+    """A checkpoint is corrupt or was made for another architecture."""
+
+
+class TrainingError(ExploreError):
+    """Training cannot go on (e.g. a NaN loss); names the step and the offending tensor."""
+
+
+class InvalidAction(ExploreError, ValueError):
+    """An action outside the action space (or NaN) was passed to a step."""
+
+
+class ConformanceError(ExploreError):
+    """A plugin failed a conformance check (see ``core.testing``)."""

@@ -1,0 +1,60 @@
+"""Hook specifications of ExploreBench (the ``explore`` pluggy project).
+
+Every plugin module — built-in or third-party — is loaded from the ``explore`` entry-point
+group and implements some of these hooks. Each registration hook receives a ``register``
+callback; calling ``register(SomeClass)`` adds one component. The callback checks that the class
+subclasses the right interface and has a valid, unused ``id``, and records which distribution
+supplied it. Implementations take only the arguments they need (pluggy's opt-in arguments).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Callable
+
+import pluggy
+
+if TYPE_CHECKING:
+    from core.interfaces import Metric, NoiseModel, Policy, Reward, SceneBackend, Task, Trainer
+
+hookspec = pluggy.HookspecMarker("explore")
+hookimpl = pluggy.HookimplMarker("explore")
+
+
+# -------------------------------------------------------------------------
+# Component registration. Called once per plugin manager, in load order.
+# -------------------------------------------------------------------------
+
+
+@hookspec
+def explore_register_backends(register: Callable[[type[SceneBackend]], None]) -> None:
+    """Register scene backends (subclasses of ``core.interfaces.SceneBackend``)."""
+
+
+@hookspec
+def explore_register_rewards(register: Callable[[type[Reward]], None]) -> None:
+    """Register paradigm rewards (subclasses of ``core.interfaces.Reward``)."""
+
+
+@hookspec
+def explore_register_policies(register: Callable[[type[Policy]], None]) -> None:
+    """Register policies: baselines, oracles and learned agents (``core.interfaces.Policy``)."""
+
+
+@hookspec
+def explore_register_trainers(register: Callable[[type[Trainer]], None]) -> None:
+    """Register trainers (``core.interfaces.Trainer``), e.g. PPO and imitation."""
+
+
+@hookspec
+def explore_register_metrics(register: Callable[[type[Metric]], None]) -> None:
+    """Register metrics (``core.interfaces.Metric``) read at an experiment's interval steps."""
+
+
+@hookspec
+def explore_register_tasks(register: Callable[[type[Task]], None]) -> None:
+    """Register downstream tasks (``core.interfaces.Task``) run after exploration."""
+
+
+@hookspec
+def explore_register_noise_models(register: Callable[[type[NoiseModel]], None]) -> None:
+    """Register sensor noise models (``core.interfaces.NoiseModel``)."""

@@ -1,0 +1,195 @@
+"""The abstract interfaces every plugin implements.
+
+Each plugin is a class with a stable string ``id`` (its registry name) and keyword-only
+constructor arguments: those arguments *are* the plugin's options, as written under
+``options:`` in an experiment file, and the config loader checks option names against the
+constructor's signature. Built-in plugins and third-party plugins implement exactly these ABCs.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
+
+import numpy as np
+
+from core.types import (
+    CameraSpec,
+    EpisodeContext,
+    MotionSpec,
+    Observation,
+    Pose,
+    SceneObject,
+    StepRecord,
+    Transition,
+)
+
+if TYPE_CHECKING:
+    import gymnasium
+
+    from core.navgrid import NavGrid
+
+
+class Plugin(ABC):
+    """Common base: every plugin has a registry ``id`` and a one-line ``description``."""
+
+    id: ClassVar[str]
+    description: ClassVar[str] = ""
+
+
+# --------------------------------------------------------------------------- scenes
+
+
+class SceneBackend(Plugin):
+    """A simulator of indoor scenes the agent can be placed in, moved, and observed from.
+
+    Lifecycle: ``load(scene_id=...)`` once per scene, then ``reset`` / ``step`` per episode.
+    Ground-truth accessors (``navigability``, ``objects``, ``true_pose``) exist for oracles and
+    metrics; the environment never shows them to a policy.
+    """
+
+    @abstractmethod
+    def __init__(self, *, camera: CameraSpec, motion: MotionSpec) -> None: ...
+
+    @abstractmethod
+    def scenes(self, *, split: str) -> list[str]:
+        """Scene ids of a split (``train``/``val``/``test``); a scene set may prefix ids."""
+
+    @abstractmethod
+    def load(self, *, scene_id: str) -> None:
+        """Load (or build) a scene; raises SceneLoadError / UnknownComponent on bad ids."""
+
+    @abstractmethod
+    def reset(self, *, pose: Pose | None = None, seed: int | None = None) -> Observation:
+        """Place the agent at ``pose`` (or a seeded random navigable pose) and observe."""
+
+    @abstractmethod
+    def step(self, *, action: int) -> Observation:
+        """Execute one action; ``Observation.collided`` is set when the motion was blocked."""
+
+    @abstractmethod
+    def render(self, *, pose: Pose) -> Observation:
+        """Observe from ``pose`` without moving the agent (``delta`` zero, not collided).
+
+        Used for landmark mining and graph caches; a discrete backend snaps to its nearest view.
+        """
+
+    @abstractmethod
+    def navigability(self) -> "NavGrid":
+        """Top-down traversable grid of the loaded scene, with geodesic distance queries."""
+
+    @abstractmethod
+    def objects(self) -> list[SceneObject]:
+        """Annotated objects of the loaded scene."""
+
+    @abstractmethod
+    def true_pose(self) -> Pose:
+        """The agent's ground-truth pose."""
+
+    def close(self) -> None:
+        """Release simulator resources."""
+
+
+# --------------------------------------------------------------------------- methods
+
+
+class Reward(Plugin):
+    """An intrinsic reward (a paradigm). ``scale`` defaults follow SPEC section 3.
+
+    Rewards are pure functions of the transitions since the last ``reset`` plus their seed:
+    the same sequence of transitions gives the same rewards, and ``reset`` forgets everything
+    episode-specific.
+    """
+
+    @abstractmethod
+    def reset(self, *, context: EpisodeContext) -> None: ...
+
+    @abstractmethod
+    def __call__(self, *, transition: Transition) -> float: ...
+
+    def update(self, *, batch: dict[str, Any]) -> dict[str, float]:
+        """For rewards that learn (curiosity): one optimisation step on a rollout batch.
+
+        The trainer calls this; it returns scalar logs. Non-learning rewards return ``{}``.
+        """
+        return {}
+
+
+class Policy(Plugin):
+    """A baseline or learned agent: observes the env's observation dict and picks an action."""
+
+    @abstractmethod
+    def reset(self, *, context: EpisodeContext, seed: int) -> None: ...
+
+    @abstractmethod
+    def act(self, *, observation: dict[str, np.ndarray], info: dict[str, Any]) -> int:
+        """Return an action in ``Discrete(3)``. ``info`` is the env's info dict of the last step."""
+
+
+class Trainer(Plugin):
+    """Turns an env factory and a method config into a checkpoint; resumable."""
+
+    @abstractmethod
+    def train(
+        self,
+        *,
+        make_env: "Any",
+        policy_options: dict[str, Any],
+        reward: Reward | None,
+        output_dir: Path,
+        seed: int,
+    ) -> Path:
+        """Train until the trainer's budget is spent, resuming from ``output_dir`` if it holds
+        checkpoints; return the final checkpoint path."""
+
+
+class Metric(Plugin):
+    """A per-episode measurement read at the experiment's interval steps.
+
+    ``higher_is_better`` and ``value_range`` are declared per value name so conformance checks
+    and reports can use them.
+    """
+
+    value_range: ClassVar[dict[str, tuple[float, float]]] = {}
+
+    @abstractmethod
+    def reset(self, *, context: EpisodeContext) -> None: ...
+
+    @abstractmethod
+    def update(self, *, step: StepRecord) -> None: ...
+
+    @abstractmethod
+    def value(self) -> dict[str, float]: ...
+
+
+class Task(Plugin):
+    """A downstream task run after exploration on the exploration record (PointNav, ...)."""
+
+    @abstractmethod
+    def evaluate(self, *, context: EpisodeContext, record: Any, backend: SceneBackend) -> dict[str, float]: ...
+
+
+class NoiseModel(Plugin):
+    """Perturbs one sensor of an observation: ``kind`` is ``odometry`` or ``depth``."""
+
+    kind: ClassVar[Literal["odometry", "depth"]]
+
+    @abstractmethod
+    def reset(self, *, seed: int) -> None:
+        """Re-seed the noise stream (called at each episode reset)."""
+
+    @abstractmethod
+    def apply(self, *, observation: Observation) -> Observation:
+        """Return a copy of ``observation`` with this model's sensor perturbed."""
+
+
+PLUGIN_KINDS: dict[str, type[Plugin]] = {
+    "backend": SceneBackend,
+    "reward": Reward,
+    "policy": Policy,
+    "trainer": Trainer,
+    "metric": Metric,
+    "task": Task,
+    "noise": NoiseModel,
+}
