@@ -1,0 +1,458 @@
+"""Experiment files: YAML in, frozen dataclasses out, with errors a person can act on.
+
+``load_experiment(path=...)`` reads one experiment file and checks its *shape* (keys, types,
+ranges, cross-field rules such as interval steps <= max steps) without touching any plugin;
+``resolve(experiment=..., registry=...)`` then checks every plugin id and its options against the
+installed plugins. Every problem is a :class:`core.errors.ConfigError` whose message starts with
+the file path, then the key path (``methods[1].policy.id``), then what was expected and what
+arrived, with a did-you-mean for unknown keys and ids. The checks are written by hand rather than
+through pydantic because each message must carry the YAML key path and the file, and pydantic's
+error dumps would have to be rewritten into that format anyway.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib.metadata
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Mapping
+
+import yaml
+
+from core.errors import ConfigError, UnknownComponent
+
+if TYPE_CHECKING:
+    from core.plugins import Registry
+
+PROFILES = ("avd-like", "mp3d-like")
+SPLITS = ("train", "val", "test")
+EXECUTORS = ("process", "serial", "ray")
+# Default exploration budget T_exp per profile at evaluation time (SPEC section 1).
+DEFAULT_MAX_STEPS = {"avd-like": 200, "mp3d-like": 1000}
+
+
+# --------------------------------------------------------------------------- dataclasses
+
+
+@dataclass(frozen=True)
+class ComponentSpec:
+    """A plugin reference: registry ``id`` plus the keyword options for its constructor."""
+
+    id: str
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"id": self.id, "options": _plain(self.options)}
+
+
+@dataclass(frozen=True)
+class ScenesSpec:
+    """Which scenes to run: a scene ``set`` and ``split`` (first ``count`` scenes, all if None),
+    or an explicit list of scene ``ids``."""
+
+    set: str | None = None
+    split: str = "test"
+    count: int | None = None
+    ids: tuple[str, ...] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        if self.ids is not None:
+            return {"ids": list(self.ids)}
+        return {"set": self.set, "split": self.split, "count": self.count}
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """Environment settings shared by every method of the experiment."""
+
+    profile: str = "mp3d-like"
+    max_steps: int = 1000
+    resolution: int = 84
+    hfov: float = 90.0
+    noise: tuple[ComponentSpec, ...] = ()
+    collision_penalty: float = 1e-6
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "profile": self.profile,
+            "max_steps": self.max_steps,
+            "resolution": self.resolution,
+            "hfov": self.hfov,
+            "noise": [n.to_dict() for n in self.noise],
+            "collision_penalty": self.collision_penalty,
+        }
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """One method under study: a policy, optionally a reward to train it with, a trainer and a
+    checkpoint (absolute path, resolved against the experiment file's folder)."""
+
+    name: str
+    policy: ComponentSpec
+    reward: ComponentSpec | None = None
+    trainer: ComponentSpec | None = None
+    checkpoint: Path | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "policy": self.policy.to_dict(),
+            "reward": self.reward.to_dict() if self.reward else None,
+            "trainer": self.trainer.to_dict() if self.trainer else None,
+            "checkpoint": str(self.checkpoint) if self.checkpoint else None,
+        }
+
+
+@dataclass(frozen=True)
+class ExecutorSpec:
+    """How episodes are dispatched: ``process`` pool, ``serial`` in-process, or ``ray``;
+    ``workers`` None means one per CPU core."""
+
+    type: str = "process"
+    workers: int | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"type": self.type, "workers": self.workers}
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A whole experiment file, validated. ``source`` is the file it was read from."""
+
+    name: str
+    backend: ComponentSpec
+    scenes: ScenesSpec
+    methods: tuple[MethodSpec, ...]
+    env: EnvSpec = EnvSpec()
+    requires: tuple[str, ...] = ()
+    metrics: tuple[ComponentSpec, ...] = ()
+    tasks: tuple[ComponentSpec, ...] = ()
+    seeds: tuple[int, ...] = (0,)
+    episodes: int = 1
+    interval_steps: tuple[int, ...] = ()
+    output: Path = Path("runs")
+    executor: ExecutorSpec = ExecutorSpec()
+    source: Path | None = None
+
+    def method(self, name: str) -> MethodSpec:
+        for m in self.methods:
+            if m.name == name:
+                return m
+        raise KeyError(name)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (YAML/JSON-safe) of the resolved config, as written to ``config.yaml``."""
+        return {
+            "name": self.name,
+            "requires": list(self.requires),
+            "backend": self.backend.to_dict(),
+            "scenes": self.scenes.to_dict(),
+            "env": self.env.to_dict(),
+            "methods": [m.to_dict() for m in self.methods],
+            "metrics": [m.to_dict() for m in self.metrics],
+            "tasks": [t.to_dict() for t in self.tasks],
+            "seeds": list(self.seeds),
+            "episodes": self.episodes,
+            "interval_steps": list(self.interval_steps),
+            "output": str(self.output),
+            "executor": self.executor.to_dict(),
+        }
+
+
+def _plain(value: Any) -> Any:
+    """Deep-copy options into plain lists/dicts so ``to_dict`` output is YAML-safe."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def _type_name(value: Any) -> str:
+    if value is None:
+        return "null"
+    return {dict: "mapping", list: "list", str: "string", bool: "boolean", int: "integer", float: "number"}.get(
+        type(value), type(value).__name__
+    )
+
+
+def did_you_mean(name: str, choices: list[str] | tuple[str, ...]) -> str:
+    """``"; did you mean 'x'?"`` for the closest choice, or ``""`` if none is close."""
+    close = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.6)
+    return f"; did you mean '{close[0]}'?" if close else ""
+
+
+class _Reader:
+    """Typed accessors over the raw YAML that raise ConfigError with file and key path."""
+
+    def __init__(self, source: Path) -> None:
+        self.source = source
+
+    def error(self, key: str, message: str) -> ConfigError:
+        return ConfigError(f"{self.source}: {key}: {message}" if key else f"{self.source}: {message}")
+
+    def mapping(self, value: Any, key: str, *, allowed: tuple[str, ...], required: tuple[str, ...] = ()) -> dict:
+        if not isinstance(value, dict):
+            raise self.error(key, f"expected a mapping, got {_type_name(value)}")
+        for k in value:
+            if k not in allowed:
+                where = f"{key}.{k}" if key else str(k)
+                raise self.error(
+                    where, f"unknown key{did_you_mean(str(k), allowed)} (allowed keys: {', '.join(allowed)})"
+                )
+        for k in required:
+            if k not in value:
+                raise self.error(f"{key}.{k}" if key else k, "missing required key")
+        return value
+
+    def string(self, value: Any, key: str, *, choices: tuple[str, ...] | None = None) -> str:
+        if not isinstance(value, str) or not value:
+            raise self.error(key, f"expected a non-empty string, got {_type_name(value)} {value!r}")
+        if choices is not None and value not in choices:
+            raise self.error(
+                key, f"expected one of {', '.join(choices)}, got {value!r}{did_you_mean(value, choices)}"
+            )
+        return value
+
+    def integer(self, value: Any, key: str, *, minimum: int | None = None) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(key, f"expected an integer, got {_type_name(value)} {value!r}")
+        if minimum is not None and value < minimum:
+            raise self.error(key, f"expected an integer >= {minimum}, got {value}")
+        return value
+
+    def number(self, value: Any, key: str, *, minimum: float | None = None) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(key, f"expected a number, got {_type_name(value)} {value!r}")
+        if minimum is not None and value < minimum:
+            raise self.error(key, f"expected a number >= {minimum}, got {value}")
+        return float(value)
+
+    def sequence(self, value: Any, key: str, *, non_empty: bool = False) -> list:
+        if not isinstance(value, list):
+            raise self.error(key, f"expected a list, got {_type_name(value)}")
+        if non_empty and not value:
+            raise self.error(key, "expected a non-empty list, got an empty list")
+        return value
+
+    def component(self, value: Any, key: str, *, bare_ok: bool = True) -> ComponentSpec:
+        """``{id, options}``, or a bare id string where ``bare_ok``."""
+        if isinstance(value, str) and bare_ok:
+            return ComponentSpec(id=self.string(value, key))
+        if not isinstance(value, dict):
+            expected = "a plugin id string or a mapping with 'id'" if bare_ok else "a mapping with 'id'"
+            raise self.error(key, f"expected {expected}, got {_type_name(value)}")
+        raw = self.mapping(value, key, allowed=("id", "options"), required=("id",))
+        options = raw.get("options") or {}
+        if not isinstance(options, dict):
+            raise self.error(f"{key}.options", f"expected a mapping, got {_type_name(options)}")
+        for k in options:
+            if not isinstance(k, str):
+                raise self.error(f"{key}.options", f"expected string option names, got {_type_name(k)} {k!r}")
+        return ComponentSpec(id=self.string(raw["id"], f"{key}.id"), options=dict(options))
+
+    def path(self, value: Any, key: str) -> Path:
+        p = Path(self.string(value, key)).expanduser()
+        return p if p.is_absolute() else (self.source.parent / p).resolve()
+
+
+# --------------------------------------------------------------------------- loading
+
+_TOP_KEYS = (
+    "name", "requires", "backend", "scenes", "env", "methods", "metrics", "tasks",
+    "seeds", "episodes", "interval_steps", "output", "executor",
+)  # fmt: skip
+_ENV_KEYS = ("profile", "max_steps", "resolution", "hfov", "noise", "collision_penalty")
+_METHOD_KEYS = ("name", "policy", "reward", "trainer", "checkpoint")
+
+
+def load_experiment(path: str | Path) -> Experiment:
+    """Read and shape-check one experiment file; plugin ids are checked later by :func:`resolve`."""
+    source = Path(path).expanduser().resolve()
+    r = _Reader(source)
+    try:
+        text = source.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise r.error("", f"cannot read the experiment file: {exc}") from exc
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise r.error("", f"{where}invalid YAML: {problem}") from exc
+    if not isinstance(raw, dict):
+        raise r.error("", f"expected a mapping of experiment keys at the top level, got {_type_name(raw)}")
+    raw = r.mapping(raw, "", allowed=_TOP_KEYS, required=("name", "backend", "scenes", "methods"))
+
+    name = r.string(raw["name"], "name")
+    requires = _requires(r, raw.get("requires", []))
+    backend = r.component(raw["backend"], "backend")
+    scenes = _scenes(r, raw["scenes"])
+    env = _env(r, raw.get("env", {}))
+    methods = _methods(r, raw["methods"])
+    metrics = tuple(r.component(m, f"metrics[{i}]") for i, m in enumerate(r.sequence(raw.get("metrics", []), "metrics")))
+    tasks = tuple(r.component(t, f"tasks[{i}]") for i, t in enumerate(r.sequence(raw.get("tasks", []), "tasks")))
+
+    seeds_raw = r.sequence(raw.get("seeds", [0]), "seeds", non_empty=True)
+    seeds = tuple(r.integer(s, f"seeds[{i}]", minimum=0) for i, s in enumerate(seeds_raw))
+    if len(set(seeds)) != len(seeds):
+        raise r.error("seeds", f"expected distinct seeds, got {list(seeds)}")
+    episodes = r.integer(raw.get("episodes", 1), "episodes", minimum=1)
+
+    intervals_raw = r.sequence(raw.get("interval_steps", [env.max_steps]), "interval_steps", non_empty=True)
+    intervals = tuple(r.integer(s, f"interval_steps[{i}]", minimum=1) for i, s in enumerate(intervals_raw))
+    for i, s in enumerate(intervals):
+        if s > env.max_steps:
+            raise r.error(f"interval_steps[{i}]", f"expected a step <= env.max_steps ({env.max_steps}), got {s}")
+    if list(intervals) != sorted(set(intervals)):
+        raise r.error("interval_steps", f"expected strictly increasing steps, got {list(intervals)}")
+
+    if "output" in raw:
+        output = r.path(raw["output"], "output")
+        if not output.parent.is_dir():
+            raise r.error("output", f"expected a path whose parent folder exists, but {output.parent} does not exist")
+    else:
+        output = source.parent / "runs" / name  # the runner creates it
+    executor = _executor(r, raw.get("executor", {}))
+    return Experiment(
+        name=name, backend=backend, scenes=scenes, methods=methods, env=env, requires=requires,
+        metrics=metrics, tasks=tasks, seeds=seeds, episodes=episodes, interval_steps=intervals,
+        output=output, executor=executor, source=source,
+    )  # fmt: skip
+
+
+def _requires(r: _Reader, value: Any) -> tuple[str, ...]:
+    from packaging.requirements import InvalidRequirement, Requirement
+
+    out = []
+    for i, item in enumerate(r.sequence(value, "requires")):
+        key = f"requires[{i}]"
+        text = r.string(item, key)
+        try:
+            req = Requirement(text)
+        except InvalidRequirement as exc:
+            raise r.error(key, f"expected a requirement like 'explore-bench>=0.1', got {text!r} ({exc})") from exc
+        try:
+            installed = importlib.metadata.version(req.name)
+        except importlib.metadata.PackageNotFoundError:
+            raise r.error(key, f"requires {text!r}, but distribution '{req.name}' is not installed "
+                               f"(pip install '{text}')") from None  # fmt: skip
+        if req.specifier and not req.specifier.contains(installed, prereleases=True):
+            raise r.error(key, f"requires {text!r}, but {req.name} {installed} is installed (pip install '{text}')")
+        out.append(text)
+    return tuple(out)
+
+
+def _scenes(r: _Reader, value: Any) -> ScenesSpec:
+    raw = r.mapping(value, "scenes", allowed=("set", "split", "count", "ids"))
+    if "ids" in raw:
+        extra = [k for k in raw if k != "ids"]
+        if extra:
+            raise r.error(f"scenes.{extra[0]}", "expected either 'ids' or 'set'/'split'/'count', not both")
+        ids = r.sequence(raw["ids"], "scenes.ids", non_empty=True)
+        return ScenesSpec(ids=tuple(r.string(s, f"scenes.ids[{i}]") for i, s in enumerate(ids)))
+    if "set" not in raw:
+        raise r.error("scenes.set", "missing required key (give 'set' and 'split', or a list of 'ids')")
+    count = raw.get("count")
+    return ScenesSpec(
+        set=r.string(raw["set"], "scenes.set"),
+        split=r.string(raw.get("split", "test"), "scenes.split", choices=SPLITS),
+        count=None if count is None else r.integer(count, "scenes.count", minimum=1),
+    )
+
+
+def _env(r: _Reader, value: Any) -> EnvSpec:
+    raw = r.mapping(value if value is not None else {}, "env", allowed=_ENV_KEYS)
+    profile = r.string(raw.get("profile", "mp3d-like"), "env.profile", choices=PROFILES)
+    noise = r.sequence(raw.get("noise", []), "env.noise")
+    return EnvSpec(
+        profile=profile,
+        max_steps=r.integer(raw.get("max_steps", DEFAULT_MAX_STEPS[profile]), "env.max_steps", minimum=1),
+        resolution=r.integer(raw.get("resolution", 84), "env.resolution", minimum=8),
+        hfov=_hfov(r, raw.get("hfov", 90.0)),
+        noise=tuple(r.component(n, f"env.noise[{i}]") for i, n in enumerate(noise)),
+        collision_penalty=r.number(raw.get("collision_penalty", 1e-6), "env.collision_penalty", minimum=0.0),
+    )
+
+
+def _hfov(r: _Reader, value: Any) -> float:
+    hfov = r.number(value, "env.hfov")
+    if not 0.0 < hfov < 180.0:
+        raise r.error("env.hfov", f"expected degrees in (0, 180), got {hfov}")
+    return hfov
+
+
+def _methods(r: _Reader, value: Any) -> tuple[MethodSpec, ...]:
+    out: list[MethodSpec] = []
+    seen: dict[str, int] = {}
+    for i, item in enumerate(r.sequence(value, "methods", non_empty=True)):
+        key = f"methods[{i}]"
+        raw = r.mapping(item, key, allowed=_METHOD_KEYS, required=("name", "policy"))
+        name = r.string(raw["name"], f"{key}.name")
+        if name in seen:
+            raise r.error(f"{key}.name", f"duplicate method name {name!r} (already used by methods[{seen[name]}])")
+        seen[name] = i
+        reward = raw.get("reward")
+        trainer = raw.get("trainer")
+        checkpoint = raw.get("checkpoint")
+        out.append(
+            MethodSpec(
+                name=name,
+                policy=r.component(raw["policy"], f"{key}.policy"),
+                reward=None if reward is None else r.component(reward, f"{key}.reward"),
+                trainer=None if trainer is None else r.component(trainer, f"{key}.trainer"),
+                checkpoint=None if checkpoint is None else r.path(checkpoint, f"{key}.checkpoint"),
+            )
+        )
+    return tuple(out)
+
+
+def _executor(r: _Reader, value: Any) -> ExecutorSpec:
+    raw = r.mapping(value if value is not None else {}, "executor", allowed=("type", "workers"))
+    workers = raw.get("workers")
+    return ExecutorSpec(
+        type=r.string(raw.get("type", "process"), "executor.type", choices=EXECUTORS),
+        workers=None if workers is None else r.integer(workers, "executor.workers", minimum=1),
+    )
+
+
+# --------------------------------------------------------------------------- resolving
+
+
+def iter_components(experiment: Experiment) -> list[tuple[str, str, ComponentSpec]]:
+    """Every plugin reference of an experiment as ``(kind, key path, spec)``."""
+    refs: list[tuple[str, str, ComponentSpec]] = [("backend", "backend", experiment.backend)]
+    refs += [("noise", f"env.noise[{i}]", n) for i, n in enumerate(experiment.env.noise)]
+    for i, m in enumerate(experiment.methods):
+        refs.append(("policy", f"methods[{i}].policy", m.policy))
+        if m.reward is not None:
+            refs.append(("reward", f"methods[{i}].reward", m.reward))
+        if m.trainer is not None:
+            refs.append(("trainer", f"methods[{i}].trainer", m.trainer))
+    refs += [("metric", f"metrics[{i}]", m) for i, m in enumerate(experiment.metrics)]
+    refs += [("task", f"tasks[{i}]", t) for i, t in enumerate(experiment.tasks)]
+    return refs
+
+
+def resolve(experiment: Experiment, registry: "Registry") -> Experiment:
+    """Check every plugin id and its options against ``registry``; return the experiment.
+
+    Errors name the file and key path (``methods[1].policy.id``), suggest close ids and list the
+    installed ids of that kind.
+    """
+    prefix = f"{experiment.source}: " if experiment.source else ""
+    for kind, key, spec in iter_components(experiment):
+        try:
+            registry.get(kind, spec.id)
+        except UnknownComponent as exc:
+            raise UnknownComponent(f"{prefix}{key}.id: {exc}") from None
+        registry.validate_options(kind, spec.id, dict(spec.options), where=f"{prefix}{key}.options")
+    return experiment
