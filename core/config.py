@@ -448,11 +448,24 @@ def resolve(experiment: Experiment, registry: "Registry") -> Experiment:
     Errors name the file and key path (``methods[1].policy.id``), suggest close ids and list the
     installed ids of that kind.
     """
+    from core.errors import PluginValidationError
+
     prefix = f"{experiment.source}: " if experiment.source else ""
+    with_checkpoint = {f"methods[{i}].policy" for i, m in enumerate(experiment.methods) if m.checkpoint}
     for kind, key, spec in iter_components(experiment):
         try:
-            registry.get(kind, spec.id)
+            cls = registry.get(kind, spec.id)
         except UnknownComponent as exc:
             raise UnknownComponent(f"{prefix}{key}.id: {exc}") from None
-        registry.validate_options(kind, spec.id, dict(spec.options), where=f"{prefix}{key}.options")
+        except PluginValidationError as exc:
+            raise PluginValidationError(f"{prefix}{key}.id: {exc}") from exc
+        # A method-level checkpoint is handed to the policy by the runner, not through options.
+        injected = ("checkpoint",) if key in with_checkpoint and _takes(cls, "checkpoint") else ()
+        registry.validate_options(kind, spec.id, dict(spec.options), where=f"{prefix}{key}.options", injected=injected)
     return experiment
+
+
+def _takes(cls: type, name: str) -> bool:
+    import inspect
+
+    return name in inspect.signature(cls.__init__).parameters

@@ -1,0 +1,348 @@
+"""The plugin manager and the component registry.
+
+``get_plugin_manager()`` builds a pluggy manager for the ``explore`` project and loads every
+module of the ``explore`` entry-point group, built-in ones (distribution ``explore-bench``)
+through the very same path as a third party's. A module that fails to import, implements a
+misspelled hook or clashes with another is recorded as *broken* — with its entry-point name,
+distribution and original traceback — and loading goes on, so one bad plugin never makes the
+framework unusable. Environment switches in pytest's manner:
+
+* ``EXPLORE_DISABLE_PLUGIN_AUTOLOAD=1``: load no third-party entry points (built-ins still load);
+* ``EXPLORE_PLUGINS=name1,name2``: load only these third-party entry points (entry-point or
+  distribution names).
+
+:class:`Registry` then calls each plugin's ``explore_register_<kind>`` hooks one by one with a
+``register(cls)`` callback bound to that plugin's provenance. The callback checks the class
+(right interface, concrete, valid unused ``id``); a plugin that registers something invalid is
+marked broken as a whole, and asking for any of its components raises the recorded error.
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib.metadata
+import inspect
+import os
+import re
+import traceback
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, Mapping
+
+import pluggy
+
+import core.hookspecs
+from core.errors import ConfigError, PluginValidationError, UnknownComponent
+from core.interfaces import PLUGIN_KINDS, Plugin
+
+PROJECT = "explore"
+BUILTIN_DISTRIBUTION = "explore-bench"
+KIND_HOOKS: dict[str, str] = {
+    "backend": "explore_register_backends",
+    "reward": "explore_register_rewards",
+    "policy": "explore_register_policies",
+    "trainer": "explore_register_trainers",
+    "metric": "explore_register_metrics",
+    "task": "explore_register_tasks",
+    "noise": "explore_register_noise_models",
+}
+KIND_PLURALS = {"backend": "backends", "reward": "rewards", "policy": "policies", "trainer": "trainers",
+                "metric": "metrics", "task": "tasks", "noise": "noise models"}  # fmt: skip
+ID_PATTERN = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*$")
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """Where a plugin module came from: entry-point name, module path, distribution and version."""
+
+    name: str
+    module: str
+    distribution: str
+    version: str
+
+    def __str__(self) -> str:
+        return f"plugin '{self.name}' ({self.module}) from distribution {self.distribution} {self.version}"
+
+
+@dataclass(frozen=True)
+class BrokenPlugin:
+    """A plugin module that could not be used, and why (the error keeps the original traceback)."""
+
+    provenance: Provenance
+    error: PluginValidationError
+
+
+@dataclass(frozen=True)
+class PluginEntry:
+    """One row of ``explore plugins``: a registered component, or a broken plugin (id ``None``
+    unless the broken plugin had registered that id before failing)."""
+
+    id: str | None
+    kind: str | None
+    distribution: str
+    version: str
+    plugin: str
+    status: str  # "ok" or "broken"
+    error: str | None = None
+    cls: type | None = None
+
+
+class ExplorePluginManager(pluggy.PluginManager):
+    """A pluggy manager that remembers each plugin's provenance and which plugins broke."""
+
+    def __init__(self) -> None:
+        super().__init__(PROJECT)
+        self.add_hookspecs(core.hookspecs)
+        self.provenance: dict[str, Provenance] = {}
+        self.broken: list[BrokenPlugin] = []
+
+    def register_plugin(self, plugin: object, *, provenance: Provenance) -> bool:
+        """Register one plugin module/object; on failure record it as broken and return False."""
+        try:
+            if provenance.name in self.provenance or self.has_plugin(provenance.name):
+                other = self.provenance.get(provenance.name)
+                raise PluginValidationError(
+                    f"{provenance}: the plugin name '{provenance.name}' is already used by "
+                    f"{other.distribution if other else 'another plugin'}; rename the entry point"
+                )
+            self.register(plugin, name=provenance.name)
+            try:
+                # Run after each registration so a misspelled hook is pinned on its own plugin.
+                self.check_pending()
+            except pluggy.PluginValidationError:
+                self.unregister(name=provenance.name)
+                raise
+        except (PluginValidationError, pluggy.PluginValidationError, ValueError) as exc:
+            self.mark_broken(provenance, exc)
+            return False
+        self.provenance[provenance.name] = provenance
+        return True
+
+    def mark_broken(self, provenance: Provenance, exc: BaseException) -> PluginValidationError:
+        if isinstance(exc, PluginValidationError):
+            error = exc
+        else:
+            tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+            error = PluginValidationError(f"{provenance} is broken: {type(exc).__name__}: {exc}\n{tb}")
+            error.__cause__ = exc
+        self.broken.append(BrokenPlugin(provenance=provenance, error=error))
+        return error
+
+
+def _wanted(ep: importlib.metadata.EntryPoint, dist: str) -> bool:
+    if dist == BUILTIN_DISTRIBUTION:
+        return True
+    if os.environ.get("EXPLORE_DISABLE_PLUGIN_AUTOLOAD", "").strip() not in ("", "0"):
+        return False
+    only = os.environ.get("EXPLORE_PLUGINS", "").strip()
+    if only:
+        names = {n.strip() for n in only.split(",") if n.strip()}
+        return ep.name in names or dist in names
+    return True
+
+
+def get_plugin_manager(*, builtins: bool = True) -> ExplorePluginManager:
+    """Build a fresh manager and load the ``explore`` entry points (built-ins first, then third
+    parties sorted by distribution). ``builtins=False`` skips distribution explore-bench, for
+    isolated registries in tests and for ``explore plugins --third-party``."""
+    pm = ExplorePluginManager()
+    eps = []
+    for ep in importlib.metadata.entry_points(group=PROJECT):
+        dist = ep.dist.name if ep.dist is not None else "unknown"
+        version = ep.dist.version if ep.dist is not None else "unknown"
+        if dist == BUILTIN_DISTRIBUTION and not builtins:
+            continue
+        if _wanted(ep, dist):
+            eps.append((dist != BUILTIN_DISTRIBUTION, dist, ep.name, version, ep))
+    for _, dist, name, version, ep in sorted(eps, key=lambda e: e[:3]):
+        provenance = Provenance(name=name, module=ep.value, distribution=dist, version=version)
+        try:
+            module = ep.load()
+        except Exception as exc:  # any import-time failure of a plugin is that plugin's fault
+            pm.mark_broken(provenance, exc)
+            continue
+        pm.register_plugin(module, provenance=provenance)
+    return pm
+
+
+# --------------------------------------------------------------------------- registry
+
+
+class Registry:
+    """Components registered by the loaded plugins, by kind and id, with their provenance."""
+
+    def __init__(self, plugin_manager: ExplorePluginManager) -> None:
+        self.plugin_manager = plugin_manager
+        self._ok: dict[tuple[str, str], PluginEntry] = {}
+        self._broken_ids: dict[tuple[str, str], PluginEntry] = {}
+        self._broken: list[BrokenPlugin] = list(plugin_manager.broken)
+        for name, provenance in plugin_manager.provenance.items():
+            self._collect(plugin_manager.get_plugin(name), provenance)
+
+    # ------------------------------------------------------------------ registration
+
+    def _collect(self, plugin: object, provenance: Provenance) -> None:
+        staged: list[PluginEntry] = []
+        try:
+            for kind, hook_name in KIND_HOOKS.items():
+                for impl in getattr(self.plugin_manager.hook, hook_name).get_hookimpls():
+                    if impl.plugin is not plugin:
+                        continue
+                    register = self._register_callback(kind, hook_name, provenance, staged)
+                    impl.function(**{arg: register for arg in impl.argnames if arg == "register"})
+        except Exception as exc:
+            error = self.plugin_manager.mark_broken(provenance, exc)
+            self._broken.append(self.plugin_manager.broken[-1])
+            for entry in staged:
+                key = (entry.kind, entry.id)
+                self._broken_ids.setdefault(key, _replace_status(entry, error))
+            return
+        for entry in staged:
+            self._ok[(entry.kind, entry.id)] = entry
+
+    def _register_callback(
+        self, kind: str, hook_name: str, provenance: Provenance, staged: list[PluginEntry]
+    ) -> Callable[[type], None]:
+        base = PLUGIN_KINDS[kind]
+
+        def register(cls: type) -> None:
+            who = f"{provenance}, in {hook_name}"
+            if not inspect.isclass(cls):
+                raise PluginValidationError(f"{who}: register() expects a class, got {type(cls).__name__} {cls!r}")
+            qual = f"{cls.__module__}.{cls.__qualname__}"
+            if not issubclass(cls, base):
+                raise PluginValidationError(
+                    f"{who}: {qual} does not subclass core.interfaces.{base.__name__}; "
+                    f"a {kind} plugin must subclass it"
+                )
+            if inspect.isabstract(cls):
+                missing = ", ".join(sorted(cls.__abstractmethods__))
+                raise PluginValidationError(f"{who}: {qual} is abstract; implement {missing}")
+            cid = getattr(cls, "id", None)
+            if not isinstance(cid, str) or not ID_PATTERN.match(cid):
+                raise PluginValidationError(
+                    f"{who}: {qual}.id should be a lower-case, dash-separated string like 'smooth-coverage', "
+                    f"got {cid!r}"
+                )
+            key = (kind, cid)
+            holder = self._ok.get(key) or next((e for e in staged if (e.kind, e.id) == key), None)
+            if holder is not None:
+                raise PluginValidationError(
+                    f"{who}: {kind} id '{cid}' ({qual}) is already registered by distribution "
+                    f"{holder.distribution} {holder.version} (plugin '{holder.plugin}', "
+                    f"{holder.cls.__module__}.{holder.cls.__qualname__}); ids are never overridden: "
+                    f"give the class in {provenance.distribution} another id, or uninstall one of "
+                    f"{holder.distribution} / {provenance.distribution}"
+                )
+            staged.append(
+                PluginEntry(id=cid, kind=kind, distribution=provenance.distribution, version=provenance.version,
+                            plugin=provenance.name, status="ok", cls=cls)  # fmt: skip
+            )
+
+        return register
+
+    # ------------------------------------------------------------------ lookups
+
+    def get(self, kind: str, id: str) -> type[Plugin]:
+        """The class registered as ``id`` of ``kind``; UnknownComponent with suggestions if none."""
+        return self.entry(kind, id).cls  # type: ignore[return-value]
+
+    def entry(self, kind: str, id: str) -> PluginEntry:
+        self._check_kind(kind)
+        found = self._ok.get((kind, id))
+        if found is not None:
+            return found
+        broken = self._broken_ids.get((kind, id))
+        if broken is not None:
+            raise PluginValidationError(f"{kind} '{id}' belongs to a broken plugin: {broken.error}")
+        ids = self.ids(kind)
+        close = difflib.get_close_matches(id, ids, n=1, cutoff=0.6)
+        message = f"unknown {kind} '{id}'" + (f"; did you mean '{close[0]}'?" if close else ".")
+        message += f" Installed {KIND_PLURALS[kind]}: {', '.join(ids) if ids else 'none'}."
+        if self._broken:
+            names = ", ".join(sorted({b.provenance.name for b in self._broken}))
+            message += f" Broken plugins (see `explore plugins`): {names}."
+        message += " If it comes from another distribution, pip install that distribution."
+        raise UnknownComponent(message)
+
+    def ids(self, kind: str) -> list[str]:
+        self._check_kind(kind)
+        return sorted(cid for (k, cid) in self._ok if k == kind)
+
+    def entries(self) -> list[PluginEntry]:
+        """Every registered component, then one row per broken plugin (or per id it had staged)."""
+        rows = sorted(self._ok.values(), key=lambda e: (e.kind, e.id))
+        staged_plugins = {e.plugin for e in self._broken_ids.values()}
+        rows += sorted(self._broken_ids.values(), key=lambda e: (e.kind, e.id))
+        for b in self._broken:
+            if b.provenance.name not in staged_plugins:
+                p = b.provenance
+                rows.append(PluginEntry(id=None, kind=None, distribution=p.distribution, version=p.version,
+                                        plugin=p.name, status="broken", error=str(b.error)))  # fmt: skip
+        return rows
+
+    def broken(self) -> list[BrokenPlugin]:
+        return list(self._broken)
+
+    def provenance(self, kind: str, id: str) -> tuple[str, str]:
+        """``(distribution, version)`` of a component, as recorded in results."""
+        e = self.entry(kind, id)
+        return e.distribution, e.version
+
+    def find(self, id: str) -> list[PluginEntry]:
+        """All entries (any kind) with this id, e.g. for ``explore check ID``."""
+        return [e for (k, cid), e in self._ok.items() if cid == id]
+
+    # ------------------------------------------------------------------ construction
+
+    def validate_options(
+        self, kind: str, id: str, options: Mapping[str, Any], *, where: str, injected: Iterable[str] = ()
+    ) -> dict[str, Any]:
+        """Check ``options`` against the plugin's keyword-only constructor (see core.options)."""
+        from core.options import validate_options
+
+        return validate_options(self.get(kind, id), kind=kind, options=options, where=where, injected=injected)
+
+    def instantiate(
+        self,
+        kind: str,
+        id: str,
+        options: Mapping[str, Any] | None = None,
+        where: str = "",
+        *,
+        injected: Mapping[str, Any] | None = None,
+    ) -> Plugin:
+        """Validate ``options`` and construct the plugin; ``injected`` are framework-supplied
+        arguments (a backend's ``camera``/``motion``, a learned policy's ``checkpoint``...)."""
+        injected = dict(injected or {})
+        where = where or f"{kind} '{id}' options"
+        cls = self.get(kind, id)
+        checked = self.validate_options(kind, id, options or {}, where=where, injected=injected)
+        try:
+            return cls(**checked, **injected)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{where}: {kind} '{id}' rejected its options: {exc}") from exc
+
+    @staticmethod
+    def _check_kind(kind: str) -> None:
+        if kind not in PLUGIN_KINDS:
+            close = difflib.get_close_matches(kind, list(PLUGIN_KINDS), n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else "."
+            raise UnknownComponent(f"unknown plugin kind '{kind}'{hint} Kinds: {', '.join(PLUGIN_KINDS)}.")
+
+
+def _replace_status(entry: PluginEntry, error: PluginValidationError) -> PluginEntry:
+    from dataclasses import replace
+
+    return replace(entry, status="broken", error=str(error))
+
+
+_REGISTRY: Registry | None = None
+
+
+def get_registry(*, refresh: bool = False) -> Registry:
+    """The registry of the installed plugins, built once per process (``refresh`` rebuilds it,
+    e.g. after changing ``EXPLORE_PLUGINS`` or ``sys.path``)."""
+    global _REGISTRY
+    if _REGISTRY is None or refresh:
+        _REGISTRY = Registry(get_plugin_manager())
+    return _REGISTRY

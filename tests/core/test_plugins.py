@@ -1,0 +1,206 @@
+"""Plugin manager and registry, tested with fake distributions written to a temporary folder.
+
+Each fake distribution is a ``*.dist-info`` folder (METADATA + entry_points.txt) next to a
+module, put on ``sys.path`` so importlib.metadata discovers it like an installed package.
+Built-ins are left out (``builtins=False``) except where their loading is the point.
+"""
+
+from __future__ import annotations
+
+import itertools
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from core.errors import ConfigError, PluginValidationError, UnknownComponent
+from core.plugins import Registry, get_plugin_manager, get_registry
+
+_counter = itertools.count()
+
+GOOD_REWARD = '''
+from core import hookimpl
+from core.interfaces import Reward
+
+class {cls}(Reward):
+    id = "{rid}"
+    def __init__(self, *, scale: float = 1.0, bonus: int = 0):
+        self.scale, self.bonus = scale, bonus
+    def reset(self, *, context):
+        pass
+    def __call__(self, *, transition):
+        return self.scale
+
+@hookimpl
+def explore_register_rewards(register):
+    register({cls})
+'''
+
+
+@pytest.fixture
+def make_dist(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """``make_dist(name, source, version=...)`` -> the module name of a fake installed plugin."""
+    monkeypatch.syspath_prepend(str(tmp_path))
+    created: list[str] = []
+
+    def make(dist: str, source: str, *, version: str = "0.1", ep_name: str | None = None) -> str:
+        module = f"fake_plugin_{next(_counter)}_{dist.replace('-', '_')}"
+        (tmp_path / f"{module}.py").write_text(textwrap.dedent(source))
+        info = tmp_path / f"{dist.replace('-', '_')}-{version}.dist-info"
+        info.mkdir()
+        (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: {version}\n")
+        (info / "entry_points.txt").write_text(f"[explore]\n{ep_name or dist} = {module}\n")
+        created.append(module)
+        return module
+
+    yield make
+    for module in created:
+        sys.modules.pop(module, None)
+
+
+def _registry() -> Registry:
+    return Registry(get_plugin_manager(builtins=False))
+
+
+def _broken_errors(registry: Registry) -> dict[str, str]:
+    return {e.plugin: e.error for e in registry.entries() if e.status == "broken"}
+
+
+def test_good_plugin_is_registered_with_provenance(make_dist):
+    make_dist("fake-alpha", GOOD_REWARD.format(cls="AlphaReward", rid="alpha-bonus"), version="1.2.3")
+    reg = _registry()
+    assert reg.ids("reward") == ["alpha-bonus"]
+    assert reg.get("reward", "alpha-bonus").__name__ == "AlphaReward"
+    (entry,) = [e for e in reg.entries() if e.id == "alpha-bonus"]
+    assert (entry.kind, entry.distribution, entry.version, entry.status) == ("reward", "fake-alpha", "1.2.3", "ok")
+    assert reg.provenance("reward", "alpha-bonus") == ("fake-alpha", "1.2.3")
+
+
+def test_instantiate_validates_options(make_dist):
+    make_dist("fake-alpha", GOOD_REWARD.format(cls="AlphaReward", rid="alpha-bonus"))
+    reg = _registry()
+    reward = reg.instantiate("reward", "alpha-bonus", {"scale": 0.5, "bonus": 2}, "exp.yaml: methods[0].reward.options")
+    assert (reward.scale, reward.bonus) == (0.5, 2)
+    with pytest.raises(ConfigError) as err:
+        reg.instantiate("reward", "alpha-bonus", {"scal": 0.5}, "exp.yaml: methods[0].reward.options")
+    assert str(err.value) == (
+        "exp.yaml: methods[0].reward.options.scal: unknown option for reward 'alpha-bonus'; "
+        "did you mean 'scale'? (its options: scale, bonus)"
+    )
+    with pytest.raises(ConfigError) as err:
+        reg.instantiate("reward", "alpha-bonus", {"bonus": "many"}, "x.yaml: r.options")
+    assert str(err.value).startswith("x.yaml: r.options.bonus: expected int, got str 'many'")
+
+
+def test_duplicate_id_names_both_distributions_and_keeps_the_first(make_dist):
+    make_dist("fake-alpha", GOOD_REWARD.format(cls="AlphaReward", rid="shared-id"))
+    make_dist("fake-beta", GOOD_REWARD.format(cls="BetaReward", rid="shared-id"))
+    reg = _registry()
+    assert reg.get("reward", "shared-id").__name__ == "AlphaReward"  # never overridden
+    message = _broken_errors(reg)["fake-beta"]
+    assert "reward id 'shared-id'" in message
+    assert "fake-alpha 0.1" in message and "fake-beta" in message
+    assert "give the class in fake-beta another id" in message
+
+
+def test_broken_plugin_components_raise_the_recorded_error(make_dist):
+    # Registers a good id first, then a non-subclass: the whole plugin is broken.
+    make_dist("fake-gamma", """
+        from core import hookimpl
+        from core.interfaces import Reward
+        class Fine(Reward):
+            id = "gamma-fine"
+            def reset(self, *, context): pass
+            def __call__(self, *, transition): return 0.0
+        class NotAReward:
+            id = "gamma-bad"
+        @hookimpl
+        def explore_register_rewards(register):
+            register(Fine)
+            register(NotAReward)
+    """)
+    make_dist("fake-alpha", GOOD_REWARD.format(cls="AlphaReward", rid="alpha-bonus"))
+    reg = _registry()
+    assert reg.ids("reward") == ["alpha-bonus"]  # the registry stays usable
+    with pytest.raises(PluginValidationError, match="does not subclass core.interfaces.Reward"):
+        reg.get("reward", "gamma-fine")
+    rows = [e for e in reg.entries() if e.distribution == "fake-gamma"]
+    assert [(e.id, e.status) for e in rows] == [("gamma-fine", "broken")]
+
+
+@pytest.mark.parametrize(
+    ("body", "expected"),
+    [
+        ("class R(Reward):\n    id = 'Bad_Id'\n    def reset(self, *, context): pass\n"
+         "    def __call__(self, *, transition): return 0.0\nTARGET = R",
+         "should be a lower-case, dash-separated string like 'smooth-coverage', got 'Bad_Id'"),
+        ("class R(Reward):\n    id = 'half-done'\nTARGET = R", "is abstract; implement __call__, reset"),
+        ("TARGET = 'not-a-class'", "register() expects a class, got str"),
+    ],
+    ids=["bad-id", "abstract", "not-a-class"],
+)
+def test_invalid_registrations_are_reported(make_dist, body, expected):
+    make_dist("fake-delta", "from core import hookimpl\nfrom core.interfaces import Reward\n" + body +
+              "\n@hookimpl\ndef explore_register_rewards(register):\n    register(TARGET)\n")
+    reg = _registry()
+    assert expected in _broken_errors(reg)["fake-delta"]
+    assert reg.ids("reward") == []
+
+
+def test_failing_import_is_wrapped_with_name_distribution_and_traceback(make_dist):
+    make_dist("fake-epsilon", "import math\nVALUE = 1 / 0\n", version="2.0", ep_name="eps-plugin")
+    make_dist("fake-alpha", GOOD_REWARD.format(cls="AlphaReward", rid="alpha-bonus"))
+    reg = _registry()
+    message = _broken_errors(reg)["eps-plugin"]
+    assert message.startswith("plugin 'eps-plugin' (fake_plugin_")
+    assert "from distribution fake-epsilon 2.0 is broken: ZeroDivisionError: division by zero" in message
+    assert "Traceback (most recent call last)" in message and "VALUE = 1 / 0" in message
+    assert reg.ids("reward") == ["alpha-bonus"]
+
+
+def test_misspelled_hook_fails_loudly_but_alone(make_dist):
+    make_dist("fake-zeta", "from core import hookimpl\n@hookimpl\ndef explore_register_reward(register):\n    pass\n")
+    make_dist("fake-alpha", GOOD_REWARD.format(cls="AlphaReward", rid="alpha-bonus"))
+    reg = _registry()
+    assert "unknown hook 'explore_register_reward'" in _broken_errors(reg)["fake-zeta"]
+    assert reg.ids("reward") == ["alpha-bonus"]
+
+
+def test_unknown_id_suggests_and_lists_installed(make_dist):
+    make_dist("fake-alpha", GOOD_REWARD.format(cls="AlphaReward", rid="alpha-bonus"))
+    reg = _registry()
+    with pytest.raises(UnknownComponent) as err:
+        reg.get("reward", "alpha-bonsu")
+    assert str(err.value).startswith(
+        "unknown reward 'alpha-bonsu'; did you mean 'alpha-bonus'? Installed rewards: alpha-bonus."
+    )
+    with pytest.raises(UnknownComponent, match="unknown plugin kind 'rewards'; did you mean 'reward'"):
+        reg.ids("rewards")
+
+
+def test_disable_autoload_keeps_builtins_only(make_dist, monkeypatch):
+    make_dist("fake-alpha", GOOD_REWARD.format(cls="AlphaReward", rid="alpha-bonus"))
+    monkeypatch.setenv("EXPLORE_DISABLE_PLUGIN_AUTOLOAD", "1")
+    pm = get_plugin_manager()
+    loaded = {p.distribution for p in pm.provenance.values()} | {b.provenance.distribution for b in pm.broken}
+    assert loaded == {"explore-bench"}  # built-ins come through their entry points (ok or not)
+    monkeypatch.setenv("EXPLORE_DISABLE_PLUGIN_AUTOLOAD", "0")
+    assert "alpha-bonus" in Registry(get_plugin_manager(builtins=False)).ids("reward")
+
+
+def test_explore_plugins_selects_third_party_entry_points(make_dist, monkeypatch):
+    make_dist("fake-alpha", GOOD_REWARD.format(cls="AlphaReward", rid="alpha-bonus"))
+    make_dist("fake-beta", GOOD_REWARD.format(cls="BetaReward", rid="beta-bonus"))
+    make_dist("fake-epsilon", "raise ImportError('never imported when not selected')\n")
+    monkeypatch.setenv("EXPLORE_PLUGINS", "fake-beta")
+    reg = _registry()
+    assert reg.ids("reward") == ["beta-bonus"]
+    assert reg.broken() == []
+
+
+def test_get_registry_is_cached_until_refreshed(make_dist, monkeypatch):
+    monkeypatch.setenv("EXPLORE_DISABLE_PLUGIN_AUTOLOAD", "1")
+    first = get_registry(refresh=True)
+    assert get_registry() is first
+    assert get_registry(refresh=True) is not first
