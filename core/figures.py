@@ -1,0 +1,116 @@
+"""Figures of a run: top-down trajectory maps and metric-vs-T_exp curves (matplotlib, Agg).
+
+The runner's workers draw a trajectory map for the first episodes of each method (the agent's
+occupancy map — unknown, free, occupied — with the path coloured by time); ``explore report``
+draws one curve per metric with mean +- std bands over seeds. Every PNG is written atomically.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import TYPE_CHECKING, Sequence
+
+import numpy as np
+
+from core.results import SummaryRow, atomic_write_bytes
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+# The occupancy grid's cell values (core.occupancy: UNKNOWN=0, FREE=1, OCCUPIED=2) as colours.
+_MAP_COLOURS = np.array([[1.0, 1.0, 1.0], [0.80, 0.88, 0.95], [0.25, 0.25, 0.30]])
+
+
+def _new_figure(*, size: tuple[float, float]) -> "Figure":
+    # The object-oriented API with an explicit Agg canvas: no pyplot global state, safe in
+    # worker processes and without a display.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=size, dpi=100)
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def _save(*, figure: "Figure", path: Path) -> None:
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", bbox_inches="tight")
+    atomic_write_bytes(path=path, data=buffer.getvalue())
+
+
+def save_trajectory_figure(
+    *,
+    path: Path,
+    grid: np.ndarray,
+    extent: tuple[float, float, float, float],
+    estimated_xy: np.ndarray,
+    true_xy: np.ndarray | None = None,
+    title: str = "",
+) -> None:
+    """Draw the occupancy ``grid`` (rows grow with y) over world ``extent`` (xmin, xmax, ymin,
+    ymax) and the estimated path coloured by time; the true path is drawn thin and dashed when
+    it is given and differs (odometry noise)."""
+    grid = np.asarray(grid)
+    rgb = _MAP_COLOURS[np.clip(grid, 0, 2).astype(np.intp)]
+    est = np.asarray(estimated_xy, dtype=np.float64).reshape(-1, 2)
+    figure = _new_figure(size=(5.0, 5.0))
+    ax = figure.add_subplot(1, 1, 1)
+    ax.imshow(rgb, origin="lower", extent=extent, interpolation="nearest")
+    if len(est) > 1:
+        from matplotlib.collections import LineCollection
+
+        segments = np.stack([est[:-1], est[1:]], axis=1)
+        lines = LineCollection(segments, cmap="viridis", linewidths=2.0)
+        lines.set_array(np.arange(len(segments), dtype=np.float64))
+        ax.add_collection(lines)
+        figure.colorbar(lines, ax=ax, fraction=0.046, pad=0.04, label="step")
+    if len(est):
+        ax.plot(est[0, 0], est[0, 1], marker="o", color="tab:green", markersize=7, label="start")
+        ax.plot(est[-1, 0], est[-1, 1], marker="s", color="tab:red", markersize=6, label="end")
+    if true_xy is not None:
+        true = np.asarray(true_xy, dtype=np.float64).reshape(-1, 2)
+        if true.shape == est.shape and not np.allclose(true, est, atol=1e-6):
+            ax.plot(true[:, 0], true[:, 1], "k--", linewidth=0.8, label="true path")
+    # Zoom to the explored part of the map (plus a margin) rather than the whole map extent.
+    known = np.argwhere(grid > 0)
+    if len(known):
+        xmin, xmax, ymin, ymax = extent
+        cy = (ymax - ymin) / grid.shape[0]
+        cx = (xmax - xmin) / grid.shape[1]
+        lo, hi = known.min(axis=0), known.max(axis=0) + 1
+        pts = np.concatenate([est, [[xmin + lo[1] * cx, ymin + lo[0] * cy], [xmin + hi[1] * cx, ymin + hi[0] * cy]]])
+        margin = 0.5
+        ax.set_xlim(pts[:, 0].min() - margin, pts[:, 0].max() + margin)
+        ax.set_ylim(pts[:, 1].min() - margin, pts[:, 1].max() + margin)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(loc="upper right", fontsize=7)
+    if title:
+        ax.set_title(title, fontsize=9)
+    _save(figure=figure, path=path)
+
+
+def save_metric_curves(
+    *, path: Path, summary: Sequence[SummaryRow], metric: str, method_order: Sequence[str] | None = None
+) -> None:
+    """One metric versus the exploration budget T_exp: a line per method, a band of +- std."""
+    rows = [r for r in summary if r.metric == metric]
+    methods = list(dict.fromkeys(r.method for r in rows))
+    if method_order:
+        methods = [m for m in method_order if m in methods] + [m for m in methods if m not in method_order]
+    figure = _new_figure(size=(5.5, 3.8))
+    ax = figure.add_subplot(1, 1, 1)
+    for method in methods:
+        mine = sorted((r for r in rows if r.method == method), key=lambda r: r.step)
+        steps = np.array([r.step for r in mine], dtype=np.float64)
+        mean = np.array([r.mean for r in mine])
+        std = np.array([r.std for r in mine])
+        (line,) = ax.plot(steps, mean, marker="o", markersize=3, label=method)
+        ax.fill_between(steps, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
+    ax.set_xlabel("exploration steps T_exp")
+    ax.set_ylabel(metric)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    _save(figure=figure, path=path)
