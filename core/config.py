@@ -186,6 +186,8 @@ def _type_name(value: Any) -> str:
 def did_you_mean(name: str, choices: list[str] | tuple[str, ...]) -> str:
     """``"; did you mean 'x'?"`` for the closest choice, or ``""`` if none is close."""
     close = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.6)
+    if not close:  # an abbreviation ("avd" for "avd-like") is too short for difflib's ratio
+        close = [c for c in choices if name and c.startswith(name)][:1]
     return f"; did you mean '{close[0]}'?" if close else ""
 
 
