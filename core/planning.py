@@ -1,0 +1,360 @@
+"""Planning on top-down grids: map processing, A*, and a rule-based waypoint controller.
+
+This is the navigation machinery of the paper's Algorithm 1 (appendix "Navigation policy"),
+shared by the ``frontier`` baseline, the oracles and the PointNav task. An agent's
+{unknown, free, occupied} occupancy map is *processed* into a binary traversability grid
+(unknown counts as free, occupied cells are morphologically closed and inflated by the agent's
+radius with ``cv2.dilate``); A* (the C++ ``pyastar2d`` package, 8-connected, unit cost per
+move) finds a path from the agent's cell to the goal cell; the controller turns toward a
+waypoint a short look-ahead along the path until it faces it within half a turn step, then
+moves forward. :class:`MapNavigator` replans every step on a window around the explored part
+of the map (the rest of the map is unknown, hence free, so a margin around it loses nothing),
+and after a collision it marks the cell ahead as occupied in a local overlay before replanning.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+import pyastar2d
+
+from core.occupancy import OCCUPIED, UNKNOWN
+from core.types import Action, MotionSpec, Pose
+
+__all__ = [
+    "GridFrame",
+    "MapNavigator",
+    "NavStep",
+    "PathFollower",
+    "action_towards",
+    "astar",
+    "clear_disk",
+    "disk_kernel",
+    "nearest_true",
+    "path_cost",
+    "pick_waypoint",
+    "process_map",
+    "smooth_waypoint",
+    "visible_from",
+    "wrap_angle",
+]
+
+
+# --------------------------------------------------------------------------- geometry
+
+
+def wrap_angle(angle: float) -> float:
+    """An angle in radians wrapped to (-pi, pi]."""
+    return math.atan2(math.sin(angle), math.cos(angle))
+
+
+@dataclass(frozen=True)
+class GridFrame:
+    """The affine world <-> cell mapping shared by ``OccupancyMap`` and ``NavGrid``.
+
+    Row index grows with y and column with x (docs/contracts.md); ``origin`` is the world
+    corner of cell (0, 0). Vectorised so paths convert without a Python loop.
+    """
+
+    origin: tuple[float, float]
+    cell_size: float
+    shape: tuple[int, int]
+
+    @classmethod
+    def of(cls, grid_owner: Any) -> "GridFrame":
+        """The frame of an ``OccupancyMap`` or ``NavGrid`` (anything with origin/cell_size/shape)."""
+        return cls(origin=(float(grid_owner.origin[0]), float(grid_owner.origin[1])),
+                   cell_size=float(grid_owner.cell_size), shape=tuple(grid_owner.shape))
+
+    def to_cell(self, x: float, y: float) -> tuple[int, int]:
+        return (int(math.floor((y - self.origin[1]) / self.cell_size)),
+                int(math.floor((x - self.origin[0]) / self.cell_size)))
+
+    def to_world(self, cells: np.ndarray) -> np.ndarray:
+        """(N, 2) rows/cols -> (N, 2) world x/y of the cell centres."""
+        cells = np.asarray(cells, dtype=np.float64).reshape(-1, 2)
+        x = self.origin[0] + (cells[:, 1] + 0.5) * self.cell_size
+        y = self.origin[1] + (cells[:, 0] + 0.5) * self.cell_size
+        return np.stack([x, y], axis=1)
+
+    def in_bounds(self, cell: tuple[int, int]) -> bool:
+        return 0 <= cell[0] < self.shape[0] and 0 <= cell[1] < self.shape[1]
+
+
+def disk_kernel(radius_cells: int) -> np.ndarray:
+    """A filled disc structuring element of the given radius (radius 0 is a single cell)."""
+    r = max(int(radius_cells), 0)
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+
+
+def clear_disk(mask: np.ndarray, *, cell: tuple[int, int], radius_cells: int, value: bool) -> None:
+    """Set the cells of ``mask`` within ``radius_cells`` of ``cell`` to ``value``, in place."""
+    r = max(int(radius_cells), 0)
+    h, w = mask.shape
+    r0, r1 = max(cell[0] - r, 0), min(cell[0] + r + 1, h)
+    c0, c1 = max(cell[1] - r, 0), min(cell[1] + r + 1, w)
+    if r0 >= r1 or c0 >= c1:
+        return
+    rr, cc = np.ogrid[r0:r1, c0:c1]
+    inside = (rr - cell[0]) ** 2 + (cc - cell[1]) ** 2 <= r * r
+    mask[r0:r1, c0:c1][inside] = value
+
+
+def nearest_true(mask: np.ndarray, *, cell: tuple[int, int], max_radius_cells: int) -> tuple[int, int] | None:
+    """The True cell of ``mask`` nearest (Euclidean) to ``cell`` within a square window, or None."""
+    r = max(int(max_radius_cells), 0)
+    h, w = mask.shape
+    r0, r1 = max(cell[0] - r, 0), min(cell[0] + r + 1, h)
+    c0, c1 = max(cell[1] - r, 0), min(cell[1] + r + 1, w)
+    if r0 >= r1 or c0 >= c1:
+        return None
+    rows, cols = np.nonzero(mask[r0:r1, c0:c1])
+    if rows.size == 0:
+        return None
+    d2 = (rows + r0 - cell[0]) ** 2 + (cols + c0 - cell[1]) ** 2
+    k = int(np.argmin(d2))
+    if d2[k] > r * r:
+        return None
+    return int(rows[k] + r0), int(cols[k] + c0)
+
+
+# --------------------------------------------------------------------------- map processing
+
+
+def process_map(*, grid: np.ndarray, cell_size: float, agent_radius: float, close_px: int = 3,
+                overlay: np.ndarray | None = None) -> np.ndarray:
+    """ProcessMap of the paper: an occupancy grid -> boolean traversability (True = free).
+
+    UNKNOWN and FREE both count as free; OCCUPIED cells (plus ``overlay``, e.g. collision
+    marks) are morphologically closed with a ``close_px`` square kernel to fill small holes in
+    walls, then dilated by a disc of the agent's radius so the agent's *centre* may stand on
+    every remaining free cell.
+    """
+    obstacles = (grid == OCCUPIED).astype(np.uint8)
+    if overlay is not None:
+        obstacles |= overlay.astype(np.uint8)
+    if close_px > 1:
+        obstacles = cv2.morphologyEx(obstacles, cv2.MORPH_CLOSE, np.ones((close_px, close_px), np.uint8))
+    radius_cells = int(math.ceil(agent_radius / cell_size))
+    if radius_cells > 0:
+        obstacles = cv2.dilate(obstacles, disk_kernel(radius_cells))
+    return obstacles == 0
+
+
+# --------------------------------------------------------------------------- A*
+
+
+def astar(*, traversable: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
+          allow_diagonal: bool = True) -> np.ndarray | None:
+    """A shortest path (pyastar2d, unit cost per move) from ``start`` to ``goal`` cells.
+
+    Returns an (N, 2) int array of rows/cols including both ends, or None when the goal is
+    unreachable, either end is outside the grid, or the goal cell is not traversable. The start
+    cell's own traversability is ignored (A* pays for the cells it *enters*).
+    """
+    h, w = traversable.shape
+    for r, c in (start, goal):
+        if not (0 <= r < h and 0 <= c < w):
+            return None
+    if not traversable[goal]:
+        return None
+    weights = np.where(traversable, np.float32(1.0), np.float32(np.inf)).astype(np.float32)
+    weights[start] = 1.0  # pyastar2d requires min weight >= 1 only; keep the start enterable
+    path = pyastar2d.astar_path(weights, tuple(map(int, start)), tuple(map(int, goal)),
+                                allow_diagonal=allow_diagonal)
+    return None if path is None else np.asarray(path, dtype=np.int64)
+
+
+def path_cost(path: np.ndarray) -> float:
+    """Unit-cost length of a cell path: the number of moves (what :func:`astar` minimises)."""
+    return float(max(len(path) - 1, 0))
+
+
+# --------------------------------------------------------------------------- control
+
+
+def action_towards(*, pose: Pose, target: tuple[float, float], turn_rad: float) -> Action:
+    """get_action of the paper: forward when facing ``target`` within half a turn step, else turn."""
+    bearing = math.atan2(target[1] - pose.y, target[0] - pose.x)
+    error = wrap_angle(bearing - pose.heading)
+    # A small epsilon so an error of exactly half a step (e.g. after quantised turns) goes forward.
+    if abs(error) <= turn_rad / 2.0 + 1e-6:
+        return Action.MOVE_FORWARD
+    return Action.TURN_LEFT if error > 0 else Action.TURN_RIGHT
+
+
+def pick_waypoint(*, path_xy: np.ndarray, position: tuple[float, float], lookahead_m: float) -> tuple[float, float]:
+    """The first path point, after the one nearest the agent, at least ``lookahead_m`` away
+    (the last point if none is); ``path_xy`` is (N, 2) world coordinates."""
+    p = np.asarray(position, dtype=np.float64)
+    d = np.linalg.norm(path_xy - p, axis=1)
+    nearest = int(np.argmin(d))
+    ahead = np.nonzero(d[nearest:] >= lookahead_m)[0]
+    k = nearest + int(ahead[0]) if ahead.size else len(path_xy) - 1
+    return float(path_xy[k, 0]), float(path_xy[k, 1])
+
+
+def visible_from(*, free: np.ndarray, origin: tuple[int, int], cells: np.ndarray) -> np.ndarray:
+    """For each of ``cells`` (N, 2), whether the straight segment from ``origin`` stays on free cells.
+
+    Segments are sampled at half-cell spacing, all at once (no Python loop over cells).
+    """
+    cells = np.asarray(cells, dtype=np.float64).reshape(-1, 2)
+    if len(cells) == 0:
+        return np.zeros(0, bool)
+    o = np.asarray(origin, dtype=np.float64)
+    n_samples = int(np.ceil(np.abs(cells - o).max() * 2)) + 2
+    t = np.linspace(0.0, 1.0, n_samples)[None, :, None]
+    pts = np.rint(o + t * (cells[:, None, :] - o)).astype(np.int64)  # (N, S, 2)
+    h, w = free.shape
+    inside = (pts[..., 0] >= 0) & (pts[..., 0] < h) & (pts[..., 1] >= 0) & (pts[..., 1] < w)
+    ok = np.zeros(inside.shape, bool)
+    ok[inside] = free[pts[..., 0][inside], pts[..., 1][inside]]
+    ok[:, 0] = True  # the origin itself may be an (already cleared) obstacle
+    return ok.all(axis=1)
+
+
+def smooth_waypoint(*, free: np.ndarray, path: np.ndarray, start: tuple[int, int], min_cells: float,
+                    max_cells: float) -> tuple[int, int]:
+    """String-pulling: the farthest cell of ``path`` (within ``max_cells``) seen in a straight
+    line from ``start``, so the unit-cost A* zig-zags (many equal-cost 8-connected paths) do
+    not steer the agent; falls back to the first cell at least ``min_cells`` along the path."""
+    d = np.linalg.norm(path - np.asarray(start), axis=1)
+    # Only the prefix of the path inside the disc: a path may leave it and re-enter later.
+    beyond = np.nonzero(d > max_cells)[0]
+    prefix_end = int(beyond[0]) if beyond.size else len(path)
+    if prefix_end > 1:
+        seen = visible_from(free=free, origin=start, cells=path[1:prefix_end])
+        if seen.any():
+            k = 1 + int(np.nonzero(seen)[0][-1])
+            return int(path[k, 0]), int(path[k, 1])
+    ahead = np.nonzero(d >= min_cells)[0]
+    k = int(ahead[0]) if ahead.size else len(path) - 1
+    return int(path[k, 0]), int(path[k, 1])
+
+
+@dataclass(frozen=True)
+class NavStep:
+    """One navigation decision: the action (None when no path exists) and why."""
+
+    action: Action | None
+    status: str  # "ok", "no-path", "out-of-map"
+    path_xy: np.ndarray | None = None  # (N, 2) world waypoints of the plan
+    goal_cell: tuple[int, int] | None = None  # the goal actually planned to (after snapping)
+
+
+@dataclass
+class MapNavigator:
+    """A* navigation on an agent's occupancy map, replanning at every step (paper Algorithm 1).
+
+    Bad inputs are handled, never raised: the agent's own cell (and the inflation around it) is
+    cleared before planning, since closing/inflation can swallow the agent (the paper's main
+    cause of "no path"); a goal inside an obstacle is snapped to the nearest free cell within
+    ``goal_snap_m``; a goal or agent outside the map gives status "out-of-map"; an unreachable
+    goal gives status "no-path" (the caller then acts randomly, as in the paper).
+    Planning runs on the bounding box of the known cells plus ``window_margin_m`` (clipped to
+    the map, so a map smaller than the window is simply used whole).
+    """
+
+    motion: MotionSpec
+    close_px: int = 3
+    lookahead_m: float | None = None  # default: 2 forward steps
+    window_margin_m: float = 3.0
+    goal_snap_m: float | None = None  # default: agent radius + 2 forward steps
+    overlay: np.ndarray | None = field(default=None, repr=False)
+
+    def reset(self) -> None:
+        """Forget the collision overlay (call at every episode start)."""
+        self.overlay = None
+
+    def _overlay_for(self, shape: tuple[int, int]) -> np.ndarray:
+        if self.overlay is None or self.overlay.shape != tuple(shape):
+            self.overlay = np.zeros(shape, dtype=bool)
+        return self.overlay
+
+    def notify_collision(self, *, frame: GridFrame, pose: Pose) -> None:
+        """Mark the cell just ahead of the agent occupied (the forward motion was blocked)."""
+        ahead = self.motion.agent_radius + frame.cell_size
+        x = pose.x + ahead * math.cos(pose.heading)
+        y = pose.y + ahead * math.sin(pose.heading)
+        cell = frame.to_cell(x, y)
+        if frame.in_bounds(cell) and cell != frame.to_cell(pose.x, pose.y):
+            self._overlay_for(frame.shape)[cell] = True
+
+    def step(self, *, grid: np.ndarray, frame: GridFrame, pose: Pose,
+             goal: tuple[float, float]) -> NavStep:
+        """Plan from ``pose`` to world point ``goal`` on ``grid`` and pick the next action."""
+        start = frame.to_cell(pose.x, pose.y)
+        goal_cell = frame.to_cell(*goal)
+        if not (frame.in_bounds(start) and frame.in_bounds(goal_cell)):
+            return NavStep(action=None, status="out-of-map")
+        s = frame.cell_size
+        # Planning window: known cells' bounding box + margin, always holding start and goal.
+        known_rows = np.nonzero((grid != UNKNOWN).any(axis=1))[0]
+        known_cols = np.nonzero((grid != UNKNOWN).any(axis=0))[0]
+        margin = int(math.ceil(self.window_margin_m / s))
+        rows = [start[0], goal_cell[0]] + ([known_rows[0], known_rows[-1]] if known_rows.size else [])
+        cols = [start[1], goal_cell[1]] + ([known_cols[0], known_cols[-1]] if known_cols.size else [])
+        r0, r1 = max(min(rows) - margin, 0), min(max(rows) + margin + 1, grid.shape[0])
+        c0, c1 = max(min(cols) - margin, 0), min(max(cols) + margin + 1, grid.shape[1])
+        overlay = self.overlay[r0:r1, c0:c1] if self.overlay is not None else None
+        free = process_map(grid=grid[r0:r1, c0:c1], cell_size=s, agent_radius=self.motion.agent_radius,
+                           close_px=self.close_px, overlay=overlay)
+        local_start = (start[0] - r0, start[1] - c0)
+        local_goal = (goal_cell[0] - r0, goal_cell[1] - c0)
+        # Own cell: drop the inflation around the agent (keep raw obstacles) and free the cell.
+        radius_cells = int(math.ceil(self.motion.agent_radius / s))
+        raw_obstacle = grid[r0:r1, c0:c1] == OCCUPIED
+        if overlay is not None:
+            raw_obstacle = raw_obstacle | overlay
+        near = np.zeros_like(free)
+        clear_disk(near, cell=local_start, radius_cells=radius_cells, value=True)
+        free[near] = ~raw_obstacle[near]
+        free[local_start] = True
+        if not free[local_goal]:
+            snap_m = self.goal_snap_m if self.goal_snap_m is not None else (
+                self.motion.agent_radius + 2 * self.motion.forward_m)
+            snapped = nearest_true(free, cell=local_goal, max_radius_cells=int(math.ceil(snap_m / s)))
+            if snapped is None:
+                return NavStep(action=None, status="no-path")
+            local_goal = snapped
+        path = astar(traversable=free, start=local_start, goal=local_goal)
+        global_goal = (local_goal[0] + r0, local_goal[1] + c0)
+        if path is None:
+            return NavStep(action=None, status="no-path", goal_cell=global_goal)
+        path_xy = frame.to_world(path + np.array([r0, c0]))
+        lookahead = self.lookahead_m if self.lookahead_m is not None else 2 * self.motion.forward_m
+        wp = smooth_waypoint(free=free, path=path, start=local_start, min_cells=lookahead / s,
+                             max_cells=max(4 * lookahead, 1.0) / s)
+        waypoint = tuple(frame.to_world(np.array([[wp[0] + r0, wp[1] + c0]]))[0])
+        action = action_towards(pose=pose, target=waypoint, turn_rad=math.radians(self.motion.turn_deg))
+        return NavStep(action=action, status="ok", path_xy=path_xy, goal_cell=global_goal)
+
+
+@dataclass
+class PathFollower:
+    """Follows a fixed world path (e.g. a true shortest path of a NavGrid) with the controller.
+
+    ``action`` returns None once the agent strays more than ``max_deviation_m`` from the path,
+    so the owner can replan; it never plans itself.
+    """
+
+    path_xy: np.ndarray  # (N, 2) world waypoints
+    motion: MotionSpec
+    lookahead_m: float | None = None
+    max_deviation_m: float | None = None
+
+    def action(self, *, pose: Pose) -> Action | None:
+        if len(self.path_xy) == 0:
+            return None
+        deviation = float(np.min(np.linalg.norm(self.path_xy - np.array([pose.x, pose.y]), axis=1)))
+        limit = self.max_deviation_m if self.max_deviation_m is not None else 2 * self.motion.forward_m
+        if deviation > limit:
+            return None
+        lookahead = self.lookahead_m if self.lookahead_m is not None else 2 * self.motion.forward_m
+        waypoint = pick_waypoint(path_xy=self.path_xy, position=(pose.x, pose.y), lookahead_m=lookahead)
+        return action_towards(pose=pose, target=waypoint, turn_rad=math.radians(self.motion.turn_deg))
