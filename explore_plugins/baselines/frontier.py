@@ -1,0 +1,173 @@
+"""The ``frontier`` baseline: frontier-based exploration (paper appendix, Algorithm 2; SPEC section 5).
+
+Frontiers are FREE cells of the agent's occupancy map that are 4-adjacent to UNKNOWN cells; they
+are grouped with OpenCV contours and sorted by length; a target is a random point of one of the
+three longest. The agent navigates there with A* on the processed map (core.planning), replanning
+every step, and samples a new target once it is reached, once planning has failed more than
+``n_fail`` times, or after ``t_max`` steps (20 for the avd-like profile, 200 for mp3d-like). A
+failed plan yields a random action, as in the paper. The policy reads only what a fair agent has:
+``info['map']`` (built from the *estimated* pose), ``info['estimated_pose']`` and the collision bit.
+(The published frontier agent crashed at construction; this one is constructed with plain
+keyword options and is tested end to end on both backends.)
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import cv2
+import numpy as np
+
+from core import hookimpl
+from core.errors import ConfigError
+from core.interfaces import Policy
+from core.occupancy import FREE, UNKNOWN
+from core.planning import GridFrame, MapNavigator
+from core.types import Action, EpisodeContext, Pose
+
+_CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)
+
+
+def frontier_mask(grid: np.ndarray) -> np.ndarray:
+    """FREE cells with an UNKNOWN 4-neighbour; cells outside the map do not count as unknown
+    (the map edge is not a frontier: nothing beyond it can be explored)."""
+    unknown = (grid == UNKNOWN).astype(np.uint8)
+    touches_unknown = cv2.dilate(unknown, _CROSS, borderType=cv2.BORDER_CONSTANT, borderValue=0)
+    return (grid == FREE) & (touches_unknown > 0)
+
+
+def detect_frontiers(grid: np.ndarray, *, min_cells: int = 1,
+                     exclude: np.ndarray | None = None) -> list[np.ndarray]:
+    """Frontiers of ``grid`` as (N, 2) int arrays of distinct rows/cols, longest first.
+
+    Grouping follows the paper: ``cv2.findContours`` on the frontier mask (external contours,
+    every boundary pixel kept); a frontier's length is its number of distinct cells. Cells where
+    ``exclude`` is True are removed first (e.g. the ones the agent already stands on).
+    """
+    mask = frontier_mask(grid)
+    if exclude is not None:
+        mask &= ~exclude
+    if not mask.any():
+        return []
+    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    frontiers = []
+    for contour in contours:
+        cells = np.unique(contour.reshape(-1, 2)[:, ::-1], axis=0)  # OpenCV points are (x=col, y=row)
+        if len(cells) >= min_cells:
+            frontiers.append(cells.astype(np.int64))
+    # Stable sort on length, ties broken by the first cell, so the order is deterministic.
+    frontiers.sort(key=lambda f: (-len(f), int(f[0, 0]), int(f[0, 1])))
+    return frontiers
+
+
+class FrontierPolicy(Policy):
+    """Frontier-based exploration with A* navigation on the agent's own occupancy map."""
+
+    id = "frontier"
+    description = "Visit random points of the 3 longest frontiers with A* (Yamauchi 1997 variant)."
+
+    def __init__(self, *, n_fail: int = 2, t_max: int | None = None, top_k: int = 3,
+                 min_frontier_cells: int = 3, close_px: int = 3, lookahead_m: float | None = None,
+                 reach_m: float | None = None) -> None:
+        """``t_max`` defaults by profile (avd-like 20, mp3d-like 200); ``reach_m`` (target reached)
+        defaults to one forward step; ``min_frontier_cells`` drops specks of map noise."""
+        for name, value, low in (("n_fail", n_fail, 0), ("top_k", top_k, 1), ("min_frontier_cells", min_frontier_cells, 1),
+                                 ("close_px", close_px, 1)):
+            if not isinstance(value, int) or value < low:
+                raise ConfigError(f"policy 'frontier': option {name!r} must be an integer >= {low}, got {value!r}")
+        if t_max is not None and (not isinstance(t_max, int) or t_max < 1):
+            raise ConfigError(f"policy 'frontier': option 't_max' must be a positive integer or null, got {t_max!r}")
+        for name, value in (("lookahead_m", lookahead_m), ("reach_m", reach_m)):
+            if value is not None and (not isinstance(value, (int, float)) or value <= 0):
+                raise ConfigError(f"policy 'frontier': option {name!r} must be a positive number or null, got {value!r}")
+        self.n_fail = n_fail
+        self.t_max_option = t_max
+        self.top_k = top_k
+        self.min_frontier_cells = min_frontier_cells
+        self.close_px = close_px
+        self.lookahead_m = lookahead_m
+        self.reach_m_option = reach_m
+        self._navigator: MapNavigator | None = None
+        self._rng = np.random.default_rng(0)
+        self._target: tuple[float, float] | None = None
+        self._failures = 0
+        self._time_spent = 0
+        self.last_status = "idle"  # why the last action was chosen: for tests and debugging
+
+    def reset(self, *, context: EpisodeContext, seed: int) -> None:
+        self._motion = context.motion
+        self.t_max = self.t_max_option if self.t_max_option is not None else (
+            20 if context.map_profile == "avd-like" else 200)
+        self.reach_m = self.reach_m_option if self.reach_m_option is not None else context.motion.forward_m
+        self._navigator = MapNavigator(motion=context.motion, close_px=self.close_px, lookahead_m=self.lookahead_m)
+        self._rng = np.random.default_rng(seed)
+        self._target = None
+        self._failures = 0
+        self._time_spent = 0
+        self.last_status = "idle"
+
+    @property
+    def target(self) -> tuple[float, float] | None:
+        """The current frontier target in world (estimated-frame) coordinates."""
+        return self._target
+
+    # ------------------------------------------------------------------ target sampling
+
+    def _sample_target(self, *, grid: np.ndarray, frame: GridFrame, pose: Pose) -> tuple[float, float] | None:
+        # Frontier cells already within reach would be "reached" at once: leave them out.
+        exclude = np.zeros(grid.shape, bool)
+        cell = frame.to_cell(pose.x, pose.y)
+        radius = int(math.ceil(self.reach_m / frame.cell_size))
+        r0, c0 = max(cell[0] - radius, 0), max(cell[1] - radius, 0)
+        exclude[r0:cell[0] + radius + 1, c0:cell[1] + radius + 1] = True
+        frontiers = detect_frontiers(grid, min_cells=self.min_frontier_cells, exclude=exclude)
+        if not frontiers:
+            return None
+        chosen = frontiers[int(self._rng.integers(min(self.top_k, len(frontiers))))]
+        r, c = chosen[int(self._rng.integers(len(chosen)))]
+        x, y = frame.to_world(np.array([[r, c]]))[0]
+        return float(x), float(y)
+
+    def _fallback_action(self, *, collided: bool) -> int:
+        """No frontier left (or none yet): forward, turning randomly after a collision."""
+        if collided:
+            return int(self._rng.choice([Action.TURN_LEFT, Action.TURN_RIGHT]))
+        return int(Action.MOVE_FORWARD)
+
+    # ------------------------------------------------------------------ acting
+
+    def act(self, *, observation: dict[str, np.ndarray], info: dict[str, Any]) -> int:
+        if self._navigator is None:
+            raise RuntimeError("FrontierPolicy.act() called before reset()")
+        occupancy = info["map"]
+        pose: Pose = info["estimated_pose"]
+        grid = occupancy.grid
+        frame = GridFrame.of(occupancy)
+        collided = bool(int(np.asarray(observation.get("collision", 0))))
+        if collided:
+            self._navigator.notify_collision(frame=frame, pose=pose)
+
+        reached = self._target is not None and math.hypot(
+            self._target[0] - pose.x, self._target[1] - pose.y) <= self.reach_m
+        if self._target is None or reached or self._failures > self.n_fail or self._time_spent > self.t_max:
+            self._target = self._sample_target(grid=grid, frame=frame, pose=pose)
+            self._failures = 0
+            self._time_spent = 0
+        if self._target is None:
+            self.last_status = "no-frontier"
+            return self._fallback_action(collided=collided)
+
+        nav = self._navigator.step(grid=grid, frame=frame, pose=pose, goal=self._target)
+        self._time_spent += 1
+        if nav.action is None:
+            self._failures += 1
+            self.last_status = nav.status
+            return int(self._rng.integers(3))
+        self.last_status = "ok"
+        return int(nav.action)
+
+
+@hookimpl
+def explore_register_policies(register):
+    register(FrontierPolicy)

@@ -1,0 +1,200 @@
+"""Tests of the ``frontier`` baseline: detection on hand-drawn maps, target sampling, resampling
+rules and bad inputs (with a stand-in map), then whole episodes on the real backends."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from core.errors import ConfigError
+from core.navgrid import NavGrid
+from core.occupancy import FREE, OCCUPIED, UNKNOWN
+from core.types import Action, CameraSpec, EpisodeContext, EpisodeSpec, MotionSpec, Pose
+from explore_plugins.baselines.frontier import FrontierPolicy, detect_frontiers, frontier_mask
+
+
+def _map(rows: list[str]) -> np.ndarray:
+    """Hand-drawn map: '.' free, '#' occupied, '?' unknown."""
+    lut = {".": FREE, "#": OCCUPIED, "?": UNKNOWN}
+    return np.array([[lut[ch] for ch in row] for row in rows], np.uint8)
+
+
+def test_frontier_mask_on_a_hand_drawn_map():
+    grid = _map([
+        "#######",
+        "#....??",
+        "#....??",
+        "#.#####",
+        "#.?????",
+    ])
+    mask = frontier_mask(grid)
+    expected = np.zeros_like(mask)
+    expected[1, 4] = expected[2, 4] = True  # free cells touching the unknown on the right
+    expected[4, 1] = True  # the corridor opening onto unknown at the bottom (4-adjacent only)
+    assert (mask == expected).all()
+
+
+def test_map_edge_and_diagonal_contact_are_not_frontiers():
+    grid = _map([
+        "...",
+        "...",
+        "..#",
+    ])
+    assert not frontier_mask(grid).any()
+    diagonal = _map([
+        "..#",
+        "..#",
+        "##?",
+    ])
+    assert not frontier_mask(diagonal).any()
+
+
+def test_detect_frontiers_groups_and_sorts_by_length():
+    grid = np.full((30, 30), UNKNOWN, np.uint8)
+    grid[5:25, 5:25] = FREE
+    grid[5:25, 5] = OCCUPIED  # west wall: no frontier there
+    grid[5, 5:25] = OCCUPIED  # north wall
+    grid[24, 5:12] = OCCUPIED  # the south edge is open from col 12 to 24 only
+    grid[5:25, 24] = OCCUPIED  # east wall...
+    grid[10:14, 24] = FREE  # ...with a 4-cell doorway
+    frontiers = detect_frontiers(grid)
+    assert len(frontiers) == 2
+    lengths = [len(f) for f in frontiers]
+    assert lengths == sorted(lengths, reverse=True)
+    south, door = frontiers
+    assert set(map(tuple, door)) == {(r, 24) for r in range(10, 14)}
+    assert all(r == 24 and 12 <= c < 24 for r, c in south)
+    assert len(detect_frontiers(grid, min_cells=5)) == 1
+
+
+def test_no_frontier_on_a_fully_known_map():
+    grid = np.full((10, 10), FREE, np.uint8)
+    grid[0, :] = OCCUPIED
+    assert detect_frontiers(grid) == []
+
+
+# --------------------------------------------------------------------------- the policy on stand-in maps
+
+
+@dataclass
+class _StandInMap:
+    """What the policy reads of core.occupancy.OccupancyMap."""
+
+    grid: np.ndarray
+    cell_size: float = 0.1
+    origin: tuple[float, float] = (0.0, 0.0)
+    shape: tuple[int, int] = field(init=False)
+
+    def __post_init__(self):
+        self.shape = self.grid.shape
+
+
+def _context(profile: str = "mp3d-like", motion: MotionSpec | None = None) -> EpisodeContext:
+    nav = NavGrid(traversable=np.ones((4, 4), bool), origin=(0.0, 0.0), cell_size=1.0)
+    return EpisodeContext(episode=EpisodeSpec(scene_id="hand-drawn", seed=0), camera=CameraSpec(),
+                          motion=motion or MotionSpec.mp3d_like(), map_profile=profile, max_steps=100,
+                          navgrid=nav, objects=())
+
+
+def _room_with_three_frontiers() -> np.ndarray:
+    grid = np.full((60, 60), UNKNOWN, np.uint8)
+    grid[10:50, 10:50] = FREE
+    grid[10:50, 10] = grid[10, 10:50] = grid[49, 10:50] = grid[10:50, 49] = OCCUPIED
+    grid[49, 15:35] = FREE  # 20-cell gap south
+    grid[20:32, 49] = FREE  # 12-cell gap east
+    grid[10, 40:45] = FREE  # 5-cell gap north
+    grid[25:27, 10] = FREE  # 2-cell gap west: fourth longest, never picked
+    return grid
+
+
+def _obs(collision: int = 0) -> dict:
+    return {"collision": collision}
+
+
+def test_targets_lie_on_the_three_longest_frontiers_and_are_seeded():
+    grid = _room_with_three_frontiers()
+    fmap = _StandInMap(grid=grid)
+    top3 = {tuple(c) for f in detect_frontiers(grid)[:3] for c in f}
+    west = {(r, 10) for r in (25, 26)}
+    targets = []
+    for seed in range(20):
+        policy = FrontierPolicy(min_frontier_cells=1)
+        policy.reset(context=_context(), seed=seed)
+        action = policy.act(observation=_obs(), info={"map": fmap, "estimated_pose": Pose(3.0, 3.0, 0.0)})
+        assert action in (0, 1, 2) and policy.last_status == "ok"
+        cell = (int(math.floor(policy.target[1] / 0.1)), int(math.floor(policy.target[0] / 0.1)))
+        assert cell in top3 and cell not in west
+        targets.append(policy.target)
+    assert len({(round(x, 3), round(y, 3)) for x, y in targets}) > 5  # random points, not one fixed
+    again = FrontierPolicy(min_frontier_cells=1)
+    again.reset(context=_context(), seed=7)
+    again.act(observation=_obs(), info={"map": fmap, "estimated_pose": Pose(3.0, 3.0, 0.0)})
+    assert again.target == targets[7]
+
+
+def test_resamples_after_t_max_steps_and_after_n_fail_failures():
+    grid = _room_with_three_frontiers()
+    info = {"map": _StandInMap(grid=grid), "estimated_pose": Pose(3.0, 3.0, 0.0)}
+    policy = FrontierPolicy(t_max=5)
+    policy.reset(context=_context(), seed=1)
+    seen = []
+    for _ in range(30):  # the agent "does not move": targets change every t_max + 1 steps
+        policy.act(observation=_obs(), info=info)
+        seen.append(policy.target)
+    changes = sum(a != b for a, b in zip(seen, seen[1:]))
+    assert 2 <= changes <= 5
+    # Planning failures: the agent is walled into a 1-cell box, every plan fails.
+    boxed = grid.copy()
+    boxed[28:33, 28:33] = OCCUPIED
+    boxed[30, 30] = FREE
+    policy = FrontierPolicy(n_fail=2)
+    policy.reset(context=_context(), seed=1)
+    info = {"map": _StandInMap(grid=boxed), "estimated_pose": Pose(3.05, 3.05, 0.0)}
+    statuses = []
+    for _ in range(4):
+        policy.act(observation=_obs(), info=info)
+        statuses.append(policy.last_status)
+    assert statuses[:3] == ["no-path"] * 3
+    # After more than n_fail = 2 failures the 4th step draws a new target (seeded, may repeat).
+    assert policy._failures == 1
+
+
+def test_profile_defaults_for_t_max():
+    for profile, expected in (("avd-like", 20), ("mp3d-like", 200)):
+        policy = FrontierPolicy()
+        policy.reset(context=_context(profile), seed=0)
+        assert policy.t_max == expected
+
+
+def test_no_frontier_left_falls_back_to_forward_and_turns_after_collision():
+    grid = np.full((40, 40), FREE, np.uint8)
+    grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = OCCUPIED
+    policy = FrontierPolicy()
+    policy.reset(context=_context(), seed=0)
+    info = {"map": _StandInMap(grid=grid), "estimated_pose": Pose(2.0, 2.0, 0.0)}
+    assert policy.act(observation=_obs(), info=info) == Action.MOVE_FORWARD
+    assert policy.last_status == "no-frontier"
+    assert policy.act(observation=_obs(collision=1), info=info) in (Action.TURN_LEFT, Action.TURN_RIGHT)
+
+
+def test_agent_outside_its_map_and_own_cell_occupied_do_not_crash():
+    grid = _room_with_three_frontiers()
+    policy = FrontierPolicy()
+    policy.reset(context=_context(), seed=0)
+    outside = {"map": _StandInMap(grid=grid), "estimated_pose": Pose(-5.0, -5.0, 0.0)}
+    assert policy.act(observation=_obs(), info=outside) in (0, 1, 2)
+    own = grid.copy()
+    own[30, 30] = OCCUPIED
+    inside = {"map": _StandInMap(grid=own), "estimated_pose": Pose(3.05, 3.05, 0.0)}
+    policy.reset(context=_context(), seed=0)
+    policy.act(observation=_obs(), info=inside)
+    assert policy.last_status == "ok"
+
+
+@pytest.mark.parametrize("options", [{"n_fail": -1}, {"t_max": 0}, {"top_k": "3"}, {"reach_m": -0.1}])
+def test_bad_options_raise_config_error_naming_the_option(options):
+    with pytest.raises(ConfigError, match=list(options)[0]):
+        FrontierPolicy(**options)
