@@ -1,0 +1,250 @@
+"""The ``explore`` command line: list and check plugins, validate, run, train and report.
+
+Commands that need other parts of the system (``run``, ``train``, ``report``, ``scenes build``)
+import them lazily, so a checkout missing one part still lists plugins and validates files.
+Exit codes: 0 success, 1 failure (a failed check, a broken plugin in use, a run error), 2 usage
+or configuration error. Errors are printed to stderr as one message without a traceback unless
+``--debug`` is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import inspect
+import json
+import sys
+import traceback
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from core import __version__
+from core.errors import ConfigError, ExploreError, UnknownComponent
+
+EXIT_OK, EXIT_FAILURE, EXIT_USAGE = 0, 1, 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="explore", description="ExploreBench: embodied visual exploration.")
+    parser.add_argument("--version", action="version", version=f"explore {__version__} (explore-bench)")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    p = sub.add_parser("plugins", help="list installed plugins, their distributions and status")
+    p.add_argument("--format", choices=("table", "json"), default="table")
+
+    p = sub.add_parser("check", help="run the conformance checks on one plugin")
+    p.add_argument("plugin_id", metavar="PLUGIN_ID")
+    p.add_argument("--kind", default=None, help="plugin kind, when the id is used by several kinds")
+
+    p = sub.add_parser("validate", help="check an experiment file and every plugin it names")
+    p.add_argument("file", metavar="FILE", type=Path)
+
+    for name, text in (("run", "evaluate the methods of an experiment file"),
+                       ("train", "train the methods of an experiment file that name a trainer")):  # fmt: skip
+        p = sub.add_parser(name, help=text)
+        p.add_argument("file", metavar="FILE", type=Path)
+        p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("report", help="render tables and figures of a run folder")
+    p.add_argument("run_dir", metavar="RUN_DIR", type=Path)
+
+    p = sub.add_parser("scenes", help="scene utilities")
+    scenes = p.add_subparsers(dest="scenes_command", metavar="SUBCOMMAND")
+    scenes.required = True
+    # Its arguments belong to the graph backend (backends.graph.cache.add_build_arguments);
+    # they are parsed at dispatch time so that listing plugins never imports the backend.
+    scenes.add_parser("build", help="build graph-backend caches (see `explore scenes build --help`)", add_help=False)
+    return parser
+
+
+# --------------------------------------------------------------------------- commands
+
+
+def _cmd_plugins(args: argparse.Namespace) -> int:
+    from core.plugins import get_registry
+
+    entries = get_registry().entries()
+    if args.format == "json":
+        rows = [{"id": e.id, "kind": e.kind, "distribution": e.distribution, "version": e.version,
+                 "plugin": e.plugin, "status": e.status, "error": e.error} for e in entries]  # fmt: skip
+        print(json.dumps(rows, indent=2))
+        return EXIT_OK
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="ExploreBench plugins")
+    for column in ("id", "kind", "distribution", "version", "status"):
+        table.add_column(column, no_wrap=column != "status")
+    for e in entries:
+        status = "ok" if e.status == "ok" else f"[red]broken[/red]: {_first_line(e.error, args.debug)}"
+        table.add_row(e.id or f"({e.plugin})", e.kind or "-", e.distribution, e.version, status)
+    Console(width=200 if not sys.stdout.isatty() else None).print(table)
+    if any(e.status != "ok" for e in entries) and not args.debug:
+        print("Broken plugins are listed with the first line of their error; `explore --debug plugins` "
+              "shows tracebacks.")  # fmt: skip
+    return EXIT_OK
+
+
+def _first_line(text: str | None, full: bool) -> str:
+    from rich.markup import escape
+
+    text = text or ""
+    return escape(text if full else text.splitlines()[0] if text else "")
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from core.plugins import get_registry
+    from core.testing import run_checks
+
+    registry = get_registry()
+    if args.kind:
+        classes = [(args.kind, registry.get(args.kind, args.plugin_id))]
+    else:
+        classes = [(e.kind, e.cls) for e in registry.find(args.plugin_id)]
+    if not classes:
+        _raise_unknown_any_kind(registry, args.plugin_id)
+    failed = 0
+    for kind, cls in classes:
+        print(f"{kind} '{args.plugin_id}' ({cls.__module__}.{cls.__qualname__}):")
+        for result in run_checks(cls):
+            mark = "PASS" if result.passed else "FAIL"
+            failed += not result.passed
+            detail = "" if result.passed else f": {result.message}"
+            print(f"  {mark} {result.name}{detail}")
+    print(f"{'all checks passed' if not failed else f'{failed} check(s) failed'}")
+    return EXIT_OK if not failed else EXIT_FAILURE
+
+
+def _raise_unknown_any_kind(registry: Any, plugin_id: str) -> None:
+    from core.interfaces import PLUGIN_KINDS
+
+    for kind in PLUGIN_KINDS:  # a broken plugin's id raises its recorded error here
+        try:
+            registry.get(kind, plugin_id)
+        except UnknownComponent:
+            continue
+    ids = sorted({e.id for e in registry.entries() if e.id and e.status == "ok"})
+    from core.config import did_you_mean
+
+    raise UnknownComponent(
+        f"unknown plugin id '{plugin_id}'{did_you_mean(plugin_id, ids) or '.'} "
+        f"Installed: {', '.join(ids) if ids else 'none'}."
+    )
+
+
+def _load(file: Path) -> tuple[Any, Any]:
+    from core.config import load_experiment, resolve
+    from core.plugins import get_registry
+
+    registry = get_registry()
+    experiment = resolve(load_experiment(file), registry)
+    return experiment, registry
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    experiment, _ = _load(args.file)
+    print(
+        f"{args.file}: OK — experiment '{experiment.name}': {len(experiment.methods)} method(s), "
+        f"{len(experiment.metrics)} metric(s), {len(experiment.seeds)} seed(s), output {experiment.output}"
+    )
+    return EXIT_OK
+
+
+def _optional(module: str, attribute: str, purpose: str) -> Callable[..., Any]:
+    """Import ``module.attribute``; a missing part of the system is a clear error, while a part
+    that exists but fails to import shows its real ImportError."""
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name and module.startswith(exc.name):
+            raise ExploreError(f"{purpose} needs {module}, which is not part of this installation") from exc
+        raise
+    if not hasattr(mod, attribute):
+        raise ExploreError(f"{purpose} needs {module}.{attribute}, which {module} does not define")
+    return getattr(mod, attribute)
+
+
+def _call(func: Callable[..., Any], *positional: Any, **keywords: Any) -> Any:
+    """Pass only the keywords ``func`` accepts, so the CLI works as the runner's API grows."""
+    params = inspect.signature(func).parameters
+    if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        keywords = {k: v for k, v in keywords.items() if k in params}
+    return func(*positional, **keywords)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    run_experiment = _optional("core.runner", "run_experiment", "explore run")
+    experiment, registry = _load(args.file)
+    run_dir = _call(run_experiment, experiment, registry=registry, progress=not args.no_progress)
+    print(f"results: {run_dir}")
+    return EXIT_OK
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    train_experiment = _optional("core.runner", "train_experiment", "explore train")
+    experiment, registry = _load(args.file)
+    result = _call(train_experiment, experiment, registry=registry, progress=not args.no_progress)
+    if result is not None:
+        print(f"trained: {result}")
+    return EXIT_OK
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    render_report = _optional("core.report", "render_report", "explore report")
+    if not args.run_dir.is_dir():
+        raise ConfigError(f"{args.run_dir}: expected a run folder (written by `explore run`), it does not exist")
+    render_report(args.run_dir)
+    summary = args.run_dir / "summary.md"
+    if summary.is_file():
+        print(summary.read_text(encoding="utf-8"))
+    return EXIT_OK
+
+
+def _cmd_scenes(args: argparse.Namespace, rest: list[str]) -> int:
+    add_arguments = _optional("backends.graph.cache", "add_build_arguments", "explore scenes build")
+    cli_build = _optional("backends.graph.cache", "cli_build", "explore scenes build")
+    parser = argparse.ArgumentParser(prog="explore scenes build", description="Build graph-backend caches.")
+    add_arguments(parser)
+    code = cli_build(parser.parse_args(rest))
+    return EXIT_OK if code is None else int(code)
+
+
+COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "plugins": _cmd_plugins,
+    "check": _cmd_check,
+    "validate": _cmd_validate,
+    "run": _cmd_run,
+    "train": _cmd_train,
+    "report": _cmd_report,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args, rest = parser.parse_known_args(argv)
+    if rest and args.command != "scenes":
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    try:
+        if args.command == "scenes":
+            return _cmd_scenes(args, rest)
+        return COMMANDS[args.command](args)
+    except ExploreError as exc:
+        if args.debug:
+            traceback.print_exc()
+        print(f"explore {args.command}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("explore: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug, not a user error: say so, traceback only on request
+        if args.debug:
+            traceback.print_exc()
+        print(f"explore {args.command}: internal error: {type(exc).__name__}: {exc} "
+              "(run `explore --debug ...` for the traceback)", file=sys.stderr)  # fmt: skip
+        return EXIT_FAILURE
+
+
+if __name__ == "__main__":
+    sys.exit(main())
