@@ -99,6 +99,16 @@ class OccupancyMap:
         self.counts = np.zeros(self.shape, np.int32)
         self._known_cells = 0
 
+    def __eq__(self, other: object) -> bool:
+        # By content, so two maps built from the same frames compare equal (gymnasium's env
+        # checker compares info dicts of identically seeded runs).
+        if not isinstance(other, OccupancyMap):
+            return NotImplemented
+        return (self.profile == other.profile and self.origin == other.origin
+                and np.array_equal(self.grid, other.grid) and np.array_equal(self.counts, other.counts))
+
+    __hash__ = None  # mutable
+
     # ------------------------------------------------------------------ coordinates
 
     def world_to_cell(self, x: float, y: float) -> tuple[int, int]:

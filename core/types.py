@@ -168,7 +168,18 @@ class EpisodeContext:
     extras: dict[str, Any] = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
+def _values_equal(a: Any, b: Any) -> bool:
+    """Equality that treats numpy arrays (also inside dicts/tuples) by value, for dataclass __eq__."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and np.array_equal(a, b)
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_values_equal(a[k], b[k]) for k in a)
+    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
+        return type(a) is type(b) and len(a) == len(b) and all(_values_equal(x, y) for x, y in zip(a, b))
+    return bool(a == b)
+
+
+@dataclass(frozen=True, eq=False)
 class Transition:
     """One step as a reward sees it. Plain arrays so a transition can be built by hand in tests.
 
@@ -192,6 +203,12 @@ class Transition:
     features: np.ndarray | None = None
     next_features: np.ndarray | None = None
     extras: dict[str, Any] = field(default_factory=dict)
+
+    def __eq__(self, other: object) -> bool:
+        # Field-wise, arrays by value (the generated __eq__ would raise on multi-element arrays).
+        if type(other) is not type(self):
+            return NotImplemented
+        return all(_values_equal(getattr(self, f), getattr(other, f)) for f in self.__dataclass_fields__)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,297 @@
+"""The exploration environment: a gymnasium.Env composing a scene backend, noise models, the
+agent's occupancy map and a paradigm reward (docs/contracts.md, "The environment").
+
+Each step: the backend executes the action; noise models perturb depth and odometry; the pose
+estimate is the start pose composed with the noisy odometry; the agent's OccupancyMap fuses the
+noisy depth at the estimated pose and yields egocentric fine/coarse crops; a separate
+ground-truth tracker (true pose, clean depth) gives ``gt_seen_area``; objects and landmark views
+visited are tracked from the true pose and clean depth; a core.types.Transition goes to the
+reward. The observation holds only what a fair agent may see; ground truth lives in ``info``.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import math
+from typing import Any, Sequence
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from core.errors import ConfigError, InvalidAction
+from core.interfaces import NoiseModel, Reward, SceneBackend
+from core.landmarks import LandmarkView, mine_landmarks
+from core.occupancy import MapProfile, OccupancyMap
+from core.types import (
+    NUM_ACTIONS,
+    CameraSpec,
+    EpisodeContext,
+    EpisodeSpec,
+    MotionSpec,
+    Observation,
+    Pose,
+    Transition,
+)
+from core.visitation import landmarks_in_view, objects_in_view
+
+NOVELTY_CELL_M = {"avd-like": 0.3, "mp3d-like": 0.5}
+
+
+def resolve_backend(*, backend: str | SceneBackend, options: dict | None, camera: CameraSpec,
+                    motion: MotionSpec) -> SceneBackend:
+    """An instance as is; a registry id through the plugin registry (camera/motion injected)."""
+    if isinstance(backend, SceneBackend):
+        return backend
+    if not isinstance(backend, str):
+        raise ConfigError(f"ExplorationEnv backend: expected a backend id or a SceneBackend, got {type(backend).__name__}")
+    from core.plugins import get_registry
+
+    return get_registry().instantiate("backend", backend, options or {}, where=f"backend '{backend}' options",
+                                      injected={"camera": camera, "motion": motion})  # type: ignore[return-value]
+
+
+def _expand_scenes(backend: SceneBackend, scenes: Sequence[str] | None) -> list[str]:
+    """Scene ids; entries with glob characters (``procedural-small/train-*``) match the backend's lists."""
+    if scenes is None:
+        return list(backend.scenes(split="train"))
+    out: list[str] = []
+    for s in scenes:
+        if any(ch in s for ch in "*?["):
+            known = [x for split in ("train", "val", "test") for x in backend.scenes(split=split)]
+            hits = [x for x in known if fnmatch.fnmatchcase(x, s)]
+            if not hits:
+                raise ConfigError(f"ExplorationEnv scenes: pattern {s!r} matches no scene of backend "
+                                  f"'{getattr(backend, 'id', type(backend).__name__)}'")
+            out.extend(hits)
+        else:
+            out.append(s)
+    if not out:
+        raise ConfigError("ExplorationEnv scenes: the scene list is empty")
+    return out
+
+
+def _as_action(action: Any) -> int:
+    """The action as an int in [0, 3); InvalidAction with what arrived otherwise."""
+    value = action
+    if isinstance(action, np.ndarray):
+        if action.size != 1:
+            raise InvalidAction(f"step() expects one action in Discrete({NUM_ACTIONS}), got an array of shape {action.shape}")
+        value = action.reshape(-1)[0]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, (float, np.floating)) and math.isnan(float(value)):
+            raise InvalidAction(f"step() got NaN as the action; expected an int in 0..{NUM_ACTIONS - 1} "
+                                "(0 move-forward, 1 turn-left, 2 turn-right)")
+        raise InvalidAction(f"step() expects an int action in 0..{NUM_ACTIONS - 1} (0 move-forward, 1 turn-left, "
+                            f"2 turn-right), got {value!r} of type {type(value).__name__}")
+    if not 0 <= int(value) < NUM_ACTIONS:
+        raise InvalidAction(f"step() action {int(value)} is outside Discrete({NUM_ACTIONS}): expected 0 move-forward, "
+                            "1 turn-left or 2 turn-right")
+    return int(value)
+
+
+class ExplorationEnv(gymnasium.Env):
+    """Embodied visual exploration with an occupancy-map memory; see the module docstring."""
+
+    metadata = {"render_modes": ["rgb_array"]}
+
+    def __init__(self, *, backend: str | SceneBackend, backend_options: dict | None = None,
+                 scenes: list[str] | None = None, profile: str = "mp3d-like", max_steps: int = 500,
+                 camera: CameraSpec = CameraSpec(), motion: MotionSpec | None = None,
+                 noise: Sequence[NoiseModel] = (), reward: Reward | None = None,
+                 collision_penalty: float = 1e-6, map_px: int = 84, landmarks: bool = False,
+                 object_depth_reference: str = "centre", render_mode: str | None = None) -> None:
+        self.map_profile = MapProfile.named(profile)
+        if not isinstance(max_steps, int) or max_steps < 1:
+            raise ConfigError(f"ExplorationEnv max_steps: expected a positive int, got {max_steps!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ConfigError(f"ExplorationEnv render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        for model in noise:
+            if not isinstance(model, NoiseModel):
+                raise ConfigError(f"ExplorationEnv noise: expected NoiseModel instances, got {type(model).__name__}")
+        self.profile = profile
+        self.camera = camera
+        self.motion = motion or (MotionSpec.avd_like() if profile == "avd-like" else MotionSpec.mp3d_like())
+        self.backend = resolve_backend(backend=backend, options=backend_options, camera=camera, motion=self.motion)
+        self.scenes = _expand_scenes(self.backend, scenes)
+        self.max_steps = max_steps
+        self.noise = tuple(noise)
+        self.reward_fn = reward
+        self.collision_penalty = float(collision_penalty)
+        self.map_px = int(map_px)
+        self.render_mode = render_mode
+        self.object_depth_reference = object_depth_reference
+        self.use_landmarks = bool(landmarks or getattr(reward, "needs_landmarks", False))
+        h, w = camera.height, camera.width
+        self.action_space = spaces.Discrete(NUM_ACTIONS)
+        self.observation_space = spaces.Dict({
+            "rgb": spaces.Box(0, 255, (h, w, 3), np.uint8),
+            "depth": spaces.Box(0.0, camera.max_depth, (h, w, 1), np.float32),
+            "fine_map": spaces.Box(0, 255, (self.map_px, self.map_px, 2), np.uint8),
+            "coarse_map": spaces.Box(0, 255, (self.map_px, self.map_px, 2), np.uint8),
+            # One step moves well under 10 m / 10 rad even with noise; finite bounds for checkers.
+            "delta": spaces.Box(-10.0, 10.0, (3,), np.float32),
+            "collision": spaces.Discrete(2),
+        })
+        self._loaded_scene: str | None = None
+        self._scene_cache: dict[str, tuple] = {}
+        self._episode_index = -1
+        self.context: EpisodeContext | None = None
+        self._needs_reset = True
+
+    # ------------------------------------------------------------------ episode set-up
+
+    def _load(self, scene_id: str):
+        if scene_id != self._loaded_scene:
+            self.backend.load(scene_id=scene_id)
+            self._loaded_scene = scene_id
+        if scene_id not in self._scene_cache:
+            navgrid = self.backend.navigability()
+            objects = tuple(self.backend.objects())
+            self._scene_cache[scene_id] = (navgrid, objects)
+        return self._scene_cache[scene_id]
+
+    def _check_start(self, pose: Any, scene_id: str, navgrid) -> Pose:
+        if isinstance(pose, (tuple, list, np.ndarray)) and len(pose) == 3:
+            pose = Pose(float(pose[0]), float(pose[1]), float(pose[2]))
+        if not isinstance(pose, Pose):
+            raise ConfigError(f"reset options['start_pose']: expected a core.types.Pose or (x, y, heading), got {pose!r}")
+        if not navgrid.is_traversable(pose.x, pose.y):
+            r, c = navgrid.world_to_cell(pose.x, pose.y)
+            where = "outside the scene's grid" if not navgrid.in_bounds(r, c) else "not navigable (inside a wall or obstacle)"
+            raise ConfigError(f"reset options['start_pose']: ({pose.x:.2f}, {pose.y:.2f}) in scene {scene_id!r} is "
+                              f"{where}: grid cell ({r}, {c}); pick a pose where "
+                              "backend.navigability().is_traversable(x, y) is True, or omit start_pose for a random one")
+        return pose
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - {"scene_id", "start_pose"}
+        if unknown:
+            raise ConfigError(f"reset options: unknown keys {sorted(unknown)}; expected 'scene_id' and/or 'start_pose'")
+        episode_seed = int(self.np_random.integers(2**31 - 1))
+        scene_id = options.get("scene_id") or self.scenes[int(self.np_random.integers(len(self.scenes)))]
+        navgrid, objects = self._load(scene_id)
+        start = options.get("start_pose")
+        if start is not None:
+            start = self._check_start(start, scene_id, navgrid)
+        for k, model in enumerate(self.noise):
+            model.reset(seed=int(np.random.SeedSequence([episode_seed, k]).generate_state(1)[0]))
+        raw = self.backend.reset(pose=start, seed=episode_seed)
+        true_pose = self.backend.true_pose()
+        self._episode_index += 1
+        self._step = 0
+        self._start = true_pose
+        self._est = true_pose
+        self.map = OccupancyMap(profile=self.map_profile, center=(true_pose.x, true_pose.y))
+        # Without noise the agent's map *is* the ground-truth map: share it and skip a second fusion.
+        self._gt_map = OccupancyMap(profile=self.map_profile, center=(true_pose.x, true_pose.y)) if self.noise else self.map
+        self._navgrid = navgrid
+        self._objects = objects
+        self._object_centers = np.array([o.center for o in objects], np.float64).reshape(-1, 3)
+        self._object_sizes = np.array([o.size for o in objects], np.float64).reshape(-1, 3)
+        self._object_ids = np.array([o.instance_id for o in objects], np.int64)
+        self._objects_visited: frozenset[int] = frozenset()
+        self._landmarks: tuple[LandmarkView, ...] = ()
+        if self.use_landmarks:
+            self._landmarks = mine_landmarks(backend=self.backend, navgrid=navgrid, scene_id=scene_id, seed=0)
+        self._landmark_rows = np.array([lm.as_row() for lm in self._landmarks], np.float64).reshape(-1, 4)
+        self._landmarks_visited: frozenset[int] = frozenset()
+        self.context = EpisodeContext(
+            episode=EpisodeSpec(scene_id=scene_id, seed=episode_seed, episode_index=self._episode_index,
+                                start_pose=true_pose),
+            camera=self.camera, motion=self.motion, map_profile=self.profile, max_steps=self.max_steps,
+            navgrid=navgrid, objects=objects, landmarks=tuple(lm.pose for lm in self._landmarks),
+            backend=self.backend, extras={"landmark_views": self._landmarks, "map_profile": self.map_profile},
+        )
+        if self.reward_fn is not None:
+            self.reward_fn.reset(context=self.context)
+        obs, info, _ = self._process(raw, action=None)
+        self._needs_reset = False
+        return obs, info
+
+    # ------------------------------------------------------------------ stepping
+
+    def step(self, action: Any):
+        if self._needs_reset:
+            raise gymnasium.error.ResetNeeded("ExplorationEnv.step() called before reset()")
+        a = _as_action(action)
+        raw = self.backend.step(action=a)
+        self._step += 1
+        obs, info, transition = self._process(raw, action=a)
+        paradigm = float(self.reward_fn(transition=transition)) if self.reward_fn is not None else 0.0
+        penalty = self.collision_penalty * float(transition.collided)
+        info["reward_terms"] = {"paradigm": paradigm, "collision": -penalty}
+        truncated = self._step >= self.max_steps
+        return obs, paradigm - penalty, False, truncated, info
+
+    def _process(self, raw: Observation, *, action: int | None):
+        true_pose = self.backend.true_pose()
+        noisy = raw
+        for model in self.noise:
+            noisy = model.apply(observation=noisy)
+        if action is not None:
+            self._est = self._est.compose(noisy.delta)
+        est = self._est
+        seen_before = self.map.seen_area
+        frame = self.map.update(depth=noisy.depth, pose=est, camera=self.camera)
+        if self._gt_map is not self.map:
+            self._gt_map.update(depth=raw.depth, pose=true_pose, camera=self.camera)
+        self._update_visits(raw, true_pose)
+        w = NOVELTY_CELL_M[self.profile]
+        novelty_cell = (int(math.floor(est.y / w)), int(math.floor(est.x / w)))
+        p = self.map_profile
+        depth = np.clip(np.nan_to_num(noisy.depth, nan=0.0), 0.0, self.camera.max_depth).astype(np.float32)
+        obs = {
+            "rgb": np.ascontiguousarray(noisy.rgb, dtype=np.uint8),
+            "depth": depth[..., None],
+            "fine_map": self.map.egocentric_channels(pose=est, size_m=p.s_fine, out_px=self.map_px),
+            "coarse_map": self.map.egocentric_channels(pose=est, size_m=p.s_coarse, out_px=self.map_px),
+            "delta": noisy.delta.as_array(),
+            "collision": int(bool(raw.collided)),
+        }
+        transition = Transition(
+            step=self._step, action=-1 if action is None else action, collided=bool(raw.collided),
+            estimated_pose=est, true_pose=true_pose, seen_area_before=seen_before,
+            seen_area_after=self.map.seen_area, frame_cell_counts=frame.counts, novelty_cell=novelty_cell,
+            objects_visited=len(self._objects_visited), landmarks_visited=len(self._landmarks_visited),
+            extras={"frame_cells": frame.cells},
+        )
+        self._last_rgb = obs["rgb"]
+        info = {
+            "step": self._step, "true_pose": true_pose, "estimated_pose": est, "collided": bool(raw.collided),
+            "map": self.map, "seen_area": self.map.seen_area, "gt_seen_area": self._gt_map.seen_area,
+            "objects_visited": self._objects_visited, "landmarks_visited": self._landmarks_visited,
+            "transition": transition, "reward_terms": {"paradigm": 0.0, "collision": 0.0},
+        }
+        return obs, info, transition
+
+    def _update_visits(self, raw: Observation, true_pose: Pose) -> None:
+        if len(self._object_ids):
+            mask = objects_in_view(centers=self._object_centers, sizes=self._object_sizes, pose=true_pose,
+                                   depth=raw.depth, camera=self.camera, floor_z=self._navgrid.floor_z,
+                                   reference=self.object_depth_reference)
+            if mask.any():
+                self._objects_visited = self._objects_visited | frozenset(self._object_ids[mask].tolist())
+        if len(self._landmark_rows):
+            d = raw.depth
+            centre = float(d[d.shape[0] // 2, d.shape[1] // 2])
+            mask = landmarks_in_view(landmarks=self._landmark_rows, pose=true_pose, navgrid=self._navgrid,
+                                     center_depth=centre, profile=self.profile)
+            if mask.any():
+                self._landmarks_visited = self._landmarks_visited | frozenset(np.nonzero(mask)[0].tolist())
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return getattr(self, "_last_rgb", None)
+        return None
+
+    def close(self) -> None:
+        self.backend.close()
+
+
+# Importing the env registers the gymnasium ids (``gym.make("core.env:explore/ProceduralHouse-v0")``).
+from core.gym_registration import register_envs  # noqa: E402
+
+register_envs()

@@ -1,0 +1,25 @@
+"""Gymnasium ids for ExploreBench environments.
+
+Gymnasium 1.x has no entry-point plugin group for environments, so the ids are registered by
+:func:`register_envs`, which ``core.env`` calls on import. ``gym.make("core.env:explore/
+ProceduralHouse-v0")`` imports the module and makes the env in one call.
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+ENV_IDS: dict[str, dict] = {
+    "explore/ProceduralHouse-v0": {"backend": "pybullet", "scenes": ["procedural-small/train-*"],
+                                   "profile": "mp3d-like", "max_steps": 500},
+    "explore/ProceduralHouseLarge-v0": {"backend": "pybullet", "scenes": ["procedural-large/train-*"],
+                                        "profile": "mp3d-like", "max_steps": 1000},
+}
+
+
+def register_envs() -> None:
+    """Register every id of :data:`ENV_IDS` once (re-importing is harmless)."""
+    for env_id, kwargs in ENV_IDS.items():
+        if env_id not in registry:
+            register(id=env_id, entry_point="core.env:ExplorationEnv", kwargs=dict(kwargs),
+                     max_episode_steps=None, disable_env_checker=False)

@@ -1,0 +1,209 @@
+"""ExplorationEnv against the analytic box-room backend: API, determinism, errors, trackers."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from core.env import ExplorationEnv
+from core.errors import ConfigError, InvalidAction
+from core.interfaces import Reward
+from core.landmarks import mine_landmarks
+from core.types import Action, CameraSpec, MotionSpec, Pose
+from core.visitation import landmarks_in_view
+from explore_plugins.noise.depth import DepthNoise
+from explore_plugins.noise.odometry import TruncatedGaussianOdometryNoise
+from fake_box_room_backend import BoxRoomBackend
+from test_occupancy import _true_seen_cells
+
+CAM = CameraSpec()
+BOXES = ((1, (1.5, 0.0, 0.6), (0.3, 0.6, 1.2)), (2, (2.5, 0.0, 0.6), (0.3, 0.3, 1.2)),
+         (3, (-1.5, 1.5, 0.4), (0.5, 0.5, 0.8)))
+
+
+def _backend(**kw):
+    return BoxRoomBackend(camera=CAM, motion=MotionSpec.mp3d_like(), **kw)
+
+
+class _RecordingReward(Reward):
+    """Area-coverage-like reward that keeps every transition it saw."""
+
+    id = "test-recording"
+
+    def __init__(self) -> None:
+        self.transitions = []
+        self.resets = 0
+
+    def reset(self, *, context) -> None:
+        self.resets += 1
+        self.transitions = []
+
+    def __call__(self, *, transition) -> float:
+        self.transitions.append(transition)
+        return transition.seen_area_after - transition.seen_area_before
+
+
+def _rollout(env, seed, n=25):
+    obs, info = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    poses, obs_list = [info["true_pose"]], [obs]
+    for _ in range(n):
+        obs, *_rest, info = env.step(int(rng.integers(3)))
+        poses.append(info["true_pose"])
+        obs_list.append(obs)
+    return poses, obs_list
+
+
+@pytest.mark.parametrize("noisy", [False, True], ids=["clean", "noisy"])
+def test_check_env_passes(noisy):
+    noise = [TruncatedGaussianOdometryNoise(), DepthNoise()] if noisy else []
+    env = ExplorationEnv(backend=_backend(half_x=3.0, half_y=3.0, boxes=BOXES), noise=noise, max_steps=20)
+    check_env(env, skip_render_check=True)
+
+
+def test_same_seed_same_trajectory_and_different_seed_differs():
+    def make():
+        return ExplorationEnv(backend=_backend(half_x=3.0, half_y=3.0), noise=[TruncatedGaussianOdometryNoise(),
+                                                                               DepthNoise()])
+    p1, o1 = _rollout(make(), 7)
+    p2, o2 = _rollout(make(), 7)
+    assert p1 == p2
+    for a, b in zip(o1, o2):
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k])
+    p3, _ = _rollout(make(), 8)
+    assert p3 != p1
+
+
+@pytest.mark.parametrize("bad", [float("nan"), np.float32("nan"), 3, -1, 1.0, "left", np.array([0, 1]), True])
+def test_invalid_actions_raise(bad):
+    env = ExplorationEnv(backend=_backend())
+    env.reset(seed=0)
+    with pytest.raises(InvalidAction, match="action|NaN"):
+        env.step(bad)
+    env.step(np.int64(1))  # numpy ints are fine
+    env.step(np.array(2))
+
+
+def test_step_before_reset_and_bad_reset_options():
+    env = ExplorationEnv(backend=_backend())
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        env.step(0)
+    with pytest.raises(ConfigError, match="start_pos"):
+        env.reset(seed=0, options={"start_pos": Pose(0, 0, 0)})
+
+
+def test_start_pose_inside_a_wall_is_a_clear_error():
+    env = ExplorationEnv(backend=_backend(boxes=BOXES))
+    with pytest.raises(ConfigError, match=r"not navigable \(inside a wall or obstacle\).*is_traversable"):
+        env.reset(seed=0, options={"start_pose": Pose(1.5, 0.0, 0.0)})  # inside box 1
+    with pytest.raises(ConfigError, match="outside the scene"):
+        env.reset(seed=0, options={"start_pose": Pose(9.0, 0.0, 0.0)})
+
+
+def test_full_turn_through_the_env_matches_analytic_area():
+    half = 1.95
+    env = ExplorationEnv(backend=_backend(half_x=half, half_y=half), max_steps=36)
+    obs, info = env.reset(seed=0, options={"start_pose": Pose(0.0, 0.0, 0.3)})
+    headings = [info["true_pose"].heading]
+    for _ in range(35):
+        obs, r, term, trunc, info = env.step(Action.TURN_LEFT)
+        headings.append(info["true_pose"].heading)
+    truth = _true_seen_cells(info["map"], half=half, headings=headings, cam=CAM) * 0.01
+    assert abs(info["seen_area"] - truth) / truth < 0.05
+    assert info["gt_seen_area"] == info["seen_area"]  # no noise: the same map
+    obs, r, term, trunc, info = env.step(Action.TURN_LEFT)
+    assert trunc and not term and info["step"] == 36
+
+
+def test_reward_transition_and_collision_penalty():
+    reward = _RecordingReward()
+    env = ExplorationEnv(backend=_backend(), reward=reward, collision_penalty=0.5, max_steps=30)
+    obs, info = env.reset(seed=1, options={"start_pose": Pose(1.5, 0.0, 0.0)})  # facing the wall at 2 m
+    assert reward.resets == 1 and env.context.episode.start_pose == Pose(1.5, 0.0, 0.0)
+    obs, r, *_, info = env.step(Action.MOVE_FORWARD)  # 1.75 + radius 0.18 < 2: allowed
+    assert not info["collided"] and r == pytest.approx(info["seen_area"] - reward.transitions[-1].seen_area_before)
+    obs, r, *_, info = env.step(Action.MOVE_FORWARD)  # 2.0: blocked
+    t = info["transition"]
+    assert info["collided"] and obs["collision"] == 1 and t.collided
+    assert r == pytest.approx(t.seen_area_after - t.seen_area_before - 0.5)
+    assert info["reward_terms"]["collision"] == -0.5
+    assert t.action == 0 and t.step == 2 and len(t.frame_cell_counts) > 0
+    assert (t.frame_cell_counts >= 1).all()
+    np.testing.assert_array_equal(obs["delta"], np.zeros(3, np.float32))  # blocked: no motion
+
+
+def test_odometry_noise_drifts_the_estimate_not_the_truth():
+    env = ExplorationEnv(backend=_backend(half_x=4.0, half_y=4.0), noise=[TruncatedGaussianOdometryNoise(eta=0.2)])
+    env.reset(seed=3, options={"start_pose": Pose(-3.0, 0.0, 0.0)})
+    for a in [0] * 8 + [1] * 6 + [0] * 4:
+        *_, info = env.step(a)
+    est, true = info["estimated_pose"], info["true_pose"]
+    assert math.hypot(est.x - true.x, est.y - true.y) > 1e-3
+    assert info["gt_seen_area"] > 0 and info["map"] is env.map
+    clean = ExplorationEnv(backend=_backend(half_x=4.0, half_y=4.0))
+    clean.reset(seed=3, options={"start_pose": Pose(-3.0, 0.0, 0.0)})
+    for a in [0] * 8 + [1] * 6 + [0] * 4:
+        *_, info = clean.step(a)
+    assert info["estimated_pose"].x == pytest.approx(info["true_pose"].x, abs=1e-9)
+
+
+def test_observation_shapes_and_map_channels():
+    env = ExplorationEnv(backend=_backend(), map_px=64)
+    obs, _ = env.reset(seed=0)
+    assert obs["rgb"].shape == (84, 84, 3) and obs["depth"].shape == (84, 84, 1)
+    assert obs["fine_map"].shape == (64, 64, 2) and obs["coarse_map"].dtype == np.uint8
+    assert obs["fine_map"][..., 1].any()  # something explored already at reset
+    assert env.observation_space.contains(obs)
+
+
+def test_objects_visited_with_occlusion():
+    env = ExplorationEnv(backend=_backend(half_x=3.0, half_y=3.0, boxes=BOXES))
+    _, info = env.reset(seed=0, options={"start_pose": Pose(0.0, 0.0, 0.0)})
+    assert info["objects_visited"] == frozenset({1})  # box 2 is hidden behind box 1, box 3 behind us
+    for _ in range(13):  # turn towards box 3 at 135 deg
+        *_, info = env.step(Action.TURN_LEFT)
+    assert info["objects_visited"] == frozenset({1, 3})
+    assert info["transition"].objects_visited == 2
+
+
+def test_landmarks_mined_cached_and_visited():
+    boxes = tuple((i + 1, (x, y, 0.5), (0.4, 0.4, 1.0)) for i, (x, y) in
+                  enumerate([(2.0, 2.0), (-2.0, 2.0), (2.0, -2.0), (-2.0, -2.0), (0.0, 2.3), (2.3, 0.0)]))
+    backend = _backend(half_x=3.0, half_y=3.0, boxes=boxes)
+    env = ExplorationEnv(backend=backend, landmarks=True)
+    env.reset(seed=0)
+    views = env.context.extras["landmark_views"]
+    assert len(views) >= 1 and len(env.context.landmarks) == len(views)
+    sigs = [v.signature for v in views]
+    assert all(sigs) and len(set(sigs)) == len(sigs)
+    navgrid = backend.navigability()
+    assert all(navgrid.is_traversable(v.pose.x, v.pose.y) for v in views)
+    calls = backend.render_calls
+    again = mine_landmarks(backend=backend, navgrid=navgrid, scene_id=env.context.episode.scene_id, seed=0)
+    assert again == views and backend.render_calls == calls  # cached per scene + seed
+    _, info = env.reset(seed=1, options={"start_pose": views[0].pose})
+    assert 0 in info["landmarks_visited"]
+
+
+def test_landmark_criteria():
+    navgrid = _backend().navigability()
+    lm = np.array([[0.0, 0.0, 0.0, 1.5]])
+    ok = lambda pose, depth, prof: bool(landmarks_in_view(landmarks=lm, pose=pose, navgrid=navgrid,  # noqa: E731
+                                                          center_depth=depth, profile=prof)[0])
+    assert ok(Pose(0.0, 0.0, 0.0), 1.5, "mp3d-like")
+    assert not ok(Pose(0.0, 0.0, math.radians(25)), 1.5, "mp3d-like")  # theta > 20 deg
+    assert ok(Pose(0.0, 0.0, math.radians(25)), 1.5, "avd-like")  # avd allows < 30 deg
+    assert not ok(Pose(0.0, 0.0, 0.0), 0.6, "mp3d-like")  # something occludes the focus point
+    assert ok(Pose(-0.8, 0.0, 0.0), 2.3, "mp3d-like") and not ok(Pose(-1.2, 0.0, 0.0), 2.7, "avd-like")
+
+
+def test_backend_id_resolves_through_the_registry_with_suggestions():
+    from core.errors import UnknownComponent
+
+    with pytest.raises(UnknownComponent, match="backend"):
+        ExplorationEnv(backend="pybulet")
