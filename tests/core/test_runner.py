@@ -1,0 +1,295 @@
+"""Runner tests on the analytic box-room backend: rows, failures, resume, executors, training.
+
+Serial runs use an in-memory registry holding this module's test plugins; the process-pool test
+installs the same plugins as a fake distribution (a ``*.dist-info`` on ``sys.path``) because
+spawned workers rebuild their registry from the installed entry points.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+import yaml
+
+import core.runner as runner
+from core import hookimpl
+from core.config import load_experiment
+from core.errors import CheckpointError, ConfigError
+from core.interfaces import Policy, Trainer
+from core.plugins import Provenance, Registry, get_plugin_manager, get_registry
+from core.results import EpisodeLog
+from core.runner import derive_seed, episode_spec, run_experiment, train_experiment
+from core.types import Action
+from fake_box_room_backend import BoxRoomBackend
+
+TESTS_CORE = Path(__file__).parent
+
+
+class BoomPolicy(Policy):
+    """Moves forward, then raises at step 3 (an episode that fails mid-way)."""
+
+    id = "boom-policy"
+
+    def __init__(self) -> None:
+        self.t = 0
+
+    def reset(self, *, context, seed):
+        self.t = 0
+
+    def act(self, *, observation, info):
+        self.t += 1
+        if self.t == 3:
+            raise RuntimeError("policy exploded at step 3")
+        return int(Action.MOVE_FORWARD)
+
+
+class CheckpointPolicy(Policy):
+    """A 'learned' policy that needs a checkpoint file; turns left forever."""
+
+    id = "checkpoint-policy"
+    loaded: list[str] = []
+
+    def __init__(self, *, checkpoint: Path | None = None) -> None:
+        if checkpoint is None:
+            raise ValueError("checkpoint-policy needs a checkpoint")
+        CheckpointPolicy.loaded.append(Path(checkpoint).read_text())
+
+    def reset(self, *, context, seed):
+        pass
+
+    def act(self, *, observation, info):
+        return int(Action.TURN_LEFT)
+
+
+class FileTrainer(Trainer):
+    id = "file-trainer"
+
+    def __init__(self, *, budget: int = 1) -> None:
+        self.budget = budget
+
+    def train(self, *, make_env, policy_options, reward, output_dir, seed):
+        # The factory is picklable for trainer subprocesses (the in-memory registry stays behind).
+        assert pickle.loads(pickle.dumps(make_env)).registry is None
+        env = make_env(rank=0)  # the factory must build a working env
+        obs, _ = env.reset(seed=seed, options={"scene_id": "box/test-000"})
+        env.close()
+        output_dir.mkdir(parents=True, exist_ok=True)
+        path = output_dir / "final.ckpt"
+        path.write_text(f"seed={seed} rgb={obs['rgb'].shape}")
+        return path
+
+
+@hookimpl
+def explore_register_backends(register):
+    register(BoxRoomBackend)
+
+
+@hookimpl
+def explore_register_policies(register):
+    register(BoomPolicy)
+    register(CheckpointPolicy)
+
+
+@hookimpl
+def explore_register_trainers(register):
+    register(FileTrainer)
+
+
+@pytest.fixture(scope="module")
+def registry() -> Registry:
+    pm = get_plugin_manager()
+    pm.register_plugin(sys.modules[__name__], provenance=Provenance(
+        name="runner-tests", module=__name__, distribution="runner-tests", version="9.9"))
+    return Registry(pm)
+
+
+def write_experiment(tmp_path: Path, **overrides) -> Path:
+    config = {
+        "name": "tiny",
+        "backend": {"id": "fake-box-room", "options": {"half_x": 2.0, "half_y": 1.5}},
+        "scenes": {"ids": ["box/test-000"]},
+        "env": {"profile": "mp3d-like", "max_steps": 12, "resolution": 32},
+        "methods": [{"name": "random", "policy": "random-actions"},
+                    {"name": "forward+", "policy": "forward-action-plus"}],
+        "metrics": [{"id": "area-visited", "options": {"normaliser": "reachable"}}, "objects-visited"],
+        "seeds": [0, 1],
+        "episodes": 1,
+        "interval_steps": [6, 12],
+        "output": "run",
+        "executor": {"type": "serial"},
+    }
+    config.update(overrides)
+    path = tmp_path / "experiment.yaml"
+    path.write_text(yaml.safe_dump(config))
+    return path
+
+
+def test_serial_run_writes_rows_summary_config_and_figures(tmp_path, registry):
+    run_dir = run_experiment(load_experiment(write_experiment(tmp_path)), registry=registry, progress=False)
+    assert run_dir == tmp_path / "run"
+    rows = EpisodeLog(path=run_dir / "episodes.jsonl").read()
+    assert len(rows) == 2 * 2 * 2  # methods x seeds x intervals
+    assert {(r["method"], r["seed"], r["step"]) for r in rows} == {
+        (m, s, t) for m in ("random", "forward+") for s in (0, 1) for t in (6, 12)}
+    for r in rows:
+        assert r["error"] is None and r["steps_taken"] == 12
+        assert set(r["metrics"]) == {"area_visited_m2", "area_visited_fraction", "objects_visited",
+                                     "objects_visited_fraction"}
+        assert r["metrics"]["area_visited_m2"] > 0 and 0 < r["metrics"]["area_visited_fraction"] <= 1
+        assert r["plugins"]["backend"] == {"id": "fake-box-room", "distribution": "runner-tests", "version": "9.9"}
+        assert r["plugins"]["metrics"][0]["distribution"] == "explore-bench"
+        assert r["plugins"]["policy"]["version"]
+    # Seen area never shrinks between intervals of one episode.
+    by_ep = {}
+    for r in rows:
+        by_ep.setdefault((r["method"], r["seed"]), {})[r["step"]] = r["metrics"]["area_visited_m2"]
+    assert all(v[6] <= v[12] for v in by_ep.values())
+    # Every method meets the same start pose for a given (scene, seed, episode).
+    starts = {(r["seed"], r["method"]): tuple(r["start_pose"]) for r in rows}
+    assert starts[(0, "random")] == starts[(0, "forward+")] != starts[(1, "random")]
+    config = yaml.safe_load((run_dir / "config.yaml").read_text())
+    assert config["env"]["max_steps"] == 12 and [m["name"] for m in config["methods"]] == ["random", "forward+"]
+    md = (run_dir / "summary.md").read_text()
+    assert "### area_visited_m2 (mean ± std over 2 seeds)" in md and "| forward+ |" in md
+    figures = sorted(p.name for p in (run_dir / "figures").glob("trajectory-*.png"))
+    assert len(figures) == 4 and all(p.startswith(("trajectory-random", "trajectory-forward")) for p in figures)
+
+
+def test_runs_are_deterministic(tmp_path, registry):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    a = run_experiment(load_experiment(write_experiment(tmp_path / "a")), registry=registry, progress=False)
+    b = run_experiment(load_experiment(write_experiment(tmp_path / "b")), registry=registry, progress=False)
+
+    def values(run_dir):
+        return sorted((r["method"], r["seed"], r["step"], json.dumps(r["metrics"], sort_keys=True))
+                      for r in EpisodeLog(path=run_dir / "episodes.jsonl").read())
+
+    assert values(a) == values(b)
+
+
+def test_episode_that_raises_is_recorded_and_the_run_goes_on(tmp_path, registry):
+    path = write_experiment(tmp_path, methods=[{"name": "boom", "policy": "boom-policy"},
+                                               {"name": "random", "policy": "random-actions"}])
+    run_dir = run_experiment(load_experiment(path), registry=registry, progress=False)
+    rows = EpisodeLog(path=run_dir / "episodes.jsonl").read()
+    boom = [r for r in rows if r["method"] == "boom"]
+    assert len(boom) == 2 and all(r["step"] is None for r in boom)
+    assert all("RuntimeError: policy exploded at step 3" in r["error"] for r in boom)
+    assert len([r for r in rows if r["method"] == "random" and r["error"] is None]) == 4
+    md = (run_dir / "summary.md").read_text()
+    assert "boom: 2" in md and "| random |" in md and "| boom |" not in md
+
+
+def test_resume_skips_finished_reruns_failed_and_tolerates_a_torn_line(tmp_path, registry):
+    path = write_experiment(tmp_path, methods=[{"name": "boom", "policy": "boom-policy"},
+                                               {"name": "random", "policy": "random-actions"}])
+    run_dir = run_experiment(load_experiment(path), registry=registry, progress=False)
+    log = run_dir / "episodes.jsonl"
+    lines = log.read_text().splitlines(keepends=True)
+    # Simulate a crash: the last finished episode (random, seed 1: 2 rows) lost, one torn line.
+    assert [json.loads(x)["method"] for x in lines[-2:]] == ["random", "random"]
+    log.write_text("".join(lines[:-2]) + lines[-2][: len(lines[-2]) // 2])
+    first_attempt = json.loads(lines[0])["attempt"]
+
+    run_experiment(load_experiment(path), registry=registry, progress=False)
+    rows = EpisodeLog(path=log).read()
+    new = [r for r in rows if r["attempt"] != first_attempt]
+    # Rerun: the lost episode and the two failed ones; the finished random seed-0 one is skipped.
+    assert sorted({(r["method"], r["seed"]) for r in new}) == [("boom", 0), ("boom", 1), ("random", 1)]
+    assert len([r for r in rows if r["method"] == "random" and r["error"] is None]) == 4
+
+    # A third run with nothing but deterministic failures left re-tries only those.
+    before = len(rows)
+    run_experiment(load_experiment(path), registry=registry, progress=False)
+    assert len(EpisodeLog(path=log).read()) == before + 2
+
+
+def test_resume_refuses_a_changed_configuration(tmp_path, registry):
+    run_experiment(load_experiment(write_experiment(tmp_path)), registry=registry, progress=False)
+    changed = write_experiment(tmp_path, env={"profile": "mp3d-like", "max_steps": 14, "resolution": 32})
+    with pytest.raises(ConfigError, match=r"different configuration \(changed keys: env\)"):
+        run_experiment(load_experiment(changed), registry=registry, progress=False)
+    # The executor may change between a run and its resume.
+    same = write_experiment(tmp_path, executor={"type": "serial", "workers": 1})
+    run_experiment(load_experiment(same), registry=registry, progress=False)
+
+
+def test_custom_registry_needs_the_serial_executor(tmp_path, registry):
+    path = write_experiment(tmp_path, executor={"type": "process", "workers": 2})
+    with pytest.raises(ConfigError, match="only used with executor type 'serial'"):
+        run_experiment(load_experiment(path), registry=registry, progress=False)
+
+
+def test_ray_executor_without_ray_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError, installed or not
+    job = object()
+    with pytest.raises(ConfigError, match=r"pip install 'explore-bench\[ray\]'"):
+        runner._run_ray([job], 1, lambda j, rows: None)
+
+
+def test_train_then_run_hands_the_checkpoint_to_the_policy(tmp_path, registry):
+    methods = [{"name": "learned", "policy": "checkpoint-policy", "trainer": {"id": "file-trainer"}}]
+    path = write_experiment(tmp_path, methods=methods, seeds=[3])
+    with pytest.raises(CheckpointError, match="run `explore train`"):
+        run_experiment(load_experiment(path), registry=registry, progress=False)
+    trained = train_experiment(load_experiment(path), registry=registry, progress=False)
+    ckpt = tmp_path / "run" / "checkpoints" / "learned" / "seed-3" / "final.ckpt"
+    assert trained == {"learned": {3: ckpt}}
+    assert json.loads((tmp_path / "run" / "checkpoints.json").read_text()) == {"learned": {"3": str(ckpt)}}
+    CheckpointPolicy.loaded.clear()
+    run_dir = run_experiment(load_experiment(path), registry=registry, progress=False)
+    assert CheckpointPolicy.loaded == ["seed=3 rgb=(32, 32, 3)"]
+    rows = EpisodeLog(path=run_dir / "episodes.jsonl").read()
+    assert len(rows) == 2 and rows[0]["plugins"]["trainer"]["id"] == "file-trainer"
+
+
+def test_episode_specs_depend_only_on_scene_seed_and_index():
+    a = episode_spec(scene_id="s/x", seed=1, episode_index=0)
+    assert a == episode_spec(scene_id="s/x", seed=1, episode_index=0)
+    assert len({a.seed, episode_spec(scene_id="s/x", seed=2, episode_index=0).seed,
+                episode_spec(scene_id="s/x", seed=1, episode_index=1).seed,
+                episode_spec(scene_id="s/y", seed=1, episode_index=0).seed}) == 4
+    assert 0 <= derive_seed("a", 1) < 2**31
+    # Stable across processes (Python's hash() is salted per process; the seeds must not be).
+    other = subprocess.run([sys.executable, "-c", "from core.runner import derive_seed; print(derive_seed('a', 1))"],
+                           capture_output=True, text=True, check=True)
+    assert int(other.stdout) == derive_seed("a", 1)
+
+
+PROCESS_PLUGIN = """
+from core import hookimpl
+from fake_box_room_backend import BoxRoomBackend
+
+@hookimpl
+def explore_register_backends(register):
+    register(BoxRoomBackend)
+"""
+
+
+def test_process_pool_runs_episodes_in_spawned_workers(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(tmp_path / "site"))
+    monkeypatch.syspath_prepend(str(TESTS_CORE))
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "runner_box_plugin.py").write_text(textwrap.dedent(PROCESS_PLUGIN))
+    info = site / "runner_box_plugin-1.2.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: runner-box-plugin\nVersion: 1.2\n")
+    (info / "entry_points.txt").write_text("[explore]\nrunner-box = runner_box_plugin\n")
+    try:
+        get_registry(refresh=True)
+        path = write_experiment(tmp_path, executor={"type": "process", "workers": 2})
+        run_dir = run_experiment(load_experiment(path), progress=False)
+    finally:
+        monkeypatch.undo()
+        get_registry(refresh=True)
+    rows = EpisodeLog(path=run_dir / "episodes.jsonl").read()
+    assert len(rows) == 8 and all(r["error"] is None for r in rows)
+    assert rows[0]["plugins"]["backend"]["version"] == "1.2"
