@@ -124,3 +124,19 @@ def test_figures_are_written(tmp_path: Path) -> None:
     save_metric_curves(path=tmp_path / "curve.png", summary=summary, metric="area_m2")
     for name in ("f/traj.png", "curve.png"):
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_render_report_rebuilds_tables_and_curves_from_the_log(tmp_path: Path) -> None:
+    from core.report import render_report
+
+    with pytest.raises(ConfigError, match="no episodes.jsonl"):
+        render_report(tmp_path)
+    (tmp_path / "config.yaml").write_text("methods:\n  - name: zeta\n  - name: alpha\n")
+    EpisodeLog(path=tmp_path / "episodes.jsonl").append(rows=[
+        _row("alpha", 0, 10, 1.0), _row("alpha", 0, 20, 2.0), _row("zeta", 0, 10, 3.0),
+        _row("zeta", 0, 20, 4.0, metric="objects"),
+    ])
+    render_report(tmp_path)
+    md = (tmp_path / "summary.md").read_text()
+    assert md.index("| zeta |") < md.index("| alpha |")  # the experiment's method order
+    assert {p.name for p in (tmp_path / "figures").iterdir()} == {"curve-area_m2.png", "curve-objects.png"}
