@@ -1,0 +1,124 @@
+"""Checkpoints of learning runs: atomic writes, discovery of the latest one, checked loading.
+
+A checkpoint is one ``torch.save`` file ``ckpt-UUUUUU.pt`` (U = update counter) holding the
+model and optimiser state, the update and step counters, the RNG states (torch, numpy, Python),
+the trainer config and the network's architecture signature. Files are written to a temporary
+name and renamed, so a crash never leaves a half-written checkpoint under a real name. Loading
+uses ``weights_only=True`` (only tensors and plain Python values), so a checkpoint cannot run code.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from core.errors import CheckpointError
+from explore_plugins.learning.policy_net import (
+    ExplorationPolicyNet,
+    PolicyNetConfig,
+    architecture_signature,
+    signature_mismatch,
+)
+
+_NAME = re.compile(r"^ckpt-(\d{6,})\.pt$")
+FORMAT_VERSION = 1
+
+
+def checkpoint_path(*, output_dir: Path, update: int) -> Path:
+    return Path(output_dir) / f"ckpt-{update:06d}.pt"
+
+
+def latest_checkpoint(*, output_dir: Path) -> Path | None:
+    """The checkpoint with the highest update counter in ``output_dir`` (None if there is none)."""
+    directory = Path(output_dir)
+    if not directory.is_dir():
+        return None
+    found = [(int(m.group(1)), p) for p in directory.iterdir() if (m := _NAME.match(p.name))]
+    return max(found)[1] if found else None
+
+
+def rng_state() -> dict[str, Any]:
+    """Global RNG states as tensors and plain values (what ``weights_only`` loading accepts)."""
+    py_version, py_state, py_gauss = random.getstate()
+    name, key, pos, has_gauss, cached = np.random.get_state()
+    return {
+        "torch": torch.get_rng_state(),
+        "numpy": [name, torch.from_numpy(key.astype(np.int64)), int(pos), int(has_gauss), float(cached)],
+        "python": [py_version, list(py_state), py_gauss],
+    }
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    name, key, pos, has_gauss, cached = state["numpy"]
+    np.random.set_state((name, key.numpy().astype(np.uint32), pos, has_gauss, cached))
+    version, values, gauss = state["python"]
+    random.setstate((version, tuple(values), gauss))
+
+
+def save_checkpoint(*, path: Path, payload: dict[str, Any], keep_last: int | None = None) -> Path:
+    """Write ``payload`` atomically to ``path``; optionally delete all but the newest ``keep_last``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    torch.save({"format_version": FORMAT_VERSION, **payload}, tmp)
+    with open(tmp, "rb") as handle:  # make the bytes durable before the rename publishes them
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+    if keep_last is not None:
+        found = sorted((int(m.group(1)), p) for p in path.parent.iterdir() if (m := _NAME.match(p.name)))
+        for _, old in found[:-keep_last]:
+            old.unlink(missing_ok=True)
+    return path
+
+
+def read_checkpoint(*, path: Path) -> dict[str, Any]:
+    """Read a checkpoint file; a missing, truncated or foreign file is a CheckpointError."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint {path}: no such file")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as error:  # torch raises pickle, zip and runtime errors for bad files
+        raise CheckpointError(f"checkpoint {path}: corrupt or not a checkpoint ({type(error).__name__}: {error})") from error
+    if not isinstance(payload, dict) or "model" not in payload or "architecture" not in payload:
+        raise CheckpointError(f"checkpoint {path}: not an ExploreBench learning checkpoint (no model/architecture)")
+    if payload.get("format_version") != FORMAT_VERSION:
+        raise CheckpointError(
+            f"checkpoint {path}: format version {payload.get('format_version')!r}, expected {FORMAT_VERSION}"
+        )
+    return payload
+
+
+def check_architecture(*, path: Path, payload: dict[str, Any], model: ExplorationPolicyNet) -> None:
+    """Raise CheckpointError naming every difference between the checkpoint's and the model's net."""
+    problems = signature_mismatch(expected=architecture_signature(model), found=payload["architecture"])
+    if problems:
+        raise CheckpointError(f"checkpoint {path} was made for another architecture: " + "; ".join(problems))
+
+
+def load_policy_net(*, path: Path) -> tuple[ExplorationPolicyNet, dict[str, Any]]:
+    """Rebuild the network a checkpoint describes and load its weights (for evaluation)."""
+    payload = read_checkpoint(path=path)
+    config_dict = dict(payload["architecture"].get("config", {}))
+    try:
+        config = PolicyNetConfig(**config_dict)
+    except TypeError as error:
+        raise CheckpointError(f"checkpoint {path}: architecture config not understood ({error})") from error
+    model = ExplorationPolicyNet(config=config)
+    check_architecture(path=path, payload=payload, model=model)
+    load_model_state(path=path, model=model, state=payload["model"])
+    return model, payload
+
+
+def load_model_state(*, path: Path, model: torch.nn.Module, state: dict[str, torch.Tensor]) -> None:
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as error:
+        raise CheckpointError(f"checkpoint {path}: weights do not fit the network ({error})") from error

@@ -1,0 +1,196 @@
+"""The ``imitation`` trainer: behaviour cloning of an oracle with epsilon-mixing (SPEC section 4).
+
+The expert is any Policy plugin (by default ``oracle-landmarks``); it runs inside each env worker
+where it sees the episode's ground truth, and reports its action for every observation. The
+executed action is the expert's with probability ``1 - eps``, else a sample of the agent's
+policy; the loss is the cross-entropy between the agent's logits and the expert's action at
+every step, with inflection weighting (steps where the expert's action changes weigh
+``T / #inflections``, an EMA (0.9) clamped to [1, 10]). ``eps`` rises from ``eps_start`` by
+``eps_increment`` every ``eps_every`` updates up to ``eps_end`` (AVD 0 -> 0.3 every 100).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable
+
+import torch
+import torch.nn.functional as F
+
+from core.errors import ConfigError
+from core.interfaces import Policy, Reward, Trainer
+from explore_plugins.learning.rollout import RolloutStorage
+from explore_plugins.learning.training_loop import LearningLoop, LoopConfig, check_positive
+
+
+def epsilon_at(*, update: int, start: float, end: float, increment: float, every: int) -> float:
+    """The mixing probability after ``update`` updates: a staircase from ``start`` to ``end``."""
+    value = start + increment * (update // every)
+    return min(value, end) if end >= start else max(value, end)
+
+
+def inflection_weights(*, expert_actions: torch.Tensor, masks: torch.Tensor, coefficient: float) -> torch.Tensor:
+    """Per-step weights (T, N): ``coefficient`` where the expert's action differs from its
+    previous one in the same episode (episode starts count as inflections), else 1."""
+    previous = torch.cat([torch.full_like(expert_actions[:1], -1), expert_actions[:-1]])
+    changed = (expert_actions != previous) | (masks == 0)
+    return torch.where(changed, torch.full_like(masks, coefficient), torch.ones_like(masks))
+
+
+class ExpertFactory:
+    """Picklable: builds the expert Policy plugin in the env worker from its id and options."""
+
+    def __init__(self, *, expert: str | type[Policy], options: dict[str, Any]) -> None:
+        self.expert, self.options = expert, dict(options)
+
+    def __call__(self) -> Policy:
+        if isinstance(self.expert, str):
+            from core.plugins import get_registry
+
+            return get_registry().instantiate("policy", self.expert, self.options, "imitation options.expert_options")
+        return self.expert(**self.options)
+
+
+class _ImitationLoop(LearningLoop):
+    algorithm = "imitation"
+
+    def __init__(self, *, config: LoopConfig, expert: ExpertFactory, eps: dict[str, float], epochs: int,
+                 inflection_weighting: bool, inflection_ema: float, entropy_coef: float) -> None:
+        super().__init__(config=config)
+        self._expert, self.eps, self.epochs = expert, eps, epochs
+        self.inflection_weighting, self.inflection_ema = inflection_weighting, inflection_ema
+        self.entropy_coef = entropy_coef
+        self.inflection_coef: float | None = None
+
+    def expert_factory(self) -> Callable[[], Policy]:
+        return self._expert
+
+    def epsilon(self, update: int) -> float:
+        return epsilon_at(update=update, **self.eps)
+
+    def select_actions(self, *, logits: torch.Tensor, expert: torch.Tensor | None, update: int) -> torch.Tensor:
+        if expert is None:
+            raise ConfigError("imitation: the envs report no expert action; is the expert a Policy plugin?")
+        sampled = torch.multinomial(torch.softmax(logits, dim=-1), 1, generator=self.generator).squeeze(1)
+        use_policy = torch.rand(expert.shape, generator=self.generator) < self.epsilon(update)
+        return torch.where(use_policy, sampled, expert)
+
+    def extra_state(self) -> dict[str, Any]:
+        return {"inflection_coef": self.inflection_coef, "expert": getattr(self, "expert_id", None)}
+
+    def load_extra_state(self, state: dict[str, Any]) -> None:
+        self.inflection_coef = state.get("inflection_coef")
+
+    def _update_coefficient(self, storage: RolloutStorage) -> float:
+        weights = inflection_weights(expert_actions=storage.expert_actions, masks=storage.masks[:-1], coefficient=2.0)
+        inflections = float((weights > 1).sum())
+        ratio = storage.expert_actions.numel() / max(inflections, 1.0)
+        ratio = min(max(ratio, 1.0), 10.0)
+        if self.inflection_coef is None:
+            self.inflection_coef = ratio
+        else:
+            self.inflection_coef = self.inflection_ema * self.inflection_coef + (1 - self.inflection_ema) * ratio
+        return self.inflection_coef
+
+    def update(self, *, storage: RolloutStorage, update: int) -> dict[str, torch.Tensor]:
+        coefficient = self._update_coefficient(storage) if self.inflection_weighting else 1.0
+        sums: dict[str, float] = {}
+        count = 0
+        for _ in range(self.epochs):
+            for batch in storage.mini_batches(
+                num_mini_batch=self.config.num_mini_batch,
+                chunk_length=self.config.chunk_length or self.config.rollout_length,
+                generator=self.generator,
+            ):
+                logits, _, _ = self.net.forward_sequence(batch.obs, batch.hidden0, batch.masks)
+                weights = inflection_weights(
+                    expert_actions=batch.expert_actions, masks=batch.masks, coefficient=coefficient
+                )
+                ce = F.cross_entropy(logits.flatten(0, 1), batch.expert_actions.flatten(), reduction="none")
+                ce_loss = (ce * weights.flatten()).sum() / weights.sum()
+                entropy = torch.distributions.Categorical(logits=logits).entropy().mean()
+                total = ce_loss - self.entropy_coef * entropy
+                agree = (logits.argmax(-1) == batch.expert_actions).float().mean()
+                grad_norm = self.optimise(terms={"cross_entropy": ce_loss, "entropy": entropy}, total=total,
+                                          update=update)  # fmt: skip
+                for key, value in {"cross_entropy": ce_loss, "entropy": entropy, "expert_agreement": agree,
+                                   "grad_norm": grad_norm}.items():  # fmt: skip
+                    sums[key] = sums.get(key, 0.0) + float(value.detach())
+                count += 1
+        logs = {key: torch.tensor(value / count) for key, value in sums.items()}
+        logs["epsilon"] = torch.tensor(self.epsilon(update))
+        logs["inflection_coef"] = torch.tensor(coefficient)
+        return logs
+
+
+class ImitationTrainer(Trainer):
+    """Imitation of an oracle policy plugin (default ``oracle-landmarks``); resumable."""
+
+    id = "imitation"
+    description = "Behaviour cloning of an oracle with epsilon-mixing and inflection weighting."
+
+    def __init__(
+        self,
+        *,
+        expert: str = "oracle-landmarks",
+        expert_options: dict[str, Any] | None = None,
+        total_steps: int = 200_000,
+        time_budget_minutes: float | None = None,
+        num_envs: int = 2,
+        vectorization: str = "async",
+        rollout_length: int = 50,
+        chunk_length: int | None = None,
+        num_mini_batch: int = 2,
+        epochs: int = 1,
+        eps_start: float = 0.0,
+        eps_end: float = 0.3,
+        eps_increment: float = 0.1,
+        eps_every: int = 100,
+        inflection_weighting: bool = True,
+        inflection_ema: float = 0.9,
+        entropy_coef: float = 0.0,
+        lr: float = 2.5e-4,
+        adam_eps: float = 1e-5,
+        max_grad_norm: float = 0.5,
+        checkpoint_every: int = 10,
+        keep_checkpoints: int = 3,
+        torch_threads: int = 1,
+    ) -> None:
+        check_positive(algorithm=self.id, total_steps=total_steps, num_envs=num_envs, rollout_length=rollout_length,
+                       num_mini_batch=num_mini_batch, epochs=epochs, eps_every=eps_every, lr=lr,
+                       checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints)  # fmt: skip
+        for key, value in {"eps_start": eps_start, "eps_end": eps_end}.items():
+            if not 0.0 <= value <= 1.0:
+                raise ConfigError(f"imitation options.{key}: expected a probability in [0, 1], got {value!r}")
+        if not (isinstance(expert, str) or (isinstance(expert, type) and issubclass(expert, Policy))):
+            raise ConfigError(f"imitation options.expert: expected a policy plugin id, got {expert!r}")
+        self.loop_config = LoopConfig(
+            total_steps=total_steps, time_budget_minutes=time_budget_minutes, num_envs=num_envs,
+            vectorization=vectorization, rollout_length=rollout_length, chunk_length=chunk_length,
+            num_mini_batch=num_mini_batch, lr=lr, adam_eps=adam_eps, max_grad_norm=max_grad_norm,
+            checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints, torch_threads=torch_threads,
+        )  # fmt: skip
+        self.options = dict(
+            expert=ExpertFactory(expert=expert, options=expert_options or {}),
+            eps={"start": eps_start, "end": eps_end, "increment": eps_increment, "every": eps_every},
+            epochs=epochs, inflection_weighting=inflection_weighting, inflection_ema=inflection_ema,
+            entropy_coef=entropy_coef,
+        )  # fmt: skip
+        self.expert_id = expert if isinstance(expert, str) else getattr(expert, "id", expert.__name__)
+        self.last_loop: _ImitationLoop | None = None
+
+    def train(
+        self,
+        *,
+        make_env: Callable[..., Any],
+        policy_options: dict[str, Any],
+        reward: Reward | None,
+        output_dir: Path,
+        seed: int,
+    ) -> Path:
+        # The env's paradigm reward is irrelevant to cloning; `reward` is accepted and unused.
+        self.last_loop = _ImitationLoop(config=self.loop_config, **self.options)
+        self.last_loop.expert_id = self.expert_id
+        return self.last_loop.run(
+            make_env=make_env, policy_options=policy_options, reward=None, output_dir=output_dir, seed=seed
+        )

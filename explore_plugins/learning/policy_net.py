@@ -1,0 +1,317 @@
+"""The recurrent actor-critic network shared by PPO, imitation and the ``learned`` policy.
+
+SPEC section 4: RGB, fine-map and coarse-map encoders each give 128-D, concatenated and mapped
+by an FC layer to 512-D; the previous action and the collision bit get 32-D learned embeddings;
+all is concatenated, mapped by FC to 512, fed to a 512-unit GRU, and read by an actor and a critic
+head of two FC layers each. The default image encoder is a small CNN that runs on a CPU; the
+paper's ResNet-18 (written here with torch only, since torchvision does not install beside this
+torch) is an option, optionally frozen and initialised from a *local* ImageNet state-dict file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from core.errors import CheckpointError, ConfigError
+from core.types import NUM_ACTIONS
+
+ENCODERS = ("small-cnn", "resnet18")
+# The previous-action embedding has one extra row: "no action yet" at the start of an episode.
+START_ACTION = NUM_ACTIONS
+RUNTIME_OPTIONS = ("checkpoint", "greedy", "device")
+
+
+@dataclass(frozen=True)
+class PolicyNetConfig:
+    """Architecture of the actor-critic; it is the ``policy_options`` of a learning method."""
+
+    encoder: str = "small-cnn"
+    """Image encoder: ``small-cnn`` (CPU default) or ``resnet18`` (the paper's)."""
+    feature_dim: int = 128
+    """Output size of each of the three image encoders."""
+    fused_dim: int = 512
+    """Size of the FC layer over the concatenated image features."""
+    embed_dim: int = 32
+    """Size of the previous-action and collision embeddings."""
+    hidden_dim: int = 512
+    """GRU state size."""
+    head_dim: int = 256
+    """Hidden width of the actor and critic heads (two FC layers each)."""
+    num_actions: int = NUM_ACTIONS
+    """Size of the discrete action space."""
+    freeze_encoders: bool = False
+    """Freeze the ResNet-18 trunks (the paper froze its ImageNet encoders)."""
+    pretrained_path: str | None = None
+    """A local torchvision-format ResNet-18 state dict (``.pth``); nothing is ever downloaded."""
+
+    @classmethod
+    def from_options(cls, options: dict[str, Any] | None, *, where: str = "policy_options") -> "PolicyNetConfig":
+        """Build from a YAML options dict; unknown keys and bad values are ConfigErrors."""
+        # The ``learned`` policy's own runtime options share the YAML block; they are not architecture.
+        options = {k: v for k, v in (options or {}).items() if k not in RUNTIME_OPTIONS}
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ConfigError(f"{where}: unknown option(s) {unknown}; expected some of {sorted(known)}")
+        config = cls(**options)
+        if config.encoder not in ENCODERS:
+            raise ConfigError(f"{where}.encoder: expected one of {list(ENCODERS)}, got {config.encoder!r}")
+        if config.pretrained_path is not None and config.encoder != "resnet18":
+            raise ConfigError(f"{where}.pretrained_path: only the resnet18 encoder takes ImageNet weights")
+        return config
+
+
+# --------------------------------------------------------------------------- encoders
+
+
+class SmallCNN(nn.Module):
+    """Three strided convolutions and an adaptive pool: size-agnostic and cheap on a CPU."""
+
+    def __init__(self, *, in_channels: int, out_dim: int) -> None:
+        super().__init__()
+        self.net = nn.Sequential(
+            nn.Conv2d(in_channels, 16, 5, stride=2, padding=2),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(16, 32, 3, stride=2, padding=1),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(32, 32, 3, stride=2, padding=1),
+            nn.ReLU(inplace=True),
+            nn.AdaptiveAvgPool2d(4),
+            nn.Flatten(),
+            nn.Linear(32 * 16, out_dim),
+            nn.ReLU(inplace=True),
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
+
+
+class _BasicBlock(nn.Module):
+    def __init__(self, inplanes: int, planes: int, stride: int) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(inplanes, planes, 3, stride=stride, padding=1, bias=False)
+        self.bn1 = nn.BatchNorm2d(planes)
+        self.relu = nn.ReLU(inplace=True)
+        self.conv2 = nn.Conv2d(planes, planes, 3, stride=1, padding=1, bias=False)
+        self.bn2 = nn.BatchNorm2d(planes)
+        self.downsample = None
+        if stride != 1 or inplanes != planes:
+            self.downsample = nn.Sequential(
+                nn.Conv2d(inplanes, planes, 1, stride=stride, bias=False), nn.BatchNorm2d(planes)
+            )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        identity = x if self.downsample is None else self.downsample(x)
+        out = self.relu(self.bn1(self.conv1(x)))
+        out = self.bn2(self.conv2(out))
+        return self.relu(out + identity)
+
+
+class ResNet18Trunk(nn.Module):
+    """ResNet-18 up to global pooling, with torchvision's parameter names so its weights load."""
+
+    def __init__(self, *, in_channels: int) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(in_channels, 64, 7, stride=2, padding=3, bias=False)
+        self.bn1 = nn.BatchNorm2d(64)
+        self.relu = nn.ReLU(inplace=True)
+        self.maxpool = nn.MaxPool2d(3, stride=2, padding=1)
+        widths = (64, 128, 256, 512)
+        inplanes = 64
+        for index, planes in enumerate(widths, start=1):
+            stride = 1 if index == 1 else 2
+            layer = nn.Sequential(_BasicBlock(inplanes, planes, stride), _BasicBlock(planes, planes, 1))
+            setattr(self, f"layer{index}", layer)
+            inplanes = planes
+        self.avgpool = nn.AdaptiveAvgPool2d(1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = self.maxpool(self.relu(self.bn1(self.conv1(x))))
+        x = self.layer4(self.layer3(self.layer2(self.layer1(x))))
+        return torch.flatten(self.avgpool(x), 1)
+
+    def load_imagenet(self, *, path: str) -> None:
+        """Load a torchvision ResNet-18 state dict from a local file (the ``fc`` head is dropped).
+
+        For inputs with other than 3 channels (the maps), the RGB filters of ``conv1`` are averaged
+        and repeated, the usual way of reusing ImageNet filters on other modalities.
+        """
+        file = Path(path)
+        if not file.is_file():
+            raise ConfigError(f"policy_options.pretrained_path: no file at {file}")
+        try:
+            state = torch.load(file, map_location="cpu", weights_only=True)
+        except Exception as error:  # torch raises many types for a bad file
+            raise CheckpointError(f"{file}: not a readable ResNet-18 state dict ({error})") from error
+        state = {k: v for k, v in state.items() if not k.startswith("fc.")}
+        conv1 = state.get("conv1.weight")
+        in_channels = self.conv1.weight.shape[1]
+        if conv1 is not None and conv1.shape[1] != in_channels:
+            state["conv1.weight"] = conv1.mean(dim=1, keepdim=True).repeat(1, in_channels, 1, 1)
+        missing, unexpected = self.load_state_dict(state, strict=False)
+        if missing or unexpected:
+            raise CheckpointError(
+                f"{file}: not a ResNet-18 state dict (missing {missing[:5]}, unexpected {unexpected[:5]})"
+            )
+
+
+class ResNetEncoder(nn.Module):
+    """ResNet-18 trunk (optionally frozen, kept in eval mode then) and a trainable projection."""
+
+    def __init__(self, *, in_channels: int, out_dim: int, frozen: bool, pretrained_path: str | None) -> None:
+        super().__init__()
+        self.trunk = ResNet18Trunk(in_channels=in_channels)
+        if pretrained_path is not None:
+            self.trunk.load_imagenet(path=pretrained_path)
+        self.frozen = frozen
+        if frozen:
+            self.trunk.requires_grad_(False)
+        self.proj = nn.Sequential(nn.Linear(512, out_dim), nn.ReLU(inplace=True))
+
+    def train(self, mode: bool = True) -> "ResNetEncoder":
+        super().train(mode)
+        if self.frozen:  # frozen BatchNorm statistics must not drift with the agent's data
+            self.trunk.eval()
+        return self
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.frozen:
+            with torch.no_grad():
+                feats = self.trunk(x)
+        else:
+            feats = self.trunk(x)
+        return self.proj(feats)
+
+
+def _make_encoder(config: PolicyNetConfig, *, in_channels: int) -> nn.Module:
+    if config.encoder == "resnet18":
+        pretrained = config.pretrained_path if in_channels == 3 else None
+        return ResNetEncoder(
+            in_channels=in_channels,
+            out_dim=config.feature_dim,
+            frozen=config.freeze_encoders,
+            pretrained_path=pretrained,
+        )
+    return SmallCNN(in_channels=in_channels, out_dim=config.feature_dim)
+
+
+# --------------------------------------------------------------------------- actor-critic
+
+
+def _mlp_head(in_dim: int, hidden: int, out_dim: int, *, gain: float) -> nn.Sequential:
+    head = nn.Sequential(nn.Linear(in_dim, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, out_dim))
+    nn.init.orthogonal_(head[2].weight, gain=gain)
+    nn.init.zeros_(head[2].bias)
+    return head
+
+
+class ExplorationPolicyNet(nn.Module):
+    """Actor-critic over the env's observation dict; see the module docstring for the layout.
+
+    Observations are tensors: ``rgb`` (B,H,W,3) uint8, ``fine_map``/``coarse_map`` (B,P,P,2)
+    uint8, ``prev_action`` (B,) long (``START_ACTION`` at an episode start), ``collision`` (B,) long.
+    """
+
+    def __init__(self, *, config: PolicyNetConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.rgb_encoder = _make_encoder(config, in_channels=3)
+        self.fine_encoder = _make_encoder(config, in_channels=2)
+        self.coarse_encoder = _make_encoder(config, in_channels=2)
+        self.fuse = nn.Sequential(nn.Linear(3 * config.feature_dim, config.fused_dim), nn.ReLU(inplace=True))
+        self.action_embedding = nn.Embedding(config.num_actions + 1, config.embed_dim)
+        self.collision_embedding = nn.Embedding(2, config.embed_dim)
+        self.pre_gru = nn.Sequential(
+            nn.Linear(config.fused_dim + 2 * config.embed_dim, config.hidden_dim), nn.ReLU(inplace=True)
+        )
+        self.gru = nn.GRUCell(config.hidden_dim, config.hidden_dim)
+        self.actor = _mlp_head(config.hidden_dim, config.head_dim, config.num_actions, gain=0.01)
+        self.critic = _mlp_head(config.hidden_dim, config.head_dim, 1, gain=1.0)
+
+    @property
+    def hidden_dim(self) -> int:
+        return self.config.hidden_dim
+
+    def initial_state(self, *, batch: int) -> torch.Tensor:
+        return torch.zeros(batch, self.config.hidden_dim)
+
+    def encode(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Everything before the GRU, for a flat batch (B, ...) of observations."""
+
+        def image(x: torch.Tensor) -> torch.Tensor:  # (B,H,W,C) uint8 -> (B,C,H,W) float in [0,1]
+            return x.permute(0, 3, 1, 2).float().div_(255.0)
+
+        visual = torch.cat(
+            [
+                self.rgb_encoder(image(obs["rgb"])),
+                self.fine_encoder(image(obs["fine_map"])),
+                self.coarse_encoder(image(obs["coarse_map"])),
+            ],
+            dim=1,
+        )
+        embedded = torch.cat(
+            [
+                self.fuse(visual),
+                self.action_embedding(obs["prev_action"].long()),
+                self.collision_embedding(obs["collision"].long().clamp(0, 1)),
+            ],
+            dim=1,
+        )
+        return self.pre_gru(embedded)
+
+    def forward(
+        self, obs: dict[str, torch.Tensor], hidden: torch.Tensor, masks: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """One step for a batch: ``masks`` (B,) is 0 where an episode starts (state is cleared).
+
+        Returns (action logits (B,A), values (B,), new hidden (B,H)).
+        """
+        hidden = self.gru(self.encode(obs), hidden * masks.unsqueeze(1))
+        return self.actor(hidden), self.critic(hidden).squeeze(1), hidden
+
+    def forward_sequence(
+        self, obs: dict[str, torch.Tensor], hidden0: torch.Tensor, masks: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Unroll over (L, B, ...) observations from ``hidden0`` (B,H), masks (L,B).
+
+        The encoders run once over all L*B frames; only the GRU loops over time.
+        Returns logits (L,B,A), values (L,B), hidden states (L,B,H) after each step.
+        """
+        length, batch = masks.shape
+        flat = {k: v.reshape(length * batch, *v.shape[2:]) for k, v in obs.items()}
+        inputs = self.encode(flat).reshape(length, batch, -1)
+        hidden = hidden0
+        outputs = []
+        for t in range(length):
+            hidden = self.gru(inputs[t], hidden * masks[t].unsqueeze(1))
+            outputs.append(hidden)
+        states = torch.stack(outputs)
+        return self.actor(states), self.critic(states).squeeze(-1), states
+
+
+def architecture_signature(model: ExplorationPolicyNet) -> dict[str, Any]:
+    """What a checkpoint must match to be loaded into ``model``: the config and the shapes."""
+    shapes = {name: list(t.shape) for name, t in model.state_dict().items()}
+    digest = hashlib.sha256(json.dumps(shapes, sort_keys=True).encode()).hexdigest()[:16]
+    config = asdict(model.config)
+    config.pop("pretrained_path")  # where the initial weights came from is not architecture
+    return {"config": config, "shapes_sha": digest}
+
+
+def signature_mismatch(*, expected: dict[str, Any], found: dict[str, Any]) -> list[str]:
+    """Human-readable differences between two architecture signatures (empty when equal)."""
+    problems = []
+    exp_cfg, found_cfg = expected.get("config", {}), found.get("config", {})
+    for key in sorted(set(exp_cfg) | set(found_cfg)):
+        if exp_cfg.get(key) != found_cfg.get(key):
+            problems.append(f"{key}: checkpoint has {found_cfg.get(key)!r}, expected {exp_cfg.get(key)!r}")
+    if not problems and expected.get("shapes_sha") != found.get("shapes_sha"):
+        problems.append("parameter shapes differ (same config, other code version)")
+    return problems

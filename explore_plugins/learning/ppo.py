@@ -1,0 +1,167 @@
+"""The ``ppo`` trainer: clipped-surrogate PPO with a recurrent actor-critic (SPEC section 4).
+
+Defaults follow SPEC: clip 0.2, 4 epochs, value coefficient 0.5, entropy 0.01, gamma 0.99,
+GAE lambda 0.95, gradient-norm 0.5, Adam eps 1e-5, advantage normalisation over the rollout,
+recurrent mini-batches split by env (and optionally by GRU-truncation chunks).
+The loss itself is :func:`ppo_loss`, a pure function so it can be checked by hand.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable
+
+import torch
+from torch.distributions import Categorical
+
+from core.interfaces import Reward, Trainer
+from explore_plugins.learning.rollout import RolloutStorage
+from explore_plugins.learning.training_loop import LearningLoop, LoopConfig, check_positive
+
+
+def ppo_loss(
+    *,
+    new_log_probs: torch.Tensor,
+    old_log_probs: torch.Tensor,
+    advantages: torch.Tensor,
+    values: torch.Tensor,
+    old_values: torch.Tensor,
+    returns: torch.Tensor,
+    entropy: torch.Tensor,
+    clip: float,
+    value_coef: float,
+    entropy_coef: float,
+    clip_value_loss: bool = False,
+) -> dict[str, torch.Tensor]:
+    """PPO terms: ``policy_loss = -E[min(r A, clip(r, 1-c, 1+c) A)]``, ``value_loss = 0.5 E[(R-V)^2]``
+    (optionally the max with the clipped-value error), ``entropy = E[H]``;
+    ``total = policy_loss + value_coef * value_loss - entropy_coef * entropy``.
+    """
+    ratio = torch.exp(new_log_probs - old_log_probs)
+    surrogate = torch.min(ratio * advantages, torch.clamp(ratio, 1.0 - clip, 1.0 + clip) * advantages)
+    policy_loss = -surrogate.mean()
+    value_error = (returns - values).pow(2)
+    if clip_value_loss:
+        clipped = old_values + (values - old_values).clamp(-clip, clip)
+        value_error = torch.max(value_error, (returns - clipped).pow(2))
+    value_loss = 0.5 * value_error.mean()
+    mean_entropy = entropy.mean()
+    total = policy_loss + value_coef * value_loss - entropy_coef * mean_entropy
+    return {
+        "policy_loss": policy_loss,
+        "value_loss": value_loss,
+        "entropy": mean_entropy,
+        "total": total,
+        "clip_fraction": ((ratio - 1.0).abs() > clip).float().mean(),
+    }
+
+
+class _PPOLoop(LearningLoop):
+    algorithm = "ppo"
+
+    def __init__(self, *, config: LoopConfig, clip: float, ppo_epochs: int, value_coef: float,
+                 entropy_coef: float, gamma: float, gae_lambda: float, normalize_advantage: bool,
+                 clip_value_loss: bool) -> None:
+        super().__init__(config=config)
+        self.clip, self.ppo_epochs = clip, ppo_epochs
+        self.value_coef, self.entropy_coef = value_coef, entropy_coef
+        self.gamma, self.gae_lambda = gamma, gae_lambda
+        self.normalize_advantage, self.clip_value_loss = normalize_advantage, clip_value_loss
+
+    def select_actions(self, *, logits: torch.Tensor, expert: torch.Tensor | None, update: int) -> torch.Tensor:
+        return torch.multinomial(torch.softmax(logits, dim=-1), 1, generator=self.generator).squeeze(1)
+
+    def update(self, *, storage: RolloutStorage, update: int) -> dict[str, torch.Tensor]:
+        if self.normalize_advantage:
+            adv = storage.advantages
+            storage.advantages = (adv - adv.mean()) / (adv.std() + 1e-5)
+        sums: dict[str, float] = {}
+        count = 0
+        for _ in range(self.ppo_epochs):
+            for batch in storage.mini_batches(
+                num_mini_batch=self.config.num_mini_batch,
+                chunk_length=self.config.chunk_length or self.config.rollout_length,
+                generator=self.generator,
+            ):
+                logits, values, _ = self.net.forward_sequence(batch.obs, batch.hidden0, batch.masks)
+                dist = Categorical(logits=logits)
+                terms = ppo_loss(
+                    new_log_probs=dist.log_prob(batch.actions),
+                    old_log_probs=batch.old_log_probs,
+                    advantages=batch.advantages,
+                    values=values,
+                    old_values=batch.old_values,
+                    returns=batch.returns,
+                    entropy=dist.entropy(),
+                    clip=self.clip,
+                    value_coef=self.value_coef,
+                    entropy_coef=self.entropy_coef,
+                    clip_value_loss=self.clip_value_loss,
+                )
+                total = terms.pop("total")
+                grad_norm = self.optimise(terms=terms, total=total, update=update)
+                for key, value in {**terms, "total": total, "grad_norm": grad_norm}.items():
+                    sums[key] = sums.get(key, 0.0) + float(value.detach())
+                count += 1
+        return {key: torch.tensor(value / count) for key, value in sums.items()}
+
+
+class PPOTrainer(Trainer):
+    """PPO on the env's (paradigm) reward; resumes from the latest checkpoint in ``output_dir``."""
+
+    id = "ppo"
+    description = "Recurrent PPO (clipped surrogate, GAE) on an intrinsic reward; checkpoints and resume."
+
+    def __init__(
+        self,
+        *,
+        total_steps: int = 200_000,
+        time_budget_minutes: float | None = None,
+        num_envs: int = 2,
+        vectorization: str = "async",
+        rollout_length: int = 50,
+        chunk_length: int | None = None,
+        num_mini_batch: int = 2,
+        ppo_epochs: int = 4,
+        clip: float = 0.2,
+        value_coef: float = 0.5,
+        entropy_coef: float = 0.01,
+        gamma: float = 0.99,
+        gae_lambda: float = 0.95,
+        lr: float = 2.5e-4,
+        adam_eps: float = 1e-5,
+        max_grad_norm: float = 0.5,
+        normalize_advantage: bool = True,
+        clip_value_loss: bool = False,
+        checkpoint_every: int = 10,
+        keep_checkpoints: int = 3,
+        torch_threads: int = 1,
+    ) -> None:
+        check_positive(algorithm=self.id, total_steps=total_steps, num_envs=num_envs, rollout_length=rollout_length,
+                       num_mini_batch=num_mini_batch, ppo_epochs=ppo_epochs, clip=clip, lr=lr,
+                       checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints)
+        self.loop_config = LoopConfig(
+            total_steps=total_steps, time_budget_minutes=time_budget_minutes, num_envs=num_envs,
+            vectorization=vectorization, rollout_length=rollout_length, chunk_length=chunk_length,
+            num_mini_batch=num_mini_batch, lr=lr, adam_eps=adam_eps, max_grad_norm=max_grad_norm,
+            checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints, torch_threads=torch_threads,
+        )
+        self.ppo_options = dict(
+            clip=clip, ppo_epochs=ppo_epochs, value_coef=value_coef, entropy_coef=entropy_coef, gamma=gamma,
+            gae_lambda=gae_lambda, normalize_advantage=normalize_advantage, clip_value_loss=clip_value_loss,
+        )
+        self.last_loop: _PPOLoop | None = None
+
+    def train(
+        self,
+        *,
+        make_env: Callable[..., Any],
+        policy_options: dict[str, Any],
+        reward: Reward | None,
+        output_dir: Path,
+        seed: int,
+    ) -> Path:
+        self.last_loop = _PPOLoop(config=self.loop_config, **self.ppo_options)
+        return self.last_loop.run(
+            make_env=make_env, policy_options=policy_options, reward=reward, output_dir=output_dir, seed=seed
+        )

@@ -1,0 +1,339 @@
+"""The training loop PPO and imitation share: seeding, rollouts, checkpoints, resume, logs.
+
+:class:`LearningLoop` owns everything that is the same for both trainers: the vector env, the
+network and Adam, rollout collection into :class:`RolloutStorage`, rewards that need the policy's
+GRU state (curiosity) added on the trainer side, NaN guards, TensorBoard logs, and checkpoints
+every ``checkpoint_every`` updates that ``train`` resumes from. A subclass says how actions are
+chosen during a rollout and what one update optimises.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import time
+from abc import ABC, abstractmethod
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+from torch.distributions import Categorical
+
+from core.errors import ConfigError, TrainingError
+from core.interfaces import Policy, Reward
+from explore_plugins.learning.checkpoint import (
+    check_architecture,
+    checkpoint_path,
+    latest_checkpoint,
+    load_model_state,
+    read_checkpoint,
+    rng_state,
+    save_checkpoint,
+    set_rng_state,
+)
+from explore_plugins.learning.policy_net import (
+    START_ACTION,
+    ExplorationPolicyNet,
+    PolicyNetConfig,
+    architecture_signature,
+)
+from explore_plugins.learning.rollout import RolloutStorage, obs_to_tensors
+from explore_plugins.learning.vec_env import episode_ends, expert_actions, make_vector_env
+
+
+@dataclass
+class LoopConfig:
+    """Options every trainer has (its YAML ``options:``)."""
+
+    total_steps: int = 200_000
+    """Environment steps to train for (summed over envs)."""
+    time_budget_minutes: float | None = None
+    """Stop after this much wall time even if ``total_steps`` is not reached."""
+    num_envs: int = 2
+    """Parallel environments (SPEC: 32 AVD / 8 MP3D on a GPU machine; 2 suits a 2-core CPU)."""
+    vectorization: str = "async"
+    """``async`` (one process per env) or ``sync`` (all in this process)."""
+    rollout_length: int = 50
+    """Steps per env per rollout (SPEC: 50 AVD / 100 MP3D)."""
+    chunk_length: int | None = None
+    """GRU truncation inside a rollout for mini-batching; default the whole rollout."""
+    num_mini_batch: int = 2
+    """Recurrent mini-batches per epoch, split by (env, chunk) (SPEC: 4 AVD / 2 MP3D)."""
+    lr: float = 2.5e-4
+    """Adam learning rate (SPEC range 1e-5..1e-3)."""
+    adam_eps: float = 1e-5
+    """Adam epsilon."""
+    max_grad_norm: float = 0.5
+    """Gradient-norm clip."""
+    checkpoint_every: int = 10
+    """Write a checkpoint every this many updates (and at the end)."""
+    keep_checkpoints: int = 3
+    """How many recent checkpoints to keep."""
+    torch_threads: int = 1
+    """Intra-op threads of the learner process (workers use one each)."""
+
+
+class LearningLoop(ABC):
+    """Shared driver; subclasses implement :meth:`select_actions` and :meth:`update`."""
+
+    algorithm: str = ""
+
+    def __init__(self, *, config: LoopConfig) -> None:
+        self.config = config
+        if config.chunk_length is not None and config.rollout_length % config.chunk_length:
+            raise ConfigError(
+                f"{self.algorithm} options: rollout_length {config.rollout_length} must be a multiple "
+                f"of chunk_length {config.chunk_length}"
+            )
+
+    # --------------------------------------------------------------- subclass hooks
+
+    def expert_factory(self) -> Callable[[], Policy] | None:
+        """A picklable factory of the expert that runs in each env worker (imitation only)."""
+        return None
+
+    @abstractmethod
+    def select_actions(
+        self, *, logits: torch.Tensor, expert: torch.Tensor | None, update: int
+    ) -> torch.Tensor:
+        """Actions to execute, given the policy's logits and (if any) the expert's actions."""
+
+    @abstractmethod
+    def update(self, *, storage: RolloutStorage, update: int) -> dict[str, torch.Tensor]:
+        """One learning update on a full rollout; returns scalar logs (already optimised)."""
+
+    def extra_state(self) -> dict[str, Any]:
+        """Trainer-specific state that goes into checkpoints (e.g. the inflection EMA)."""
+        return {}
+
+    def load_extra_state(self, state: dict[str, Any]) -> None:
+        pass
+
+    # --------------------------------------------------------------- shared pieces
+
+    def optimise(self, *, terms: dict[str, torch.Tensor], total: torch.Tensor, update: int) -> torch.Tensor:
+        """Backprop ``total`` with the NaN guard: a non-finite loss or gradient stops training."""
+        for name, value in {**terms, "total_loss": total}.items():
+            if not torch.isfinite(value).all():
+                raise TrainingError(
+                    f"{self.algorithm}: non-finite {name} ({value.detach().flatten()[:1].item()}) at update "
+                    f"{update}, env step {self.env_steps}; last good checkpoint kept in {self.output_dir}"
+                )
+        self.optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        grad_norm = torch.nn.utils.clip_grad_norm_(self.net.parameters(), self.config.max_grad_norm)
+        if not torch.isfinite(grad_norm):
+            raise TrainingError(
+                f"{self.algorithm}: non-finite gradient norm at update {update}, env step {self.env_steps}; "
+                f"last good checkpoint kept in {self.output_dir}"
+            )
+        self.optimizer.step()
+        return grad_norm
+
+    def _save(self, *, update: int) -> Path:
+        payload = {
+            "algorithm": self.algorithm,
+            "model": self.net.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "update": update,
+            "env_steps": self.env_steps,
+            "rng": rng_state(),
+            "sampler_rng": self.generator.get_state(),
+            "config": {k: v for k, v in asdict(self.config).items() if _plain(v)},
+            "architecture": architecture_signature(self.net),
+            "trainer_state": self.extra_state(),
+        }
+        if self.reward is not None and hasattr(self.reward, "state_dict"):
+            payload["reward_state"] = self.reward.state_dict()
+        return save_checkpoint(
+            path=checkpoint_path(output_dir=self.output_dir, update=update),
+            payload=payload,
+            keep_last=self.config.keep_checkpoints,
+        )
+
+    def _resume(self) -> int:
+        path = latest_checkpoint(output_dir=self.output_dir)
+        if path is None:
+            return 0
+        payload = read_checkpoint(path=path)
+        check_architecture(path=path, payload=payload, model=self.net)
+        load_model_state(path=path, model=self.net, state=payload["model"])
+        self.optimizer.load_state_dict(payload["optimizer"])
+        set_rng_state(payload["rng"])
+        self.generator.set_state(payload["sampler_rng"])
+        self.env_steps = int(payload["env_steps"])
+        self.load_extra_state(payload.get("trainer_state", {}))
+        if self.reward is not None and "reward_state" in payload and hasattr(self.reward, "load_state_dict"):
+            self.reward.load_state_dict(payload["reward_state"])
+        self.resumed_from = path
+        return int(payload["update"])
+
+    # --------------------------------------------------------------- the loop
+
+    def run(
+        self,
+        *,
+        make_env: Callable[..., Any],
+        policy_options: dict[str, Any],
+        reward: Reward | None,
+        output_dir: Path,
+        seed: int,
+    ) -> Path:
+        cfg = self.config
+        self.output_dir = Path(output_dir)
+        self.output_dir.mkdir(parents=True, exist_ok=True)
+        self.reward = reward
+        self.resumed_from: Path | None = None
+
+        # Seeding, in one visible block: global RNGs, the action/mini-batch sampler, the envs.
+        torch.set_num_threads(cfg.torch_threads)
+        random.seed(seed)
+        np.random.seed(seed)
+        torch.manual_seed(seed)
+        self.generator = torch.Generator().manual_seed(seed)
+        env_seeds = [seed * 10_007 + i for i in range(cfg.num_envs)]
+
+        self.net = ExplorationPolicyNet(config=PolicyNetConfig.from_options(policy_options))
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=cfg.adam_eps, foreach=True)
+        self.env_steps = 0
+        start_update = self._resume()
+        if self.env_steps >= cfg.total_steps:
+            return checkpoint_path(output_dir=self.output_dir, update=start_update)
+
+        envs = make_vector_env(
+            make_env=make_env,
+            num_envs=cfg.num_envs,
+            vectorization=cfg.vectorization,
+            seed=seed + start_update,
+            expert_factory=self.expert_factory(),
+        )
+        from torch.utils.tensorboard import SummaryWriter  # imported late: slow, and only for training
+
+        writer = SummaryWriter(log_dir=str(self.output_dir / "tensorboard"))
+        try:
+            return self._loop(envs=envs, writer=writer, env_seeds=env_seeds, start_update=start_update)
+        finally:
+            writer.close()
+            envs.close()
+
+    def _loop(self, *, envs: Any, writer: Any, env_seeds: list[int], start_update: int) -> Path:
+        cfg = self.config
+        n = cfg.num_envs
+        # A resumed run reseeds its fresh envs differently, so it does not replay episode 1.
+        obs_np, info = envs.reset(seed=[s + 7919 * start_update for s in env_seeds])
+        space = envs.single_observation_space
+        shapes = {k: tuple(space[k].shape) for k in ("rgb", "fine_map", "coarse_map")}
+        storage = RolloutStorage(
+            steps=cfg.rollout_length, num_envs=n, obs_shapes=shapes, hidden_dim=self.net.hidden_dim
+        )
+        prev_action = np.full(n, START_ACTION, dtype=np.int64)
+        storage.set_first(
+            obs=obs_to_tensors(obs=obs_np, prev_action=prev_action),
+            hidden=self.net.initial_state(batch=n),
+            masks=torch.zeros(n),
+        )
+        expert = torch.from_numpy(expert_actions(info=info, num_envs=n)) if "expert_action" in info else None
+        uses_features = bool(getattr(self.reward, "uses_policy_features", False))
+        update = start_update
+        last_path = checkpoint_path(output_dir=self.output_dir, update=update)
+        saved_update = start_update if last_path.is_file() else -1
+        started = time.perf_counter()
+        steps_at_start = self.env_steps
+        budget_s = None if cfg.time_budget_minutes is None else 60.0 * cfg.time_budget_minutes
+
+        while self.env_steps < cfg.total_steps and (budget_s is None or time.perf_counter() - started < budget_s):
+            # ---- Phase 1: collect a rollout with the current policy.
+            self.net.eval()
+            rollout_rewards = []
+            for _ in range(cfg.rollout_length):
+                obs_t, hidden_t, masks_t = storage.last()
+                with torch.no_grad():
+                    logits, values, features = self.net(obs_t, hidden_t, masks_t)
+                    actions = self.select_actions(logits=logits, expert=expert, update=update)
+                    log_probs = Categorical(logits=logits).log_prob(actions)
+                obs_np, rewards, terminated, truncated, info = envs.step(actions.numpy())
+                done = np.logical_or(terminated, truncated)
+                if not np.all(np.isfinite(rewards)):
+                    raise TrainingError(
+                        f"{self.algorithm}: non-finite env reward {rewards.tolist()} at env step "
+                        f"{self.env_steps} (update {update}); last good checkpoint kept in {self.output_dir}"
+                    )
+                prev_action = np.where(done, START_ACTION, actions.numpy())
+                next_expert = (
+                    torch.from_numpy(expert_actions(info=info, num_envs=n)) if expert is not None else None
+                )
+                storage.insert(
+                    next_obs=obs_to_tensors(obs=obs_np, prev_action=prev_action),
+                    features=features,
+                    next_masks=torch.from_numpy((~done).astype(np.float32)),
+                    actions=actions,
+                    log_probs=log_probs,
+                    values=values,
+                    rewards=torch.from_numpy(np.asarray(rewards, dtype=np.float32)),
+                    dones=torch.from_numpy(done.astype(np.float32)),
+                    expert_actions=expert,
+                )
+                expert = next_expert
+                self.env_steps += n
+                for row in episode_ends(info=info, done=done):
+                    for key, value in row.items():
+                        writer.add_scalar(f"episode/{key}", value, self.env_steps)
+                rollout_rewards.append(float(np.mean(rewards)))
+
+            # ---- Phase 2: bootstrap value and trainer-side rewards (curiosity on GRU states).
+            obs_t, hidden_t, masks_t = storage.last()
+            with torch.no_grad():
+                _, next_value, last_features = self.net(obs_t, hidden_t, masks_t)
+            logs: dict[str, float] = {"rollout/env_reward": float(np.mean(rollout_rewards))}
+            if self.reward is not None:
+                next_features = torch.cat([storage.features[1:], last_features.unsqueeze(0)])
+                batch = {
+                    "features": storage.features.numpy(),
+                    "actions": storage.actions.numpy(),
+                    "next_features": next_features.numpy(),
+                    "valid": (1.0 - storage.dones).numpy(),
+                }
+                if uses_features:
+                    intrinsic = torch.from_numpy(np.asarray(self.reward.batch_rewards(batch=batch), dtype=np.float32))
+                    storage.rewards += intrinsic
+                    logs["rollout/feature_reward"] = float(intrinsic.mean())
+                logs.update({f"reward/{k}": v for k, v in self.reward.update(batch=batch).items()})
+
+            # ---- Phase 3: learn.
+            storage.finish(next_value=next_value, gamma=self.gamma, gae_lambda=self.gae_lambda)
+            self.net.train()
+            losses = self.update(storage=storage, update=update)
+            update += 1
+
+            # ---- Phase 4: logs, checkpoint, next rollout's start.
+            elapsed = time.perf_counter() - started
+            logs.update({f"loss/{k}": float(v) for k, v in losses.items()})
+            logs["perf/steps_per_s"] = (self.env_steps - steps_at_start) / max(elapsed, 1e-9)
+            for key, value in logs.items():
+                writer.add_scalar(key, value, self.env_steps)
+            self.last_logs = logs
+            if update % cfg.checkpoint_every == 0:
+                last_path, saved_update = self._save(update=update), update
+            obs_t, hidden_t, masks_t = storage.last()
+            storage.set_first(obs=obs_t, hidden=hidden_t, masks=masks_t)
+
+        if saved_update != update:
+            last_path = self._save(update=update)
+        return last_path
+
+    # PPO overrides these; imitation has no critic targets worth tuning.
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+
+
+def _plain(value: Any) -> bool:
+    return value is None or isinstance(value, (bool, int, float, str))
+
+
+def check_positive(*, algorithm: str, **values: float) -> None:
+    """ConfigError for any option that must be positive and is not."""
+    for key, value in values.items():
+        if not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
+            raise ConfigError(f"{algorithm} options.{key}: expected a positive number, got {value!r}")

@@ -1,0 +1,158 @@
+"""PPO end to end on the toy grid env: a 2,000-step run, checkpoint reload, interrupt + resume,
+bad checkpoints and the NaN guard."""
+
+import functools
+
+import numpy as np
+import pytest
+import torch
+
+from core.errors import CheckpointError, TrainingError
+from explore_plugins.learning.checkpoint import latest_checkpoint, read_checkpoint
+from explore_plugins.learning.learned_policy import ImitationLandmarksPolicy, LearnedPolicy
+from explore_plugins.learning.ppo import PPOTrainer
+from explore_plugins.learning.toy_env import ToyExplorationEnv
+
+TINY = {"feature_dim": 16, "fused_dim": 32, "embed_dim": 8, "hidden_dim": 32, "head_dim": 16}
+
+
+def _trainer(**overrides):
+    options = dict(total_steps=2000, num_envs=2, vectorization="sync", rollout_length=20, ppo_epochs=2,
+                   checkpoint_every=10, lr=1e-3)
+    options.update(overrides)
+    return PPOTrainer(**options)
+
+
+def test_two_thousand_step_run_writes_a_checkpoint_a_learned_policy_loads(tmp_path):
+    trainer = _trainer()
+    path = trainer.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path, seed=3)
+    payload = read_checkpoint(path=path)
+    assert payload["update"] == 50 and payload["env_steps"] == 2000
+    assert path == latest_checkpoint(output_dir=tmp_path)
+    assert (tmp_path / "tensorboard").is_dir() and any((tmp_path / "tensorboard").iterdir())
+    logs = trainer.last_loop.last_logs
+    assert np.isfinite(logs["loss/value_loss"]) and logs["perf/steps_per_s"] > 0
+
+    policy = LearnedPolicy(checkpoint=path, **TINY)  # architecture options may be repeated
+    env = ToyExplorationEnv()
+    actions = []
+    for run in range(2):
+        obs, info = env.reset(seed=11)
+        policy.reset(context=None, seed=5)
+        episode = []
+        for _ in range(30):
+            action = policy.act(observation=obs, info=info)
+            assert action in (0, 1, 2)
+            episode.append(action)
+            obs, _, _, _, info = env.step(action)
+        actions.append(episode)
+    assert actions[0] == actions[1]  # seeded sampling is reproducible
+    with pytest.raises(CheckpointError, match="hidden_dim: option says 64, checkpoint has 32"):
+        LearnedPolicy(checkpoint=path, hidden_dim=64)
+    with pytest.raises(CheckpointError, match="trained by 'ppo'.*imitation trainer on 'oracle-landmarks'"):
+        ImitationLandmarksPolicy(checkpoint=path)
+
+
+class _CrashingEnv(ToyExplorationEnv):
+    """Simulates an interrupted run: raises after ``crash_at`` steps."""
+
+    def __init__(self, *, crash_at: int) -> None:
+        super().__init__()
+        self.crash_at = crash_at
+
+    def step(self, action):
+        if self.total_steps >= self.crash_at:
+            raise KeyboardInterrupt("simulated interruption")
+        return super().step(action)
+
+
+def test_interrupted_run_resumes_update_counter_and_optimiser_state(tmp_path):
+    trainer = _trainer(total_steps=1200, checkpoint_every=5)
+    with pytest.raises(KeyboardInterrupt):
+        # each env crashes at its 331st step: updates 16 (320 steps/env) ran, 15 was the last saved
+        trainer.train(make_env=functools.partial(_CrashingEnv, crash_at=330), policy_options=TINY, reward=None,
+                      output_dir=tmp_path, seed=0)
+    first = latest_checkpoint(output_dir=tmp_path)
+    saved = read_checkpoint(path=first)
+    assert saved["update"] == 15 and saved["env_steps"] == 600
+    adam_steps = saved["optimizer"]["state"][0]["step"]
+    assert float(adam_steps) == 15 * 2 * 2  # updates x epochs x mini-batches
+
+    resumed = _trainer(total_steps=1200, checkpoint_every=5)
+    path = resumed.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path, seed=0)
+    assert resumed.last_loop.resumed_from == first
+    final = read_checkpoint(path=path)
+    assert final["update"] == 30 and final["env_steps"] == 1200
+    assert float(final["optimizer"]["state"][0]["step"]) == 30 * 2 * 2
+    # Adam moments carried over: they are not those of a fresh optimiser started at update 15
+    assert not torch.equal(final["optimizer"]["state"][0]["exp_avg"], saved["optimizer"]["state"][0]["exp_avg"])
+
+    # a resumed run that is already done returns at once without training
+    again = _trainer(total_steps=1200)
+    assert again.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path,
+                       seed=0) == path
+
+
+def test_resume_into_other_architecture_names_the_mismatch(tmp_path):
+    _trainer(total_steps=80).train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None,
+                                   output_dir=tmp_path, seed=0)
+    other = dict(TINY, hidden_dim=48)
+    with pytest.raises(CheckpointError, match=r"another architecture: hidden_dim: checkpoint has 32, expected 48"):
+        _trainer(total_steps=160).train(make_env=ToyExplorationEnv, policy_options=other, reward=None,
+                                        output_dir=tmp_path, seed=0)
+
+
+def test_corrupt_or_foreign_checkpoint_is_a_checkpoint_error(tmp_path):
+    _trainer(total_steps=40, checkpoint_every=1).train(make_env=ToyExplorationEnv, policy_options=TINY,
+                                                       reward=None, output_dir=tmp_path, seed=0)
+    path = latest_checkpoint(output_dir=tmp_path)
+    path.write_bytes(path.read_bytes()[:200])  # truncated
+    with pytest.raises(CheckpointError, match=r"ckpt-000001.pt: corrupt"):
+        LearnedPolicy(checkpoint=path)
+    foreign = tmp_path / "foreign.pt"
+    torch.save({"weights": torch.zeros(3)}, foreign)
+    with pytest.raises(CheckpointError, match="not an ExploreBench learning checkpoint"):
+        LearnedPolicy(checkpoint=foreign)
+    with pytest.raises(CheckpointError, match="no such file"):
+        LearnedPolicy(checkpoint=tmp_path / "missing.pt")
+
+
+def test_nan_loss_stops_training_naming_step_and_tensor_and_keeps_last_checkpoint(tmp_path):
+    trainer = _trainer(total_steps=2000, checkpoint_every=2)
+    # the NaN reward arrives at env step 130 of one env, i.e. during update 6 (steps 120..139)
+    with pytest.raises(TrainingError, match=r"non-finite env reward .*nan.* at env step 2\d\d \(update 6\)"):
+        trainer.train(make_env=functools.partial(ToyExplorationEnv, nan_reward_at=130), policy_options=TINY,
+                      reward=None, output_dir=tmp_path, seed=0)
+    last = latest_checkpoint(output_dir=tmp_path)
+    assert read_checkpoint(path=last)["update"] == 6
+    LearnedPolicy(checkpoint=last)  # the last good checkpoint still loads
+
+
+def test_nan_in_a_loss_term_is_named(tmp_path):
+    trainer = _trainer(total_steps=200)
+    from explore_plugins.learning import ppo
+
+    original = ppo.ppo_loss
+
+    def poisoned(**kwargs):
+        terms = original(**kwargs)
+        terms["value_loss"] = terms["value_loss"] * float("nan")
+        return terms
+
+    ppo.ppo_loss = poisoned
+    try:
+        with pytest.raises(TrainingError, match=r"non-finite value_loss .* at update 0, env step 40"):
+            trainer.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path, seed=0)
+    finally:
+        ppo.ppo_loss = original
+    assert latest_checkpoint(output_dir=tmp_path) is None
+
+
+def test_async_processes_train_and_are_deterministic_in_the_seed(tmp_path):
+    paths = []
+    for run in range(2):
+        trainer = _trainer(total_steps=160, vectorization="async")
+        paths.append(trainer.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None,
+                                   output_dir=tmp_path / f"run{run}", seed=7))
+    a, b = (read_checkpoint(path=p)["model"] for p in paths)
+    assert all(torch.equal(a[k], b[k]) for k in a)
