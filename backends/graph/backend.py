@@ -1,0 +1,259 @@
+"""The discrete viewpoint-graph scene backend (id ``graph``), AVD-style.
+
+The agent lives on the views of a :class:`~backends.graph.viewgraph.ViewGraph`: TURN_LEFT/RIGHT
+move to the next CCW/CW view of the node (30 deg for the avd-like profile), MOVE_FORWARD hops to
+the best-aligned neighbour node or is refused with the collided bit (rule in
+:mod:`backends.graph.viewgraph`). Scenes are either wrapped scenes of another backend
+(``graph:procedural-small/test-003``, built once by rendering every view with the source backend's
+``render(pose=)``) or real AVD scans (``avd:/path/Home_001_1``); both are served from the HDF5 cache
+of :mod:`backends.graph.cache`, read lazily. ``Observation.delta`` is the true motion between the
+two views' poses. Beyond the SceneBackend contract it exposes ``current_view()``,
+``visible_object_boxes()`` / ``visited_objects()`` (AVD object rule) and ``view_graph``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from backends.graph.avd import AVD_SPLITS, build_avd_cache
+from backends.graph.build import build_from_source, check_source_id
+from backends.graph.cache import CacheInvalid, SceneCache, cache_file
+from backends.graph.objects import ObjectBox, box_rows_to_objects, visited_mask
+from backends.graph.viewgraph import ViewGraph
+from core.errors import ConfigError, InvalidAction, SceneLoadError
+from core.interfaces import SceneBackend
+from core.navgrid import NavGrid
+from core.types import Action, CameraSpec, MotionSpec, Observation, OdometryDelta, Pose, SceneObject
+
+_ZERO = OdometryDelta(0.0, 0.0, 0.0)
+
+
+class GraphBackend(SceneBackend):
+    """AVD-style discrete scenes: nodes ~0.3 m apart, 12 views each, hops along graph edges."""
+
+    id = "graph"
+    description = "discrete viewpoint graph (AVD-style): cached views of wrapped scenes or AVD scans"
+
+    def __init__(
+        self,
+        *,
+        camera: CameraSpec = CameraSpec(),
+        motion: MotionSpec = MotionSpec.avd_like(),
+        source_backend: str | SceneBackend = "pybullet",
+        source_options: dict[str, Any] | None = None,
+        cache_dir: str | None = None,
+        avd_root: str | None = None,
+        forward_cone_deg: float = 30.0,
+        jitter: float = 0.03,
+        rebuild: Literal["auto", "never"] = "auto",
+        max_cached_views: int = 1024,
+        progress: bool = False,
+    ) -> None:
+        self.camera, self.motion = camera, motion
+        views = 360.0 / motion.turn_deg if motion.turn_deg > 0 else 0.0
+        if motion.turn_deg <= 0 or abs(views - round(views)) > 1e-6 or round(views) < 3:
+            raise ConfigError(
+                f"backend 'graph': turn_deg must divide 360 into >= 3 views (30 for avd-like), got {motion.turn_deg}"
+            )
+        if not 0 < forward_cone_deg < 90:
+            raise ConfigError(f"backend 'graph' option forward_cone_deg: expected (0, 90) degrees, got {forward_cone_deg}")
+        if rebuild not in ("auto", "never"):
+            raise ConfigError(f"backend 'graph' option rebuild: expected 'auto' or 'never', got {rebuild!r}")
+        self.num_headings = int(round(views))
+        # A backend instance (tests, scripts) is used as is; a plugin id is built on first use.
+        self._source: SceneBackend | None = source_backend if isinstance(source_backend, SceneBackend) else None
+        self.source_backend = source_backend.id if isinstance(source_backend, SceneBackend) else str(source_backend)
+        self.source_options = dict(source_options or {})
+        self.cache_dir, self.avd_root = cache_dir, avd_root
+        self.forward_cone_deg, self.jitter = float(forward_cone_deg), float(jitter)
+        self.rebuild, self.max_cached_views, self.progress = rebuild, int(max_cached_views), bool(progress)
+        self._cache: SceneCache | None = None
+        self.scene_id: str | None = None
+        self._node = self._k = 0
+        self._rng = np.random.default_rng(0)
+
+    # ------------------------------------------------------------------ scenes
+
+    def _make_source(self) -> SceneBackend:
+        if self._source is None:
+            from core.plugins import get_registry
+
+            self._source = get_registry().instantiate(  # type: ignore[assignment]
+                "backend", self.source_backend, self.source_options,
+                where="backend 'graph' option source_options",
+                injected={"camera": self.camera, "motion": self.motion},
+            )
+        return self._source  # type: ignore[return-value]
+
+    def scenes(self, *, split: str) -> list[str]:
+        if split not in ("train", "val", "test"):
+            raise ConfigError(f"backend 'graph': split must be train, val or test, got {split!r}")
+        ids = [f"graph:{s}" for s in self._make_source().scenes(split=split)] if self.source_backend else []
+        if self.avd_root:
+            root = Path(self.avd_root).expanduser()
+            ids += [f"avd:{root / name}" for name in AVD_SPLITS[split] if (root / name).is_dir()]
+        return ids
+
+    def _resolve(self, scene_id: str) -> tuple[str, str, str, dict[str, Any]]:
+        """(kind, reference, canonical id, build params) of a scene id."""
+        if not isinstance(scene_id, str) or not scene_id:
+            raise SceneLoadError(f"backend 'graph': scene id must be a non-empty string, got {scene_id!r}")
+        camera = asdict(self.camera)
+        if scene_id.startswith("avd:"):
+            folder = os.path.abspath(os.path.expanduser(scene_id[4:]))
+            params = {"kind": "avd", "folder": folder, "camera": camera, "num_headings": self.num_headings}
+            return "avd", folder, f"avd:{folder}", params
+        ref = scene_id[6:] if scene_id.startswith("graph:") else scene_id
+        check_source_id(ref)
+        params = {"kind": "source", "source_backend": self.source_backend, "source_options": self.source_options,
+                  "spacing": self.motion.forward_m, "num_headings": self.num_headings, "jitter": self.jitter,
+                  "camera": camera, "compression": "lzf"}
+        return "source", ref, f"graph:{ref}", params
+
+    def cache_path(self, *, scene_id: str) -> Path:
+        _, _, canonical, params = self._resolve(scene_id)
+        return cache_file(cache_dir=self.cache_dir, scene_id=canonical, params=params)
+
+    def build(self, *, scene_id: str, force: bool = False) -> Path:
+        """Make sure a valid cache of ``scene_id`` exists (building it if needed); its path."""
+        kind, ref, canonical, params = self._resolve(scene_id)
+        path = cache_file(cache_dir=self.cache_dir, scene_id=canonical, params=params)
+        if not force:
+            try:
+                SceneCache(path=path).close()
+                return path
+            except CacheInvalid as err:
+                if self.rebuild == "never":
+                    raise SceneLoadError(f"{err}; backend 'graph' has rebuild='never', so scene {canonical!r} is refused") from err
+        if kind == "avd":
+            if self.num_headings != 12:
+                raise SceneLoadError(f"AVD scene {canonical!r} has 12 views per node; use turn_deg 30 (avd-like), got {self.motion.turn_deg}")
+            return build_avd_cache(folder=Path(ref), scene_id=canonical, path=path, params=params,
+                                   camera=self.camera, progress=self.progress)
+        return build_from_source(source=self._make_source(), source_scene_id=ref, scene_id=canonical, path=path,
+                                 params=params, camera=self.camera, progress=self.progress)
+
+    def load(self, *, scene_id: str) -> None:
+        path = self.build(scene_id=scene_id)
+        cache = SceneCache(path=path, max_cached_views=self.max_cached_views)
+        if (cache.camera.width, cache.camera.height) != (self.camera.width, self.camera.height):
+            cache.close()
+            raise SceneLoadError(f"graph cache {path} holds {cache.camera.width}x{cache.camera.height} views, "
+                                 f"the camera is {self.camera.width}x{self.camera.height}")
+        if self._cache is not None:
+            self._cache.close()
+        self._cache = cache
+        self.scene_id = cache.scene_id
+        graph = cache.graph
+        self._fwd_node, self._fwd_k = graph.forward_table(cone_deg=self.forward_cone_deg)
+        self._left, self._right = graph.turn_table()
+        self._node, self._k = 0, 0
+
+    # ------------------------------------------------------------------ episode
+
+    def _loaded(self) -> SceneCache:
+        if self._cache is None:
+            raise SceneLoadError("backend 'graph': no scene loaded; call load(scene_id=...) first")
+        return self._cache
+
+    @property
+    def view_graph(self) -> ViewGraph:
+        return self._loaded().graph
+
+    def _observe(self, delta: OdometryDelta, collided: bool, node: int | None = None, k: int | None = None) -> Observation:
+        cache = self._loaded()
+        node = self._node if node is None else node
+        k = self._k if k is None else k
+        rgb, depth, sem = cache.view(cache.graph.view_index(node, k))
+        return Observation(rgb=rgb, depth=depth, semantic=sem, delta=delta, collided=collided)
+
+    def reset(self, *, pose: Pose | None = None, seed: int | None = None) -> Observation:
+        graph = self._loaded().graph
+        if pose is not None:
+            self._node, self._k = graph.nearest_view(x=pose.x, y=pose.y, heading=pose.heading)
+        else:
+            rng = np.random.default_rng(seed) if seed is not None else self._rng
+            self._node = int(rng.integers(graph.num_nodes))
+            self._k = int(rng.integers(graph.num_headings))
+        return self._observe(_ZERO, False)
+
+    def step(self, *, action: int) -> Observation:
+        graph = self._loaded().graph
+        if isinstance(action, bool) or not isinstance(action, (int, np.integer)) or not 0 <= int(action) <= 2:
+            raise InvalidAction(f"backend 'graph': action must be 0 (forward), 1 (left) or 2 (right), got {action!r}")
+        old = graph.view_pose(self._node, self._k)
+        collided = False
+        if action == Action.MOVE_FORWARD:
+            nxt = int(self._fwd_node[self._node, self._k])
+            if nxt < 0:
+                collided = True
+            else:
+                self._node, self._k = nxt, int(self._fwd_k[self._node, self._k])
+        elif action == Action.TURN_LEFT:
+            self._k = int(self._left[self._k])
+        else:
+            self._k = int(self._right[self._k])
+        delta = _ZERO if collided else old.delta_to(graph.view_pose(self._node, self._k))
+        return self._observe(delta, collided)
+
+    def render(self, *, pose: Pose) -> Observation:
+        node, k = self._loaded().graph.nearest_view(x=pose.x, y=pose.y, heading=pose.heading)
+        return self._observe(_ZERO, False, node, k)
+
+    def navigability(self) -> NavGrid:
+        return self._loaded().navgrid
+
+    def objects(self) -> list[SceneObject]:
+        return list(self._loaded().objects)
+
+    def true_pose(self) -> Pose:
+        return self._loaded().graph.view_pose(self._node, self._k)
+
+    def close(self) -> None:
+        if self._cache is not None:
+            self._cache.close()
+            self._cache = None
+        if self._source is not None:
+            self._source.close()
+            self._source = None
+
+    # ------------------------------------------------------------------ graph extras
+
+    def current_view(self) -> tuple[int, int]:
+        """(node, heading index) of the agent."""
+        self._loaded()
+        return self._node, self._k
+
+    def visible_object_boxes(self, *, node: int | None = None, heading: int | None = None) -> list[ObjectBox]:
+        """Boxes of the objects seen in a view (default: the agent's), with 84x84 areas and distances."""
+        cache = self._loaded()
+        node = self._node if node is None else node
+        heading = self._k if heading is None else heading
+        rows = cache.boxes(cache.graph.view_index(node, heading))
+        return box_rows_to_objects(rows=rows, width=cache.camera.width, height=cache.camera.height)
+
+    def visited_objects(self, *, node: int | None = None, heading: int | None = None) -> frozenset[int]:
+        """Instance ids visited in a view by the AVD rule: box > 70 px^2 at 84x84 AND distance < 1.5 m."""
+        cache = self._loaded()
+        node = self._node if node is None else node
+        heading = self._k if heading is None else heading
+        rows = cache.boxes(cache.graph.view_index(node, heading))
+        mask = visited_mask(rows=rows, width=cache.camera.width, height=cache.camera.height)
+        return frozenset(int(i) for i in rows[mask, 0])
+
+    def networkx_graph(self):
+        """The node graph as a ``networkx.Graph`` with edge ``weight`` = hop length (for oracles)."""
+        import networkx as nx
+
+        graph = self._loaded().graph
+        g = nx.Graph()
+        g.add_nodes_from(range(graph.num_nodes))
+        if graph.edges.size:
+            lengths = np.linalg.norm(graph.positions[graph.edges[:, 0]] - graph.positions[graph.edges[:, 1]], axis=1)
+            g.add_weighted_edges_from((int(a), int(b), float(w)) for (a, b), w in zip(graph.edges, lengths))
+        return g
