@@ -10,10 +10,12 @@ from __future__ import annotations
 from gymnasium.envs.registration import register, registry
 
 ENV_IDS: dict[str, dict] = {
-    "explore/ProceduralHouse-v0": {"backend": "pybullet", "scenes": ["procedural-small/train-*"],
-                                   "profile": "mp3d-like", "max_steps": 500},
-    "explore/ProceduralHouseLarge-v0": {"backend": "pybullet", "scenes": ["procedural-large/train-*"],
-                                        "profile": "mp3d-like", "max_steps": 1000},
+    # Small AVD-like flats with the avd-like map/motion profile; large MP3D-like houses with mp3d-like.
+    "explore/ProceduralHouse-v0": {"backend": "pybullet", "backend_options": {"scene_set": "procedural-small"},
+                                   "scenes": ["procedural-small/train-*"], "profile": "avd-like", "max_steps": 200},
+    "explore/ProceduralHouseLarge-v0": {"backend": "pybullet", "backend_options": {"scene_set": "procedural-large"},
+                                        "scenes": ["procedural-large/train-*"], "profile": "mp3d-like",
+                                        "max_steps": 500},
 }
 
 

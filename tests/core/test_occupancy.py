@@ -25,20 +25,29 @@ def _turn_in_place(backend, omap, *, steps: int, start: Pose):
     return [start.heading + k * 2 * math.pi / steps for k in range(steps)]
 
 
-def _true_seen_cells(omap, *, half: float, headings, cam: CameraSpec, max_depth: float = 3.0):
-    """Cells of omap's grid that contain a floor or wall point some frame's pinhole can see (<= 3 m)."""
+def _true_seen_cells(omap, *, half: float | None = None, headings, cam: CameraSpec, max_depth: float = 3.0,
+                     lo: tuple[float, float] | None = None, hi: tuple[float, float] | None = None,
+                     eye: tuple[float, float] = (0.0, 0.0)):
+    """Cells of omap's grid that hold a floor or wall point some frame's pinhole can see (<= 3 m).
+
+    The room is ``[lo, hi]`` (or ``[-half, half]^2``); the camera stands at ``eye`` and turns
+    through ``headings``. Pure geometry: no depth image is involved.
+    """
+    if half is not None:
+        lo, hi = (-half, -half), (half, half)
     fx, fy, cx, cy = cam.intrinsics()
     z_min = cam.height_m * fy / ((cam.height - 1) / 2.0)  # nearest floor depth in the bottom row
     tan_max = ((cam.width - 1) / 2.0) / fx
-    g = np.arange(-half + 0.0025, half, 0.005)
-    fxs, fys = np.meshgrid(g, g)
+    gx = np.arange(lo[0] + 0.005, hi[0], 0.01)
+    gy = np.arange(lo[1] + 0.005, hi[1], 0.01)
+    fxs, fys = np.meshgrid(gx, gy)
     floor = np.stack([fxs.ravel(), fys.ravel()], 1)
-    t = np.arange(-half, half, 0.005)
-    walls = np.concatenate([np.stack([np.full_like(t, v), t], 1) for v in (-half, half)]
-                           + [np.stack([t, np.full_like(t, v)], 1) for v in (-half, half)])
+    walls = np.concatenate([np.stack([np.full_like(gy, v), gy], 1) for v in (lo[0], hi[0])]
+                           + [np.stack([gx, np.full_like(gx, v)], 1) for v in (lo[1], hi[1])])
     pts = np.concatenate([floor, walls])
-    r = np.hypot(pts[:, 0], pts[:, 1])
-    az = np.arctan2(pts[:, 1], pts[:, 0])
+    rel = pts - np.asarray(eye)
+    r = np.hypot(rel[:, 0], rel[:, 1])
+    az = np.arctan2(rel[:, 1], rel[:, 0])
     seen = np.zeros(len(pts), bool)
     is_floor = np.arange(len(pts)) < len(floor)
     for h in headings:
