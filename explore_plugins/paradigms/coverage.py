@@ -1,0 +1,83 @@
+"""Coverage paradigms (SPEC section 3): ``area-coverage``, ``smooth-coverage``,
+``objects-coverage`` and ``landmarks-coverage``.
+
+All four read only the :class:`~core.types.Transition` the env builds each step: the agent map's
+seen area before and after the step, the observation counts n_i of the cells seen in this frame,
+and the cumulative numbers of objects / landmarks visited.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from core.interfaces import Reward
+from core.types import EpisodeContext, Transition
+from explore_plugins.paradigms.scales import check_scale, scale_for
+
+
+class _ScaledReward(Reward):
+    """Holds the ``scale`` option and resolves it per episode from the map profile."""
+
+    def __init__(self, *, scale: float | None = None) -> None:
+        check_scale(reward_id=self.id, scale=scale)
+        self._override = scale
+        self.scale = scale_for(reward_id=self.id, profile="mp3d-like", override=scale)
+
+    def reset(self, *, context: EpisodeContext) -> None:
+        self.scale = scale_for(reward_id=self.id, profile=context.map_profile, override=self._override)
+
+
+class AreaCoverageReward(_ScaledReward):
+    """r = scale * (A_t - A_{t-1}), the m^2 of map newly seen in this step."""
+
+    id = "area-coverage"
+    description = "Increase of the agent map's seen area (m^2)."
+
+    def __call__(self, *, transition: Transition) -> float:
+        return self.scale * float(transition.seen_area_after - transition.seen_area_before)
+
+
+class SmoothCoverageReward(_ScaledReward):
+    """r = scale * mean over the cells seen in this frame of 1/sqrt(n_i) (0 when none was seen)."""
+
+    id = "smooth-coverage"
+    description = "Mean of 1/sqrt(n_i) over the map cells seen in this frame."
+
+    def __call__(self, *, transition: Transition) -> float:
+        counts = np.asarray(transition.frame_cell_counts, dtype=np.float64)
+        counts = counts[counts > 0]
+        if counts.size == 0:
+            return 0.0
+        return self.scale * float(np.mean(1.0 / np.sqrt(counts)))
+
+
+class _IncreaseReward(_ScaledReward):
+    """r = scale * increase of a cumulative count since the previous step of the episode."""
+
+    field: str
+
+    def __init__(self, *, scale: float | None = None) -> None:
+        super().__init__(scale=scale)
+        self._previous = 0
+
+    def reset(self, *, context: EpisodeContext) -> None:
+        super().reset(context=context)
+        self._previous = 0
+
+    def __call__(self, *, transition: Transition) -> float:
+        current = int(getattr(transition, self.field))
+        gained = max(current - self._previous, 0)  # a count never falls; guard against reordering
+        self._previous = max(current, self._previous)
+        return self.scale * float(gained)
+
+
+class ObjectsCoverageReward(_IncreaseReward):
+    id = "objects-coverage"
+    description = "Increase in the number of objects visited (SPEC section 6 rules)."
+    field = "objects_visited"
+
+
+class LandmarksCoverageReward(_IncreaseReward):
+    id = "landmarks-coverage"
+    description = "Increase in the number of landmark views visited."
+    field = "landmarks_visited"
