@@ -1,0 +1,388 @@
+"""Conformance checks for every plugin kind, usable from pytest and from ``explore check``.
+
+A check is a function ``check(target)`` that raises :class:`core.errors.ConformanceError` (or
+``BackendCheckError`` for backends) with a message saying what was expected and what arrived.
+``checks_for(cls)`` lists the checks of a plugin class's kind; ``run_checks(cls)`` runs them and
+returns one :class:`CheckResult` each; ``parametrize_with_checks([...])`` turns them into one pytest
+test per (plugin, check) with ids like ``smooth-coverage-check_reward_finite``.
+
+Rewards, metrics and noise models are driven by the seeded inputs of ``core.testing.synthetic``.
+Policies are driven by a real small ``ExplorationEnv`` on the PyBullet backend when that can be
+built, otherwise by synthetic observations (set ``EXPLORE_CHECK_SYNTHETIC=1`` to force them);
+each check's result message says which driver it used.
+"""
+
+from __future__ import annotations
+
+import atexit
+import inspect
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from core.errors import ConformanceError, ExploreError
+from core.interfaces import PLUGIN_KINDS, Metric, NoiseModel, Policy, Reward, SceneBackend
+from core.testing import synthetic
+from core.testing.backend_checker import BACKEND_CHECKS, BackendSetup, load_first_scene
+from core.types import NUM_ACTIONS, CameraSpec, MotionSpec, Observation, OdometryDelta
+
+ID_PATTERN = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*$")
+STEPS = 25  # long enough to exercise counts and maps, short enough for a fast suite
+CHECK_CAMERA = CameraSpec(width=32, height=32)
+
+
+@dataclass(frozen=True)
+class CheckTarget:
+    """A plugin class to check, with the options to construct it (and, for backends, the
+    camera, motion and scene to use)."""
+
+    cls: type
+    options: Mapping[str, Any] = field(default_factory=dict)
+    scene_id: str | None = None
+    camera: CameraSpec = CHECK_CAMERA
+    motion: MotionSpec = field(default_factory=MotionSpec)
+
+    @property
+    def kind(self) -> str:
+        return plugin_kind(self.cls)
+
+    @property
+    def label(self) -> str:
+        return str(getattr(self.cls, "id", self.cls.__name__))
+
+    def build(self) -> Any:
+        if self.kind == "backend":
+            return self.cls(camera=self.camera, motion=self.motion, **self.options)
+        return self.cls(**self.options)
+
+    def __repr__(self) -> str:
+        return self.label
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """The outcome of one check on one plugin."""
+
+    plugin: str
+    name: str
+    passed: bool
+    message: str = ""
+
+
+def plugin_kind(cls: type) -> str:
+    for kind, base in PLUGIN_KINDS.items():
+        if inspect.isclass(cls) and issubclass(cls, base):
+            return kind
+    raise ConformanceError(
+        f"{cls!r} is not a plugin class: it should subclass one of "
+        f"{', '.join('core.interfaces.' + b.__name__ for b in PLUGIN_KINDS.values())}"
+    )
+
+
+def _fail(target: CheckTarget, message: str) -> ConformanceError:
+    return ConformanceError(f"{target.kind} '{target.label}': {message}")
+
+
+# --------------------------------------------------------------------------- every kind
+
+
+def check_id(target: CheckTarget) -> None:
+    cid = getattr(target.cls, "id", None)
+    if not isinstance(cid, str) or not ID_PATTERN.match(cid):
+        raise _fail(target, f"the class attribute id should be a lower-case, dash-separated string, got {cid!r}")
+
+
+def check_keyword_only_init(target: CheckTarget) -> None:
+    params = list(inspect.signature(target.cls.__init__).parameters.values())[1:]
+    bad = [p.name for p in params if p.kind not in (inspect.Parameter.KEYWORD_ONLY, inspect.Parameter.VAR_KEYWORD)]
+    if bad:
+        raise _fail(target, f"constructor arguments should be keyword-only (they are YAML options), got "
+                            f"positional {', '.join(bad)}; add `*,` before them")  # fmt: skip
+
+
+# --------------------------------------------------------------------------- rewards
+
+
+def _rewards(reward: Reward, *, seed: int) -> list[float]:
+    context = synthetic.make_context(seed=seed)
+    reward.reset(context=context)
+    return [reward(transition=t) for t in synthetic.make_transitions(count=STEPS, seed=seed, context=context)]
+
+
+def check_reward_finite(target: CheckTarget) -> None:
+    for t, r in enumerate(_rewards(target.build(), seed=0)):
+        if isinstance(r, bool) or not isinstance(r, (int, float, np.integer, np.floating)):
+            raise _fail(target, f"__call__ should return a float, got {type(r).__name__} at step {t + 1}")
+        if not math.isfinite(float(r)):
+            raise _fail(target, f"__call__ should return a finite float, got {r} at step {t + 1}")
+
+
+def _same(a: Sequence[float], b: Sequence[float]) -> bool:
+    return len(a) == len(b) and bool(np.allclose(np.asarray(a, float), np.asarray(b, float), rtol=1e-6, atol=1e-9))
+
+
+def check_reward_reproducible(target: CheckTarget) -> None:
+    first, second = _rewards(target.build(), seed=3), _rewards(target.build(), seed=3)
+    if not _same(first, second):
+        raise _fail(target, f"two instances given the same transitions and seed should give the same rewards, "
+                            f"got {first[:5]}... and {second[:5]}...")  # fmt: skip
+
+
+def check_reward_reset_forgets(target: CheckTarget) -> None:
+    reward = target.build()
+    first, second = _rewards(reward, seed=4), _rewards(reward, seed=4)
+    if not _same(first, second):
+        raise _fail(target, f"reset() should forget the episode: the same transitions after reset gave "
+                            f"{second[:5]}..., before {first[:5]}...")  # fmt: skip
+
+
+# --------------------------------------------------------------------------- policies
+
+_ENV_CACHE: dict[str, Any] = {}
+
+
+def _real_env() -> tuple[Any | None, str]:
+    """A small pybullet ExplorationEnv, built once per process, or None and the reason."""
+    if os.environ.get("EXPLORE_CHECK_SYNTHETIC", "").strip() not in ("", "0"):
+        return None, "synthetic observations (EXPLORE_CHECK_SYNTHETIC is set)"
+    if "env" in _ENV_CACHE:
+        return _ENV_CACHE["env"], _ENV_CACHE["why"]
+    try:
+        from core.env import ExplorationEnv
+
+        env = ExplorationEnv(backend="pybullet", profile="avd-like", max_steps=STEPS + 5, camera=CHECK_CAMERA)
+        env.reset(seed=0)
+        atexit.register(env.close)  # close the simulator before interpreter teardown
+        why = "a real ExplorationEnv (pybullet, avd-like)"
+    except (ImportError, ExploreError) as exc:  # the env or backend is not installed here
+        env, why = None, f"synthetic observations (no ExplorationEnv: {type(exc).__name__}: {exc})"
+    _ENV_CACHE.update(env=env, why=why)
+    return env, why
+
+
+def _actions(policy: Policy, *, seed: int) -> tuple[list[Any], str]:
+    env, why = _real_env()
+    actions: list[Any] = []
+    if env is not None:
+        obs, info = env.reset(seed=seed)
+        policy.reset(context=env.context, seed=seed)
+        for _ in range(STEPS):
+            action = policy.act(observation=obs, info=info)
+            actions.append(action)
+            if not _valid_action(action):
+                break
+            obs, _, terminated, truncated, info = env.step(int(action))
+            if terminated or truncated:
+                break
+        return actions, why
+    context = synthetic.make_context(seed=seed, camera=CHECK_CAMERA)
+    policy.reset(context=context, seed=seed)
+    for record in synthetic.iter_step_records(count=STEPS, seed=seed, context=context):
+        actions.append(policy.act(observation=record.observation, info=record.info))
+    return actions, why
+
+
+def _valid_action(action: Any) -> bool:
+    return not isinstance(action, (bool, np.bool_)) and isinstance(action, (int, np.integer)) and 0 <= action < NUM_ACTIONS
+
+
+def check_policy_actions_in_space(target: CheckTarget) -> str:
+    actions, why = _actions(target.build(), seed=0)
+    for t, a in enumerate(actions):
+        if not _valid_action(a):
+            raise _fail(target, f"act() should return an int in Discrete({NUM_ACTIONS}), got {a!r} "
+                                f"({type(a).__name__}) at step {t} with {why}")  # fmt: skip
+    return f"driven by {why}"
+
+
+def check_policy_reproducible(target: CheckTarget) -> str:
+    (first, why), (second, _) = _actions(target.build(), seed=5), _actions(target.build(), seed=5)
+    if [int(a) for a in first] != [int(a) for a in second]:
+        raise _fail(target, f"two instances reset with the same seed should act the same, got {first} and {second} "
+                            f"with {why}")  # fmt: skip
+    return f"driven by {why}"
+
+
+def check_policy_reset_reproducible(target: CheckTarget) -> str:
+    policy = target.build()
+    (first, why), (second, _) = _actions(policy, seed=6), _actions(policy, seed=6)
+    if [int(a) for a in first] != [int(a) for a in second]:
+        raise _fail(target, f"reset(seed=6) should restart the policy: got {second} after reset, {first} before, "
+                            f"with {why}")  # fmt: skip
+    return f"driven by {why}"
+
+
+# --------------------------------------------------------------------------- metrics
+
+INTERVALS = (5, 15, STEPS)
+
+
+def _metric_values(metric: Metric, *, seed: int) -> list[dict[str, float]]:
+    context = synthetic.make_context(seed=seed, camera=CHECK_CAMERA)
+    metric.reset(context=context)
+    values = []
+    for record in synthetic.iter_step_records(count=STEPS, seed=seed, context=context):
+        metric.update(step=record)
+        if record.step in INTERVALS:
+            values.append(metric.value())
+    return values
+
+
+def check_metric_values_in_range(target: CheckTarget) -> None:
+    declared = getattr(target.cls, "value_range", {})
+    for step, values in zip(INTERVALS, _metric_values(target.build(), seed=0)):
+        if not isinstance(values, dict) or not values:
+            raise _fail(target, f"value() should return a non-empty dict of name -> float, got {values!r} at step {step}")
+        for name, v in values.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
+                raise _fail(target, f"value()['{name}'] should be a finite float, got {v!r} at step {step}")
+            if name not in declared:
+                raise _fail(target, f"value()['{name}'] has no entry in the class's value_range "
+                                    f"(declared: {', '.join(declared) or 'none'})")  # fmt: skip
+            lo, hi = declared[name]
+            if not lo <= v <= hi:
+                raise _fail(target, f"value()['{name}'] should lie in its declared range [{lo}, {hi}], got {v} at step {step}")
+
+
+def check_metric_reproducible(target: CheckTarget) -> None:
+    first, second = _metric_values(target.build(), seed=2), _metric_values(target.build(), seed=2)
+    if first != second:
+        raise _fail(target, f"two instances fed the same steps should give the same values, got {first} and {second}")
+
+
+def check_metric_reset_forgets(target: CheckTarget) -> None:
+    metric = target.build()
+    first, second = _metric_values(metric, seed=2), _metric_values(metric, seed=2)
+    if first != second:
+        raise _fail(target, f"reset() should forget the episode: got {second} after reset, {first} before")
+
+
+# --------------------------------------------------------------------------- noise models
+
+
+def _observations(count: int = 5) -> list[Observation]:
+    return [synthetic.make_observation(seed=s, camera=CHECK_CAMERA) for s in range(count)]
+
+
+def _apply_all(noise: NoiseModel, *, seed: int, observations: Iterable[Observation]) -> list[Observation]:
+    noise.reset(seed=seed)
+    return [noise.apply(observation=o) for o in observations]
+
+
+def check_noise_kind(target: CheckTarget) -> None:
+    kind = getattr(target.cls, "kind", None)
+    if kind not in ("odometry", "depth"):
+        raise _fail(target, f"the class attribute kind should be 'odometry' or 'depth', got {kind!r}")
+
+
+def check_noise_keeps_dtype_and_shape(target: CheckTarget) -> None:
+    inputs = _observations()
+    for i, (before, after) in enumerate(zip(inputs, _apply_all(target.build(), seed=0, observations=inputs))):
+        if not isinstance(after, Observation):
+            raise _fail(target, f"apply() should return a core.types.Observation, got {type(after).__name__}")
+        for name in ("rgb", "depth"):
+            a, b = getattr(before, name), getattr(after, name)
+            if not isinstance(b, np.ndarray) or b.dtype != a.dtype or b.shape != a.shape:
+                got = f"{b.dtype} {b.shape}" if isinstance(b, np.ndarray) else type(b).__name__
+                raise _fail(target, f"apply() should keep {name} as {a.dtype} {a.shape}, got {got}")
+        if not np.isfinite(after.depth).all() or (after.depth < 0).any():
+            raise _fail(target, "apply() should keep depth finite and >= 0 (0 = no reading)")
+        if not isinstance(after.delta, OdometryDelta) or not np.isfinite(after.delta.as_array()).all():
+            raise _fail(target, f"apply() should return a finite OdometryDelta, got {after.delta!r}")
+
+
+def _equal_observations(a: Observation, b: Observation) -> bool:
+    return (np.array_equal(a.rgb, b.rgb) and np.array_equal(a.depth, b.depth)
+            and np.array_equal(a.delta.as_array(), b.delta.as_array()) and a.collided == b.collided)  # fmt: skip
+
+
+def check_noise_reproducible(target: CheckTarget) -> None:
+    inputs = _observations()
+    noise = target.build()
+    first = _apply_all(noise, seed=11, observations=inputs)
+    again = _apply_all(noise, seed=11, observations=inputs)
+    fresh = _apply_all(target.build(), seed=11, observations=inputs)
+    if not all(_equal_observations(a, b) for a, b in zip(first, again)):
+        raise _fail(target, "reset(seed=11) twice should give the same noisy observations, got different ones")
+    if not all(_equal_observations(a, b) for a, b in zip(first, fresh)):
+        raise _fail(target, "two instances reset with the same seed should give the same noisy observations")
+
+
+def check_noise_does_not_mutate_input(target: CheckTarget) -> None:
+    inputs = _observations(2)
+    copies = [(o.rgb.copy(), o.depth.copy()) for o in inputs]
+    _apply_all(target.build(), seed=0, observations=inputs)
+    for o, (rgb, depth) in zip(inputs, copies):
+        if not (np.array_equal(o.rgb, rgb) and np.array_equal(o.depth, depth)):
+            raise _fail(target, "apply() should return a perturbed copy, but it changed the input arrays in place")
+
+
+# --------------------------------------------------------------------------- backends
+
+_BACKEND_CACHE: dict[tuple, tuple[SceneBackend, BackendSetup]] = {}
+
+
+def _backend_check(check: Callable[[SceneBackend, BackendSetup], None]) -> Callable[[CheckTarget], None]:
+    def run(target: CheckTarget) -> None:
+        # One constructed, loaded backend per target and process: loading scenes is the slow part,
+        # and every check starts with its own reset(seed=...).
+        key = (target.cls, repr(sorted(target.options.items())), target.scene_id, target.camera, target.motion)
+        if key not in _BACKEND_CACHE:
+            backend = target.build()
+            scene = load_first_scene(backend, scene_id=target.scene_id)
+            _BACKEND_CACHE[key] = (backend, BackendSetup(camera=target.camera, motion=target.motion, scene_id=scene))
+        check(*_BACKEND_CACHE[key])
+
+    run.__name__ = check.__name__
+    run.__doc__ = check.__doc__
+    return run
+
+
+COMMON_CHECKS = (check_id, check_keyword_only_init)
+CHECKS: dict[str, tuple[Callable[[CheckTarget], Any], ...]] = {
+    "reward": (check_reward_finite, check_reward_reproducible, check_reward_reset_forgets),
+    "policy": (check_policy_actions_in_space, check_policy_reproducible, check_policy_reset_reproducible),
+    "metric": (check_metric_values_in_range, check_metric_reproducible, check_metric_reset_forgets),
+    "noise": (check_noise_kind, check_noise_keeps_dtype_and_shape, check_noise_reproducible,
+              check_noise_does_not_mutate_input),  # fmt: skip
+    "backend": tuple(_backend_check(c) for c in BACKEND_CHECKS),
+    "trainer": (),
+    "task": (),
+}
+
+
+def as_target(item: type | tuple[type, Mapping[str, Any]] | CheckTarget) -> CheckTarget:
+    """A class, a ``(class, options)`` pair or a CheckTarget, as a CheckTarget."""
+    if isinstance(item, CheckTarget):
+        return item
+    if isinstance(item, tuple) and len(item) == 2:
+        return CheckTarget(cls=item[0], options=dict(item[1]))
+    if inspect.isclass(item):
+        return CheckTarget(cls=item)
+    raise ConformanceError(f"expected a plugin class, a (class, options) pair or a CheckTarget, got {item!r}")
+
+
+def checks_for(item: type | tuple | CheckTarget) -> list[Callable[[CheckTarget], Any]]:
+    target = as_target(item)
+    kind = target.kind
+    return [*COMMON_CHECKS, *CHECKS[kind]]
+
+
+def run_checks(plugin_class: type | tuple | CheckTarget) -> list[CheckResult]:
+    """Run every check of the plugin's kind; a check that raises anything fails with its message."""
+    target = as_target(plugin_class)
+    results = []
+    for check in checks_for(target):
+        try:
+            detail = check(target)
+        except ExploreError as exc:
+            results.append(CheckResult(target.label, check.__name__, False, str(exc)))
+        except Exception as exc:  # a crashing plugin fails the check; the message says how
+            results.append(CheckResult(target.label, check.__name__, False, f"raised {type(exc).__name__}: {exc}"))
+        else:
+            results.append(CheckResult(target.label, check.__name__, True, detail or ""))
+    return results
