@@ -72,8 +72,9 @@ class AVDDepthNoise(NoiseModel):
             # Near / far depth in each 3x3 neighbourhood; a big gap marks a discontinuity.
             big = np.where(valid, d, np.float32(np.inf))
             near = cv2.erode(big, np.ones((3, 3), np.uint8))
+            near = np.where(np.isfinite(near), near, d)  # no valid neighbour: no edge either
             far = cv2.dilate(d, np.ones((3, 3), np.uint8))
-            edge = valid & np.isfinite(near) & ((far - near) > self.edge_jump_m)
+            edge = valid & ((far - near) > self.edge_jump_m)
             u = rng.random(d.shape, dtype=np.float32)
             blend = rng.random(d.shape, dtype=np.float32)
             flying = near + blend * (far - near)
