@@ -138,9 +138,9 @@ def _load(file: Path) -> tuple[Any, Any]:
     from core.config import load_experiment, resolve
     from core.plugins import get_registry
 
+    experiment = load_experiment(file)  # shape errors first: no plugin needs importing for them
     registry = get_registry()
-    experiment = resolve(load_experiment(file), registry)
-    return experiment, registry
+    return resolve(experiment, registry), registry
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
