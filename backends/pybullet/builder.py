@@ -1,0 +1,154 @@
+"""Turns a procedural :class:`HouseLayout` into PyBullet bodies in one physics client.
+
+Walls, floors and ceiling are a few large bodies whose visual meshes carry tiled UVs (1 texture
+repeat per metre) so the procedural textures keep their scale on long walls; their collision
+shapes are compound boxes. Every furniture *part* is its own static body (PyBullet colours a
+whole compound body at once, so separate bodies are the way to colour parts differently); the
+returned lookup table maps any body id to its object's instance id (structure = 0), which is how
+segmentation masks become instance masks with one numpy take.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+
+from backends.pybullet.furniture import Part
+from backends.pybullet.procedural import WALL_T, HouseLayout
+from backends.pybullet.textures import texture_path
+
+# The 6 faces of a unit box: outward normal, and the two in-face axes (u, v) used for UVs.
+_FACES = [
+    ((1, 0, 0), (0, 1, 0), (0, 0, 1)),
+    ((-1, 0, 0), (0, -1, 0), (0, 0, 1)),
+    ((0, 1, 0), (-1, 0, 0), (0, 0, 1)),
+    ((0, -1, 0), (1, 0, 0), (0, 0, 1)),
+    ((0, 0, 1), (1, 0, 0), (0, 1, 0)),
+    ((0, 0, -1), (1, 0, 0), (0, -1, 0)),
+]
+
+
+@dataclass
+class BuiltScene:
+    """Bodies of a built scene: which are structure, which is the ceiling, body -> instance id."""
+
+    structure_ids: list[int] = field(default_factory=list)
+    ceiling_ids: list[int] = field(default_factory=list)
+    body_instance: dict[int, int] = field(default_factory=dict)
+
+    def instance_lut(self) -> np.ndarray:
+        """``lut[body_id + 1]`` is the instance id; index 0 (no hit, -1) maps to 0."""
+        top = max([*self.body_instance, *self.structure_ids, *self.ceiling_ids, 0])
+        lut = np.zeros(top + 2, np.int32)
+        for body, inst in self.body_instance.items():
+            lut[body + 1] = inst
+        return lut
+
+
+def box_faces_mesh(centers: np.ndarray, halves: np.ndarray, *, faces: list[int] | None = None):
+    """Vertices, normals, UVs (metres, so textures tile per metre) and triangle indices of boxes.
+
+    Vectorised over all boxes; ``faces`` selects a subset of the 6 faces (e.g. only the top).
+    """
+    centers, halves = np.asarray(centers, float).reshape(-1, 3), np.asarray(halves, float).reshape(-1, 3)
+    use = range(6) if faces is None else faces
+    verts, norms, uvs, idx = [], [], [], []
+    base = 0
+    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)
+    for f in use:
+        n, u, v = (np.array(a, float) for a in _FACES[f])
+        # face centre, then the 4 corners spanned by half extents along u and v
+        fc = centers + halves * n
+        hu = (halves * np.abs(u)).sum(1, keepdims=True) * u
+        hv = (halves * np.abs(v)).sum(1, keepdims=True) * v
+        quad = fc[:, None, :] + corners[None, :, 0:1] * hu[:, None, :] + corners[None, :, 1:2] * hv[:, None, :]
+        verts.append(quad.reshape(-1, 3))
+        norms.append(np.broadcast_to(n, (quad.shape[0] * 4, 3)))
+        uu = quad @ u
+        vv = quad @ v
+        uvs.append(np.stack([uu, vv], -1).reshape(-1, 2))
+        k = np.arange(quad.shape[0])[:, None] * 4 + base
+        idx.append((k + np.array([0, 1, 2, 0, 2, 3])).reshape(-1))
+        base += quad.shape[0] * 4
+    return np.concatenate(verts), np.concatenate(norms), np.concatenate(uvs), np.concatenate(idx)
+
+
+class SceneBuilder:
+    """Creates bodies in one client, loading each procedural texture once."""
+
+    def __init__(self, *, client, texture_dir: Path | None):
+        self.client = client
+        self.texture_dir = texture_dir
+        self._textures: dict[tuple[str, int], int] = {}
+
+    def texture(self, key: tuple[str, int]) -> int:
+        if key not in self._textures:
+            path = texture_path(kind=key[0], variant=key[1], cache_dir=self.texture_dir)
+            self._textures[key] = self.client.loadTexture(str(path))
+        return self._textures[key]
+
+    def mesh_body(self, *, centers, halves, faces, texture, rgba=(1, 1, 1, 1), collide=True) -> int:
+        """One static body: textured visual mesh of the given box faces, compound box collision."""
+        c = self.client
+        v, n, uv, idx = box_faces_mesh(centers, halves, faces=faces)
+        vis = c.createVisualShape(
+            p.GEOM_MESH, vertices=v.tolist(), indices=idx.astype(int).tolist(), uvs=uv.tolist(), normals=n.tolist(), rgbaColor=list(rgba)
+        )
+        col = -1
+        if collide:
+            k = len(centers)
+            col = c.createCollisionShapeArray(
+                shapeTypes=[p.GEOM_BOX] * k, halfExtents=np.asarray(halves).tolist(), collisionFramePositions=np.asarray(centers).tolist()
+            )
+        body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis)
+        if texture is not None:
+            c.changeVisualShape(body, -1, textureUniqueId=self.texture(texture), rgbaColor=list(rgba))
+        return body
+
+    def part_body(self, part: Part) -> int:
+        c = self.client
+        if part.shape == "box":
+            vis = c.createVisualShape(p.GEOM_BOX, halfExtents=list(part.half), rgbaColor=list(part.rgba))
+            col = c.createCollisionShape(p.GEOM_BOX, halfExtents=list(part.half))
+        else:
+            r, length = part.half[0], 2 * part.half[2]
+            vis = c.createVisualShape(p.GEOM_CYLINDER, radius=r, length=length, rgbaColor=list(part.rgba))
+            col = c.createCollisionShape(p.GEOM_CYLINDER, radius=r, height=length)
+        body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis, basePosition=list(part.center))
+        if part.texture is not None:
+            c.changeVisualShape(body, -1, textureUniqueId=self.texture(part.texture), rgbaColor=list(part.rgba))
+        return body
+
+
+def build_layout(*, client, layout: HouseLayout, texture_dir: Path | None = None) -> BuiltScene:
+    """Create the bodies of ``layout`` in ``client``; returns their bookkeeping."""
+    b = SceneBuilder(client=client, texture_dir=texture_dir)
+    scene = BuiltScene()
+    # walls: one body, all faces (their tops are hidden under the ceiling anyway)
+    wc = np.array([w.center for w in layout.walls])
+    wh = np.array([w.half for w in layout.walls])
+    scene.structure_ids.append(b.mesh_body(centers=wc, halves=wh, faces=[0, 1, 2, 3, 4, 5], texture=layout.wall_texture))
+    # floors: one body per room, slabs reaching under the walls so no gap shows at their base
+    pad = WALL_T / 2
+    for room in layout.rooms:
+        rects = np.array(room.rects, float)
+        lo, hi = rects[:, :2] - pad, rects[:, 2:] + pad
+        centers = np.column_stack([(lo + hi) / 2, np.full(len(rects), -0.025)])
+        halves = np.column_stack([(hi - lo) / 2, np.full(len(rects), 0.025)])
+        scene.structure_ids.append(b.mesh_body(centers=centers, halves=halves, faces=[4], texture=room.floor_texture))
+    # ceiling: visible only from below; moved away for top-down views (see backend.topdown_view)
+    rects = np.array([r for room in layout.rooms for r in room.rects], float)
+    lo, hi = rects[:, :2] - pad, rects[:, 2:] + pad
+    h = layout.ceiling_height
+    centers = np.column_stack([(lo + hi) / 2, np.full(len(rects), h + 0.025)])
+    halves = np.column_stack([(hi - lo) / 2, np.full(len(rects), 0.025)])
+    ceiling = b.mesh_body(centers=centers, halves=halves, faces=[5], texture=("plaster", 1), rgba=(0.97, 0.97, 0.97, 1))
+    scene.structure_ids.append(ceiling)
+    scene.ceiling_ids.append(ceiling)
+    for obj in layout.objects:
+        for part in obj.parts:
+            scene.body_instance[b.part_body(part)] = obj.instance_id
+    return scene
