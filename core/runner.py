@@ -15,6 +15,7 @@ runner then hands to the learned policies.
 from __future__ import annotations
 
 import hashlib
+import inspect
 import json
 import multiprocessing
 import os
@@ -27,7 +28,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterator
 
 import yaml
 
-from core.config import Experiment, MethodSpec, resolve
+from core.config import ComponentSpec, Experiment, MethodSpec, resolve
 from core.episode import (
     EnvFactory,
     EpisodeJob,
@@ -80,7 +81,12 @@ def resolve_scenes(*, experiment: Experiment, registry: "Registry", split: str |
     spec = experiment.scenes
     if spec.ids is not None:
         return list(spec.ids)
-    backend = EnvFactory(backend=experiment.backend, env=experiment.env).build_backend(registry=registry)
+    backend_spec = experiment.backend
+    cls = registry.get("backend", backend_spec.id)
+    if "scene_set" in inspect.signature(cls.__init__).parameters and "scene_set" not in backend_spec.options:
+        # A backend that lists one scene set at a time (pybullet): list the set the file names.
+        backend_spec = ComponentSpec(id=backend_spec.id, options={**backend_spec.options, "scene_set": spec.set})
+    backend = EnvFactory(backend=backend_spec, env=experiment.env).build_backend(registry=registry)
     try:
         split = split or spec.split
         listed = backend.scenes(split=split)

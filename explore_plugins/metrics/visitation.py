@@ -10,11 +10,14 @@ offers:
   ``sweep_spacing_m`` lattice (the component reachable from the start) at ``ceil(360/hfov)``
   headings, and those clean frames are fused into an occupancy map of the episode's profile —
   the same mapping rules as the ground-truth tracker, so the fraction compares like with like.
-  It is computed once per scene and start component per process (a few hundred renders) and
-  cached. ``normaliser: reachable`` is the cheap fallback without rendering: the reachable
-  area dilated by the agent radius plus ``wall_margin_m`` (the floor next to walls and
-  furniture that the agent's centre never stands on). Neither is an exact upper bound (the
-  agent can glimpse a corner the lattice misses), so the fraction is clipped to 1.
+  It is computed once per scene and start component per process and cached: on the
+  procedural-small flats a 0.5 m lattice costs 0.4-1.4 s and comes within ~3% of a 0.3 m one
+  (a 1 m lattice is 3x cheaper but ~10% short). ``normaliser: reachable`` is the cheap
+  fallback without rendering: the reachable area dilated by the agent radius plus
+  ``wall_margin_m`` (the floor next to walls and furniture that the agent's centre never
+  stands on); it ignores what is seen across furniture, so it runs low. Neither is an exact
+  upper bound (the agent can glimpse a corner the lattice misses), so the fraction is clipped
+  to 1.
 * ``objects-visited``: ``objects_visited`` = ``len(info['objects_visited'])`` and its fraction
   of ``context.objects`` (NaN when the scene has no annotated objects).
 * ``landmarks-visited``: the same against ``context.landmarks``.
@@ -97,7 +100,7 @@ class AreaVisited(Metric):
     }
     higher_is_better: ClassVar[dict[str, bool]] = {"area_visited_m2": True, "area_visited_fraction": True}
 
-    def __init__(self, *, normaliser: str = "sweep", sweep_spacing_m: float = 1.0, wall_margin_m: float = 0.3) -> None:
+    def __init__(self, *, normaliser: str = "sweep", sweep_spacing_m: float = 0.5, wall_margin_m: float = 0.3) -> None:
         if normaliser not in _NORMALISERS:
             raise ConfigError(
                 f"metric 'area-visited': option normaliser: expected one of {', '.join(_NORMALISERS)}, "
