@@ -170,7 +170,10 @@ class GraphBackend(SceneBackend):
         node = self._node if node is None else node
         k = self._k if k is None else k
         rgb, depth, sem = cache.view(cache.graph.view_index(node, k))
-        return Observation(rgb=rgb, depth=depth, semantic=sem, delta=delta, collided=collided)
+        # Fresh arrays per call (gymnasium's rule: callers keep and may modify what they get);
+        # the cached, read-only originals stay intact.
+        return Observation(rgb=rgb.copy(), depth=depth.copy(), semantic=None if sem is None else sem.copy(),
+                           delta=delta, collided=collided)
 
     def reset(self, *, pose: Pose | None = None, seed: int | None = None) -> Observation:
         graph = self._loaded().graph

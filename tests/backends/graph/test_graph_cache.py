@@ -75,11 +75,14 @@ def test_second_load_reads_cache_lazily(built, tmp_path):
     backend.close()
 
 
-def test_observations_are_read_only(built):
+def test_callers_cannot_damage_the_cached_views(built):
     backend, _, _ = built
     obs = backend.reset(seed=0)
-    with pytest.raises(ValueError):
-        obs.depth[0, 0] = 5.0
+    keep = obs.depth.copy()
+    obs.depth[:] = 5.0
+    obs.rgb[:] = 0
+    again = backend.render(pose=backend.true_pose())
+    assert np.array_equal(again.depth, keep) and again.depth is not obs.depth
 
 
 def test_env_var_sets_cache_folder(tmp_path, monkeypatch):

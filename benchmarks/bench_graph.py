@@ -1,0 +1,145 @@
+"""Benchmark of the graph backend (AVD-style) at 84x84, against the PyBullet backend on the same scene.
+
+Measures, each printed with its baseline:
+
+* bare ``GraphBackend.step`` steps/s (random actions, views served from the HDF5 cache);
+* ExplorationEnv steps/s on the graph backend — RGB-D + occupancy map + egocentric crops +
+  smooth-coverage reward, avd-like profile — (target >= 3,000) and the same env on the PyBullet
+  backend on the same source scene: the ratio is the speed-up of pre-rendered views;
+* the build time of the scene's cache (rendering every view once), its size on disk;
+* memory of one loaded cached scene: resident-set growth after ``load`` (lazy: nothing decoded)
+  and after the episode (views decoded into the LRU).
+
+Usage: ``python benchmarks/bench_graph.py [--scene procedural-small/test-000] [--steps 5000]
+[--pybullet-steps 300] [--cache-dir DIR] [--write docs/benchmarks.md]``. ``--write`` replaces the
+"Graph backend" section of that file. Timings on a shared machine are noisy: rerun before quoting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import re
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+
+def _rss_mb() -> float:
+    """Current resident set size (MB) from /proc (ru_maxrss only gives the peak)."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def _graph_backend(cache_dir: str):
+    from backends.graph.backend import GraphBackend
+    from core.types import CameraSpec, MotionSpec
+
+    return GraphBackend(camera=CameraSpec(), motion=MotionSpec.avd_like(), cache_dir=cache_dir,
+                        source_options={"scene_set": "procedural-small"})
+
+
+def _actions(n: int, seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).choice(3, size=n, p=[0.6, 0.2, 0.2])
+
+
+def _env_steps_per_s(backend, scene: str, steps: int, profile: str = "avd-like") -> float:
+    from core.env import ExplorationEnv
+    from core.types import CameraSpec
+    from explore_plugins.paradigms.coverage import SmoothCoverageReward
+
+    env = ExplorationEnv(backend=backend, scenes=[scene], profile=profile, camera=CameraSpec(),
+                         max_steps=10**9, reward=SmoothCoverageReward())
+    env.reset(seed=0)
+    acts = _actions(steps + 20, 1)
+    for a in acts[:20]:
+        env.step(int(a))
+    t0 = time.perf_counter()
+    for a in acts[20:]:
+        env.step(int(a))
+    return steps / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scene", default="procedural-small/test-000")
+    parser.add_argument("--steps", type=int, default=5000)
+    parser.add_argument("--pybullet-steps", type=int, default=300)
+    parser.add_argument("--cache-dir", default=None, help="default: a fresh temporary folder (the build is timed)")
+    parser.add_argument("--write", default=None)
+    args = parser.parse_args()
+    warnings.simplefilter("ignore")
+    cache_dir = args.cache_dir or tempfile.mkdtemp(prefix="bench-graph-")
+    graph_scene = f"graph:{args.scene}"
+
+    # ---- build (render every view once) -------------------------------------------------
+    builder = _graph_backend(cache_dir)
+    t0 = time.perf_counter()
+    path = builder.build(scene_id=graph_scene)
+    build_s = time.perf_counter() - t0
+    builder.close()
+    size_mb = os.path.getsize(path) / 1e6
+
+    # ---- memory of one loaded scene, then the bare backend step --------------------------
+    backend = _graph_backend(cache_dir)
+    rss0 = _rss_mb()
+    backend.load(scene_id=graph_scene)
+    rss_loaded = _rss_mb() - rss0
+    g = backend.view_graph
+    backend.reset(seed=0)
+    acts = _actions(args.steps, 0)
+    t0 = time.perf_counter()
+    for a in acts:
+        backend.step(action=int(a))
+    bare_sps = args.steps / (time.perf_counter() - t0)
+    rss_episode = _rss_mb() - rss0
+    decoded = backend._cache.decoded_views
+
+    # ---- the full env on the graph backend, then on PyBullet -----------------------------
+    env_graph_sps = _env_steps_per_s(backend, graph_scene, args.steps)
+    from backends.pybullet.backend import PyBulletBackend
+    from core.types import CameraSpec, MotionSpec
+
+    pb = PyBulletBackend(camera=CameraSpec(), motion=MotionSpec.avd_like(), scene_set=args.scene.split("/")[0])
+    env_pb_sps = _env_steps_per_s(pb, args.scene, args.pybullet_steps)
+
+    lines = [
+        f"Scene `{graph_scene}` at 84x84, avd-like motion (0.3 m hops, 30 deg turns): "
+        f"{g.num_nodes} nodes, {g.num_views} views, {g.edges.shape[0]} edges; "
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs (shared: timings are under contention).",
+        "",
+        "| measurement | value | baseline / note |",
+        "|---|---|---|",
+        f"| bare `GraphBackend.step` | {bare_sps:,.0f} steps/s | views from the lzf HDF5 cache + LRU |",
+        f"| ExplorationEnv on `graph` (RGB-D + map + crops + smooth-coverage) | {env_graph_sps:,.0f} steps/s | target >= 3,000 |",
+        f"| ExplorationEnv on `pybullet`, same scene and profile | {env_pb_sps:,.0f} steps/s | ratio graph/pybullet = {env_graph_sps / env_pb_sps:.1f}x |",
+        f"| cache build (render every view once) | {build_s:.1f} s | {g.num_views / build_s:,.0f} views/s |",
+        f"| cache file | {size_mb:.1f} MB | {size_mb * 1e3 / g.num_views:.1f} kB per view (RGB + depth mm + instance ids) |",
+        f"| RSS growth after `load` | {rss_loaded:.1f} MB | lazy: 0 views decoded |",
+        f"| RSS growth after {args.steps} steps | {rss_episode:.1f} MB | {decoded} views decoded in the LRU |",
+    ]
+    body = "\n".join(lines)
+    print(body)
+    backend.close()
+    pb.close()
+    if args.write:
+        _write_section(Path(args.write), body)
+
+
+def _write_section(path: Path, body: str) -> None:
+    text = path.read_text() if path.exists() else "# Benchmarks\n"
+    section = "## Graph backend\n\n" + body.strip() + "\n"
+    pattern = re.compile(r"^## Graph backend\n.*?(?=^## |\Z)", re.S | re.M)
+    text = pattern.sub(lambda _: section + "\n", text) if pattern.search(text) else text.rstrip() + "\n\n" + section
+    path.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
