@@ -1,0 +1,38 @@
+"""The template's own tests: the reward is *registered* (not just importable) and conforms."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from core.plugins import get_registry
+from core.testing import make_transitions, parametrize_with_checks
+
+from explore_plugin_example.first_sight import FirstSightReward
+
+
+def test_reward_is_registered_by_this_distribution():
+    registry = get_registry(refresh=True)
+    assert registry.get("reward", "example-first-sight") is FirstSightReward
+    entry = registry.entry("reward", "example-first-sight")
+    assert entry.distribution == "explore-plugin-example"
+    assert entry.status == "ok"
+
+
+@parametrize_with_checks([FirstSightReward, (FirstSightReward, {"scale": 1.0, "min_cells": 1})])
+def test_conformance(plugin, check):
+    check(plugin)
+
+
+def test_reward_values():
+    base = make_transitions(count=1, seed=0)[0]
+    reward = FirstSightReward(scale=0.5, min_cells=4)
+    new_half = replace(base, frame_cell_counts=np.array([1, 1, 3, 7]))
+    assert reward(transition=new_half) == pytest.approx(0.25)
+    assert reward(transition=replace(base, frame_cell_counts=np.array([1, 1, 1]))) == 0.0  # too few cells
+    assert reward(transition=replace(base, frame_cell_counts=np.array([2, 2, 2, 2]))) == 0.0
+
+
+def test_options_are_checked():
+    with pytest.raises(ValueError, match="scale should be >= 0"):
+        FirstSightReward(scale=-1.0)
