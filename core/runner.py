@@ -321,7 +321,7 @@ def _run_ray(jobs: list[EpisodeJob], workers: int, on_done: Callable[[EpisodeJob
         on_done(job, rows)
 
 
-def _progress(enabled: bool, total: int) -> Any:
+def _progress(enabled: bool) -> Any:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     return Progress(
@@ -359,7 +359,7 @@ def run_experiment(experiment: Experiment, *, registry: "Registry | None" = None
     todo = [j for j in jobs if j.key not in done]
     failures = 0
 
-    with _progress(progress, len(jobs)) as bar:
+    with _progress(progress) as bar:
         task = bar.add_task(experiment.name, total=len(jobs), completed=len(jobs) - len(todo),
                             status=f"resumed, {len(jobs) - len(todo)} done" if len(todo) < len(jobs) else "")
 
@@ -405,9 +405,13 @@ def train_experiment(
     scenes = resolve_scenes(experiment=experiment, registry=registry, split=split)
     trained: dict[str, dict[int, Path]] = {}
     record = _read_checkpoints(run_dir)
-    with _progress(progress, len(methods) * len(experiment.seeds)) as bar:
+    with _progress(progress) as bar:
         task = bar.add_task(f"train {experiment.name}", total=len(methods) * len(experiment.seeds), status="")
-        for i, method in enumerate(methods):
+        for method in methods:
+            # Mine landmark views only if what trains needs them (a landmarks oracle as expert).
+            refs = [("policy", method.policy.id), ("trainer", method.trainer.id)]
+            refs += [("reward", method.reward.id)] if method.reward else []
+            landmarks = any(bool(getattr(registry.get(k, i), "needs_landmarks", False)) for k, i in refs)
             for seed in experiment.seeds:
                 bar.update(task, status=f"{method.name} seed {seed}")
                 where = f"{experiment.source}: methods[{experiment.methods.index(method)}]"
@@ -418,7 +422,8 @@ def train_experiment(
                     reward = registry.instantiate("reward", method.reward.id, dict(method.reward.options),
                                                   f"{where}.reward.options")  # fmt: skip
                 make_env = EnvFactory(backend=experiment.backend, env=experiment.env, reward=method.reward,
-                                      scenes=tuple(scenes), seed=seed, registry=registry)  # fmt: skip
+                                      scenes=tuple(scenes), seed=seed, landmarks=landmarks,
+                                      registry=registry)  # fmt: skip
                 output_dir = run_dir / "checkpoints" / _safe_name(method.name) / f"seed-{seed}"
                 checkpoint = Path(trainer.train(make_env=make_env, policy_options=dict(method.policy.options),
                                                 reward=reward, output_dir=output_dir, seed=seed))  # fmt: skip

@@ -49,6 +49,25 @@ class BoomPolicy(Policy):
         return int(Action.MOVE_FORWARD)
 
 
+class InterruptingPolicy(Policy):
+    """Turns left; on the episode numbered ``interrupt_on`` it raises KeyboardInterrupt (Ctrl-C)."""
+
+    id = "interrupting-policy"
+    episodes = 0
+    interrupt_on = -1
+
+    def __init__(self) -> None:
+        pass
+
+    def reset(self, *, context, seed):
+        InterruptingPolicy.episodes += 1
+
+    def act(self, *, observation, info):
+        if InterruptingPolicy.episodes == InterruptingPolicy.interrupt_on and info["step"] == 4:
+            raise KeyboardInterrupt
+        return int(Action.TURN_LEFT)
+
+
 class CheckpointPolicy(Policy):
     """A 'learned' policy that needs a checkpoint file; turns left forever."""
 
@@ -94,6 +113,7 @@ def explore_register_backends(register):
 def explore_register_policies(register):
     register(BoomPolicy)
     register(CheckpointPolicy)
+    register(InterruptingPolicy)
 
 
 @hookimpl
@@ -209,6 +229,21 @@ def test_resume_skips_finished_reruns_failed_and_tolerates_a_torn_line(tmp_path,
     before = len(rows)
     run_experiment(load_experiment(path), registry=registry, progress=False)
     assert len(EpisodeLog(path=log).read()) == before + 2
+
+
+def test_interrupted_run_resumes_where_it_stopped(tmp_path, registry):
+    path = write_experiment(tmp_path, methods=[{"name": "turner", "policy": "interrupting-policy"}],
+                            seeds=[0, 1, 2])
+    InterruptingPolicy.episodes, InterruptingPolicy.interrupt_on = 0, 2  # Ctrl-C in the 2nd episode
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(load_experiment(path), registry=registry, progress=False)
+    log = tmp_path / "run" / "episodes.jsonl"
+    assert {r["seed"] for r in EpisodeLog(path=log).read()} == {0}  # only the finished episode
+    InterruptingPolicy.episodes, InterruptingPolicy.interrupt_on = 0, -1
+    run_experiment(load_experiment(path), registry=registry, progress=False)
+    assert InterruptingPolicy.episodes == 2  # seeds 1 and 2 only
+    rows = EpisodeLog(path=log).read()
+    assert sorted((r["seed"], r["step"]) for r in rows) == [(s, t) for s in (0, 1, 2) for t in (6, 12)]
 
 
 def test_resume_refuses_a_changed_configuration(tmp_path, registry):
