@@ -33,6 +33,7 @@ __all__ = [
     "action_towards",
     "astar",
     "clear_disk",
+    "collision_cells",
     "disk_kernel",
     "nearest_true",
     "path_cost",
@@ -174,6 +175,24 @@ def path_cost(path: np.ndarray) -> float:
     return float(max(len(path) - 1, 0))
 
 
+def collision_cells(*, frame: GridFrame, pose: Pose, agent_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cells to mark blocked after a collision: a segment across the agent's width, one cell
+    beyond its radius, straight ahead (the obstacle may have hit a flank, and one cell would
+    let the next plan squeeze past it). The agent's own cell is never included."""
+    r, s = agent_radius, frame.cell_size
+    c, sn = math.cos(pose.heading), math.sin(pose.heading)
+    lateral = np.arange(-r, r + 1e-9, s / 2)
+    ahead = r + s
+    xs = pose.x + ahead * c - lateral * sn
+    ys = pose.y + ahead * sn + lateral * c
+    rows = np.floor((ys - frame.origin[1]) / s).astype(np.int64)
+    cols = np.floor((xs - frame.origin[0]) / s).astype(np.int64)
+    own = frame.to_cell(pose.x, pose.y)
+    keep = (rows >= 0) & (rows < frame.shape[0]) & (cols >= 0) & (cols < frame.shape[1])
+    keep &= (rows != own[0]) | (cols != own[1])
+    return rows[keep], cols[keep]
+
+
 # --------------------------------------------------------------------------- control
 
 
@@ -198,18 +217,21 @@ def pick_waypoint(*, path_xy: np.ndarray, position: tuple[float, float], lookahe
     return float(path_xy[k, 0]), float(path_xy[k, 1])
 
 
-def visible_from(*, free: np.ndarray, origin: tuple[int, int], cells: np.ndarray) -> np.ndarray:
-    """For each of ``cells`` (N, 2), whether the straight segment from ``origin`` stays on free cells.
-
-    Segments are sampled at half-cell spacing, all at once (no Python loop over cells).
+def visible_from(*, free: np.ndarray, origin: tuple[float, float], cells: np.ndarray) -> np.ndarray:
+    """For each of ``cells`` (N, 2), whether the straight segment from ``origin`` to the cell's
+    centre stays on free cells. ``origin`` is in continuous cell coordinates (row, col), so an
+    agent anywhere inside its cell is tested from where it really is (an integer origin is
+    taken as that cell's centre). Segments are sampled at third-cell spacing, all at once.
     """
-    cells = np.asarray(cells, dtype=np.float64).reshape(-1, 2)
+    cells = np.asarray(cells, dtype=np.float64).reshape(-1, 2) + 0.5
     if len(cells) == 0:
         return np.zeros(0, bool)
     o = np.asarray(origin, dtype=np.float64)
-    n_samples = int(np.ceil(np.abs(cells - o).max() * 2)) + 2
+    if np.issubdtype(np.asarray(origin).dtype, np.integer):
+        o = o + 0.5
+    n_samples = int(np.ceil(np.abs(cells - o).max() * 3)) + 2
     t = np.linspace(0.0, 1.0, n_samples)[None, :, None]
-    pts = np.rint(o + t * (cells[:, None, :] - o)).astype(np.int64)  # (N, S, 2)
+    pts = np.floor(o + t * (cells[:, None, :] - o)).astype(np.int64)  # (N, S, 2)
     h, w = free.shape
     inside = (pts[..., 0] >= 0) & (pts[..., 0] < h) & (pts[..., 1] >= 0) & (pts[..., 1] < w)
     ok = np.zeros(inside.shape, bool)
@@ -218,20 +240,29 @@ def visible_from(*, free: np.ndarray, origin: tuple[int, int], cells: np.ndarray
     return ok.all(axis=1)
 
 
-def smooth_waypoint(*, free: np.ndarray, path: np.ndarray, start: tuple[int, int], min_cells: float,
-                    max_cells: float) -> tuple[int, int]:
+def smooth_waypoint(*, free: np.ndarray, path: np.ndarray, start: tuple[float, float], min_cells: float,
+                    max_cells: float, margin_cells: int = 1) -> tuple[int, int]:
     """String-pulling: the farthest cell of ``path`` (within ``max_cells``) seen in a straight
     line from ``start``, so the unit-cost A* zig-zags (many equal-cost 8-connected paths) do
-    not steer the agent; falls back to the first cell at least ``min_cells`` along the path."""
-    d = np.linalg.norm(path - np.asarray(start), axis=1)
+    not steer the agent. Sight is first tested with ``margin_cells`` of clearance (``free``
+    eroded), since the agent is anywhere inside its cell, not at its centre; then without; if
+    nothing is in sight, the first cell at least ``min_cells`` along the path is returned.
+    ``start`` is the agent's position in continuous cell coordinates (see :func:`visible_from`)."""
+    o = np.asarray(start, dtype=np.float64) + (0.5 if np.issubdtype(np.asarray(start).dtype, np.integer) else 0.0)
+    d = np.linalg.norm(path + 0.5 - o, axis=1)
     # Only the prefix of the path inside the disc: a path may leave it and re-enter later.
     beyond = np.nonzero(d > max_cells)[0]
     prefix_end = int(beyond[0]) if beyond.size else len(path)
     if prefix_end > 1:
-        seen = visible_from(free=free, origin=start, cells=path[1:prefix_end])
-        if seen.any():
-            k = 1 + int(np.nonzero(seen)[0][-1])
-            return int(path[k, 0]), int(path[k, 1])
+        masks = [free]
+        if margin_cells > 0:
+            masks.insert(0, cv2.erode(free.astype(np.uint8), disk_kernel(margin_cells), borderType=cv2.BORDER_CONSTANT,
+                                      borderValue=1) > 0)
+        for mask in masks:
+            seen = visible_from(free=mask, origin=start, cells=path[1:prefix_end])
+            if seen.any():
+                k = 1 + int(np.nonzero(seen)[0][-1])
+                return int(path[k, 0]), int(path[k, 1])
     ahead = np.nonzero(d >= min_cells)[0]
     k = int(ahead[0]) if ahead.size else len(path) - 1
     return int(path[k, 0]), int(path[k, 1])
@@ -277,13 +308,60 @@ class MapNavigator:
         return self.overlay
 
     def notify_collision(self, *, frame: GridFrame, pose: Pose) -> None:
-        """Mark the cell just ahead of the agent occupied (the forward motion was blocked)."""
-        ahead = self.motion.agent_radius + frame.cell_size
-        x = pose.x + ahead * math.cos(pose.heading)
-        y = pose.y + ahead * math.sin(pose.heading)
-        cell = frame.to_cell(x, y)
-        if frame.in_bounds(cell) and cell != frame.to_cell(pose.x, pose.y):
-            self._overlay_for(frame.shape)[cell] = True
+        """Mark the cells just ahead of the agent occupied (the forward motion was blocked)."""
+        rows, cols = collision_cells(frame=frame, pose=pose, agent_radius=self.motion.agent_radius)
+        self._overlay_for(frame.shape)[rows, cols] = True
+
+    @property
+    def _snap_m(self) -> float:
+        return self.goal_snap_m if self.goal_snap_m is not None else self.motion.agent_radius + 2 * self.motion.forward_m
+
+    def _processed_window(self, *, grid: np.ndarray, frame: GridFrame, start: tuple[int, int],
+                          extra: tuple[int, int] | None) -> tuple[int, int, np.ndarray]:
+        """(r0, c0, free): the processed map on the planning window, the agent's disc cleared.
+
+        The window is the known cells' bounding box + ``window_margin_m``, always holding
+        ``start`` and ``extra`` (the goal), clipped to the map.
+        """
+        s = frame.cell_size
+        known = grid != UNKNOWN
+        known_rows = np.nonzero(known.any(axis=1))[0]
+        known_cols = np.nonzero(known.any(axis=0))[0]
+        margin = int(math.ceil(self.window_margin_m / s))
+        pts = [start] + ([extra] if extra is not None else [])
+        rows = [p[0] for p in pts] + ([known_rows[0], known_rows[-1]] if known_rows.size else [])
+        cols = [p[1] for p in pts] + ([known_cols[0], known_cols[-1]] if known_cols.size else [])
+        r0, r1 = max(min(rows) - margin, 0), min(max(rows) + margin + 1, grid.shape[0])
+        c0, c1 = max(min(cols) - margin, 0), min(max(cols) + margin + 1, grid.shape[1])
+        overlay = self.overlay[r0:r1, c0:c1] if self.overlay is not None else None
+        free = process_map(grid=grid[r0:r1, c0:c1], cell_size=s, agent_radius=self.motion.agent_radius,
+                           close_px=self.close_px, overlay=overlay)
+        # Own cell: drop the inflation around the agent (keep raw obstacles) and free the cell,
+        # since closing/inflation can swallow the agent (the paper's main cause of "no path").
+        local_start = (start[0] - r0, start[1] - c0)
+        radius_cells = int(math.ceil(self.motion.agent_radius / s))
+        raw_obstacle = grid[r0:r1, c0:c1] == OCCUPIED
+        if overlay is not None:
+            raw_obstacle = raw_obstacle | overlay
+        near = np.zeros_like(free)
+        clear_disk(near, cell=local_start, radius_cells=radius_cells, value=True)
+        free[near] = ~raw_obstacle[near]
+        free[local_start] = True
+        return r0, c0, free
+
+    def reachable(self, *, grid: np.ndarray, frame: GridFrame, pose: Pose) -> np.ndarray:
+        """Map-sized mask of the cells a plan from ``pose`` could end at: the agent's connected
+        component of the processed map, grown by the goal-snapping radius (as goals are snapped)."""
+        start = frame.to_cell(pose.x, pose.y)
+        out = np.zeros(grid.shape, bool)
+        if not frame.in_bounds(start):
+            return out
+        r0, c0, free = self._processed_window(grid=grid, frame=frame, start=start, extra=None)
+        _, labels = cv2.connectedComponents(free.astype(np.uint8), connectivity=8)
+        component = (labels == labels[start[0] - r0, start[1] - c0]).astype(np.uint8)
+        grown = cv2.dilate(component, disk_kernel(int(math.ceil(self._snap_m / frame.cell_size))))
+        out[r0:r0 + free.shape[0], c0:c0 + free.shape[1]] = grown > 0
+        return out
 
     def step(self, *, grid: np.ndarray, frame: GridFrame, pose: Pose,
              goal: tuple[float, float]) -> NavStep:
@@ -293,32 +371,11 @@ class MapNavigator:
         if not (frame.in_bounds(start) and frame.in_bounds(goal_cell)):
             return NavStep(action=None, status="out-of-map")
         s = frame.cell_size
-        # Planning window: known cells' bounding box + margin, always holding start and goal.
-        known_rows = np.nonzero((grid != UNKNOWN).any(axis=1))[0]
-        known_cols = np.nonzero((grid != UNKNOWN).any(axis=0))[0]
-        margin = int(math.ceil(self.window_margin_m / s))
-        rows = [start[0], goal_cell[0]] + ([known_rows[0], known_rows[-1]] if known_rows.size else [])
-        cols = [start[1], goal_cell[1]] + ([known_cols[0], known_cols[-1]] if known_cols.size else [])
-        r0, r1 = max(min(rows) - margin, 0), min(max(rows) + margin + 1, grid.shape[0])
-        c0, c1 = max(min(cols) - margin, 0), min(max(cols) + margin + 1, grid.shape[1])
-        overlay = self.overlay[r0:r1, c0:c1] if self.overlay is not None else None
-        free = process_map(grid=grid[r0:r1, c0:c1], cell_size=s, agent_radius=self.motion.agent_radius,
-                           close_px=self.close_px, overlay=overlay)
+        r0, c0, free = self._processed_window(grid=grid, frame=frame, start=start, extra=goal_cell)
         local_start = (start[0] - r0, start[1] - c0)
         local_goal = (goal_cell[0] - r0, goal_cell[1] - c0)
-        # Own cell: drop the inflation around the agent (keep raw obstacles) and free the cell.
-        radius_cells = int(math.ceil(self.motion.agent_radius / s))
-        raw_obstacle = grid[r0:r1, c0:c1] == OCCUPIED
-        if overlay is not None:
-            raw_obstacle = raw_obstacle | overlay
-        near = np.zeros_like(free)
-        clear_disk(near, cell=local_start, radius_cells=radius_cells, value=True)
-        free[near] = ~raw_obstacle[near]
-        free[local_start] = True
         if not free[local_goal]:
-            snap_m = self.goal_snap_m if self.goal_snap_m is not None else (
-                self.motion.agent_radius + 2 * self.motion.forward_m)
-            snapped = nearest_true(free, cell=local_goal, max_radius_cells=int(math.ceil(snap_m / s)))
+            snapped = nearest_true(free, cell=local_goal, max_radius_cells=int(math.ceil(self._snap_m / s)))
             if snapped is None:
                 return NavStep(action=None, status="no-path")
             local_goal = snapped
@@ -328,7 +385,8 @@ class MapNavigator:
             return NavStep(action=None, status="no-path", goal_cell=global_goal)
         path_xy = frame.to_world(path + np.array([r0, c0]))
         lookahead = self.lookahead_m if self.lookahead_m is not None else 2 * self.motion.forward_m
-        wp = smooth_waypoint(free=free, path=path, start=local_start, min_cells=lookahead / s,
+        here = ((pose.y - frame.origin[1]) / s - r0, (pose.x - frame.origin[0]) / s - c0)
+        wp = smooth_waypoint(free=free, path=path, start=here, min_cells=lookahead / s,
                              max_cells=max(4 * lookahead, 1.0) / s)
         waypoint = tuple(frame.to_world(np.array([[wp[0] + r0, wp[1] + c0]]))[0])
         action = action_towards(pose=pose, target=waypoint, turn_rad=math.radians(self.motion.turn_deg))
@@ -339,22 +397,39 @@ class MapNavigator:
 class PathFollower:
     """Follows a fixed world path (e.g. a true shortest path of a NavGrid) with the controller.
 
-    ``action`` returns None once the agent strays more than ``max_deviation_m`` from the path,
-    so the owner can replan; it never plans itself.
+    With ``free``/``frame`` (the grid the path was planned on) the waypoint is string-pulled:
+    the farthest path point in straight-line sight, so the agent does not cut corners of the
+    8-connected path. ``action`` returns None once the agent strays more than
+    ``max_deviation_m`` from the path, so the owner can replan; it never plans itself.
     """
 
     path_xy: np.ndarray  # (N, 2) world waypoints
     motion: MotionSpec
+    free: np.ndarray | None = None  # (H, W) bool traversability the path lies on
+    frame: GridFrame | None = None
     lookahead_m: float | None = None
     max_deviation_m: float | None = None
 
     def action(self, *, pose: Pose) -> Action | None:
         if len(self.path_xy) == 0:
             return None
-        deviation = float(np.min(np.linalg.norm(self.path_xy - np.array([pose.x, pose.y]), axis=1)))
+        dist = np.linalg.norm(self.path_xy - np.array([pose.x, pose.y]), axis=1)
+        nearest = int(np.argmin(dist))
         limit = self.max_deviation_m if self.max_deviation_m is not None else 2 * self.motion.forward_m
-        if deviation > limit:
+        if dist[nearest] > limit:
             return None
         lookahead = self.lookahead_m if self.lookahead_m is not None else 2 * self.motion.forward_m
-        waypoint = pick_waypoint(path_xy=self.path_xy, position=(pose.x, pose.y), lookahead_m=lookahead)
+        if self.free is not None and self.frame is not None:
+            s = self.frame.cell_size
+            rest = self.path_xy[nearest:]
+            cells = np.stack([np.floor((rest[:, 1] - self.frame.origin[1]) / s),
+                              np.floor((rest[:, 0] - self.frame.origin[0]) / s)], axis=1).astype(np.int64)
+            start = self.frame.to_cell(pose.x, pose.y)
+            here = ((pose.y - self.frame.origin[1]) / s, (pose.x - self.frame.origin[0]) / s)
+            path = np.concatenate([np.array([start]), cells])
+            wp = smooth_waypoint(free=self.free, path=path, start=here, min_cells=lookahead / s,
+                                 max_cells=max(4 * lookahead, 1.0) / s)
+            waypoint = tuple(self.frame.to_world(np.array([wp]))[0])
+        else:
+            waypoint = pick_waypoint(path_xy=self.path_xy, position=(pose.x, pose.y), lookahead_m=lookahead)
         return action_towards(pose=pose, target=waypoint, turn_rad=math.radians(self.motion.turn_deg))

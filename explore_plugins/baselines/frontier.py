@@ -69,9 +69,12 @@ class FrontierPolicy(Policy):
 
     def __init__(self, *, n_fail: int = 2, t_max: int | None = None, top_k: int = 3,
                  min_frontier_cells: int = 3, close_px: int = 3, lookahead_m: float | None = None,
-                 reach_m: float | None = None) -> None:
+                 reach_m: float | None = None, reachable_only: bool = False) -> None:
         """``t_max`` defaults by profile (avd-like 20, mp3d-like 200); ``reach_m`` (target reached)
-        defaults to one forward step; ``min_frontier_cells`` drops specks of map noise."""
+        defaults to one forward step; ``min_frontier_cells`` drops specks of map noise.
+        ``reachable_only`` (not in the paper, off by default) keeps only frontier cells in the
+        agent's connected component of the processed map, so targets seen through gaps the
+        planner cannot pass are never drawn."""
         for name, value, low in (("n_fail", n_fail, 0), ("top_k", top_k, 1), ("min_frontier_cells", min_frontier_cells, 1),
                                  ("close_px", close_px, 1)):
             if not isinstance(value, int) or value < low:
@@ -88,6 +91,9 @@ class FrontierPolicy(Policy):
         self.close_px = close_px
         self.lookahead_m = lookahead_m
         self.reach_m_option = reach_m
+        if not isinstance(reachable_only, bool):
+            raise ConfigError(f"policy 'frontier': option 'reachable_only' must be true or false, got {reachable_only!r}")
+        self.reachable_only = reachable_only
         self._navigator: MapNavigator | None = None
         self._rng = np.random.default_rng(0)
         self._target: tuple[float, float] | None = None
@@ -121,6 +127,8 @@ class FrontierPolicy(Policy):
         radius = int(math.ceil(self.reach_m / frame.cell_size))
         r0, c0 = max(cell[0] - radius, 0), max(cell[1] - radius, 0)
         exclude[r0:cell[0] + radius + 1, c0:cell[1] + radius + 1] = True
+        if self.reachable_only:
+            exclude |= ~self._navigator.reachable(grid=grid, frame=frame, pose=pose)
         frontiers = detect_frontiers(grid, min_cells=self.min_frontier_cells, exclude=exclude)
         if not frontiers:
             return None

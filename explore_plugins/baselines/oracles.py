@@ -1,0 +1,341 @@
+"""Oracle baselines: agents that cheat with the scene's true navigability (SPEC section 5).
+
+``oracle-random`` visits random reachable points, ``oracle-landmarks`` the mined landmark views
+(``context.landmarks``) and ``oracle-objects`` one viewpoint per annotated object (a reachable
+cell near the object with a clear line of sight, checked with ``backend.render`` and the metric's
+own visibility test where the backend can render). Goals are visited greedily nearest-first by
+*geodesic* distance on ``context.navgrid`` and reached along its true shortest paths
+(scikit-image MCP) with the shared waypoint controller of :mod:`core.planning`; positions are
+the true pose (``info['true_pose']``). When an oracle has visited all its goals it goes on with
+random reachable points, so it never idles. The oracles are the experts the imitation trainer
+copies and the normalisers of the visitation metrics; they are deterministic under a seed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+
+from core import hookimpl
+from core.errors import ConfigError, ExploreError
+from core.interfaces import Policy
+from core.navgrid import NavGrid
+from core.planning import (GridFrame, PathFollower, action_towards, collision_cells, disk_kernel, nearest_true,
+                           visible_from, wrap_angle)
+from core.types import Action, EpisodeContext, Pose
+from core.visitation import objects_in_view
+
+
+@dataclass
+class Goal:
+    """A place to visit: a position, and optionally a point to face once there."""
+
+    x: float
+    y: float
+    face: tuple[float, float] | None = None  # world point to turn toward on arrival
+    heading: float | None = None  # or an absolute heading (landmark views)
+
+
+class _NavGridOracle(Policy):
+    """Shared machinery: greedy nearest-first goal order, true shortest paths, path following."""
+
+    def __init__(self, *, reach_m: float | None = None, num_random: int = 40,
+                 min_separation_m: float | None = None, max_collisions_per_goal: int = 6) -> None:
+        """``reach_m`` (goal reached) defaults to one forward step; ``num_random`` random points
+        at least ``min_separation_m`` apart (default 1 m avd-like, 2 m mp3d-like) are drawn
+        whenever the oracle runs out of goals; a goal is given up after ``max_collisions_per_goal``."""
+        for name, value in (("reach_m", reach_m), ("min_separation_m", min_separation_m)):
+            if value is not None and (not isinstance(value, (int, float)) or value <= 0):
+                raise ConfigError(f"policy {self.id!r}: option {name!r} must be a positive number or null, got {value!r}")
+        for name, value in (("num_random", num_random), ("max_collisions_per_goal", max_collisions_per_goal)):
+            if not isinstance(value, int) or value < 1:
+                raise ConfigError(f"policy {self.id!r}: option {name!r} must be an integer >= 1, got {value!r}")
+        self.reach_m_option = reach_m
+        self.num_random = num_random
+        self.min_separation_option = min_separation_m
+        self.max_collisions_per_goal = max_collisions_per_goal
+        self._context: EpisodeContext | None = None
+
+    # ------------------------------------------------------------------ episode state
+
+    def reset(self, *, context: EpisodeContext, seed: int) -> None:
+        if not isinstance(context.navgrid, NavGrid):
+            raise ConfigError(f"policy {self.id!r} needs the scene's ground-truth NavGrid in context.navgrid, "
+                              f"got {type(context.navgrid).__name__}; use a backend that provides navigability()")
+        self._context = context
+        self._navgrid: NavGrid = context.navgrid
+        self._frame = GridFrame.of(self._navgrid)
+        self._motion = context.motion
+        self._turn = math.radians(context.motion.turn_deg)
+        self.reach_m = self.reach_m_option if self.reach_m_option is not None else context.motion.forward_m
+        self.min_separation_m = self.min_separation_option if self.min_separation_option is not None else (
+            1.0 if context.map_profile == "avd-like" else 2.0)
+        self._rng = np.random.default_rng(seed)
+        # Collisions the true grid did not predict (its raster rounds geometry away) are marked
+        # on a private copy used for path planning; the true grid still orders the goals.
+        self._plan_free = self._navgrid.traversable.copy()
+        self._plan_grid = self._navgrid
+        self._goals: list[Goal] | None = None  # built at the first act (needs the start pose)
+        self._goal: Goal | None = None
+        self._follower: PathFollower | None = None
+        self._collisions = 0
+        self._goal_steps = 0
+        self._goal_budget = 0
+        self.visited_goals = 0
+        self.dropped_goals = 0
+
+    def _make_goals(self, *, start: tuple[float, float], reachable: np.ndarray) -> list[Goal]:
+        """The oracle's own goals (subclasses); ``reachable`` is the mask reachable from start."""
+        raise NotImplementedError
+
+    def _random_goals(self, *, reachable: np.ndarray) -> list[Goal]:
+        """Up to ``num_random`` reachable points, pairwise at least ``min_separation_m`` apart."""
+        cells = np.argwhere(reachable)
+        if len(cells) == 0:
+            return []
+        order = self._rng.permutation(len(cells))[:4000]  # a bounded pool keeps reset fast
+        pts = self._frame.to_world(cells[order])
+        chosen: list[np.ndarray] = []
+        for p in pts:
+            if len(chosen) >= self.num_random:
+                break
+            if not chosen or np.min(np.linalg.norm(np.asarray(chosen) - p, axis=1)) >= self.min_separation_m:
+                chosen.append(p)
+        return [Goal(float(p[0]), float(p[1])) for p in chosen]
+
+    # ------------------------------------------------------------------ helpers
+
+    def _snap(self, x: float, y: float, mask: np.ndarray | None = None) -> tuple[float, float] | None:
+        """The nearest traversable cell centre to (x, y) within half a metre, or None."""
+        cell = self._frame.to_cell(x, y)
+        radius = int(math.ceil(0.5 / self._frame.cell_size))
+        snapped = nearest_true(self._navgrid.traversable if mask is None else mask, cell=cell, max_radius_cells=radius)
+        if snapped is None:
+            return None
+        wx, wy = self._frame.to_world(np.array([snapped]))[0]
+        return float(wx), float(wy)
+
+    def _reachable_mask(self, start: tuple[float, float]) -> np.ndarray:
+        return np.isfinite(self._navgrid.geodesic_from(*start))
+
+    def _next_goal(self, start: tuple[float, float]) -> Goal | None:
+        """Pop the goal nearest to ``start`` by geodesic distance; unreachable ones are dropped."""
+        if not self._goals:
+            self._goals = self._random_goals(reachable=self._reachable_mask(start))
+        if not self._goals:
+            return None
+        geo = self._navgrid.geodesic_from(*start)
+        cells = np.array([self._frame.to_cell(g.x, g.y) for g in self._goals])
+        h, w = geo.shape
+        inside = (cells[:, 0] >= 0) & (cells[:, 0] < h) & (cells[:, 1] >= 0) & (cells[:, 1] < w)
+        dist = np.full(len(cells), np.inf)
+        dist[inside] = geo[cells[inside, 0], cells[inside, 1]]
+        finite = np.isfinite(dist)
+        self.dropped_goals += int((~finite).sum())
+        self._goals = [g for g, ok in zip(self._goals, finite) if ok]
+        dist = dist[finite]
+        if not self._goals:
+            return None
+        k = int(np.argmin(dist))  # argmin takes the first of ties: deterministic
+        goal = self._goals.pop(k)
+        # Step budget: 3x the geodesic in forward steps plus two full turns, then give up.
+        self._goal_budget = int(3 * dist[k] / self._motion.forward_m + 4 * math.pi / self._turn + 20)
+        return goal
+
+    def _plan(self, pose: Pose) -> bool:
+        goal = (self._goal.x, self._goal.y)
+        for grid in ((self._plan_grid, self._navgrid) if self._plan_grid is not self._navgrid else (self._navgrid,)):
+            start = self._snap(pose.x, pose.y, grid.traversable)
+            path = grid.shortest_path(start, goal) if start is not None else []
+            if path:
+                self._follower = PathFollower(path_xy=np.asarray(path, dtype=np.float64), motion=self._motion,
+                                              free=grid.traversable, frame=self._frame)
+                return True
+        return False
+
+    def _mark_collision(self, pose: Pose) -> None:
+        """Block, for planning, the centre positions that would touch what the agent just hit."""
+        rows, cols = collision_cells(frame=self._frame, pose=pose, agent_radius=self._motion.agent_radius)
+        if rows.size == 0:
+            return
+        hit = np.zeros(self._plan_free.shape, np.uint8)
+        hit[rows, cols] = 1
+        radius_cells = int(math.ceil(self._motion.agent_radius / self._frame.cell_size))
+        blocked = cv2.dilate(hit, disk_kernel(max(radius_cells - 1, 0))) > 0
+        own = self._frame.to_cell(pose.x, pose.y)
+        if self._frame.in_bounds(own):
+            blocked[own] = False
+        self._plan_free &= ~blocked
+        self._plan_grid = NavGrid(traversable=self._plan_free.copy(), origin=self._navgrid.origin,
+                                  cell_size=self._navgrid.cell_size, floor_z=self._navgrid.floor_z)
+
+    def _drop_goal(self) -> None:
+        self._goal, self._follower = None, None
+        self.dropped_goals += 1
+
+    # ------------------------------------------------------------------ acting
+
+    def act(self, *, observation: dict[str, np.ndarray], info: dict[str, Any]) -> int:
+        if self._context is None:
+            raise RuntimeError(f"{type(self).__name__}.act() called before reset()")
+        pose: Pose = info["true_pose"]
+        start = self._snap(pose.x, pose.y) or (pose.x, pose.y)
+        if self._goals is None:
+            self._goals = self._make_goals(start=start, reachable=self._reachable_mask(start))
+        collided = bool(int(np.asarray(observation.get("collision", 0))))
+        if collided:
+            self._mark_collision(pose)
+        if collided and self._goal is not None:
+            self._collisions += 1
+            self._follower = None
+            if self._collisions > self.max_collisions_per_goal:
+                self._drop_goal()
+            else:  # back off the obstacle by turning, then replan from the new heading
+                return int(self._rng.choice([Action.TURN_LEFT, Action.TURN_RIGHT]))
+        for _ in range(8):  # a few goals may be finished or dropped within one step
+            if self._goal is None:
+                self._goal = self._next_goal(start)
+                self._follower, self._collisions, self._goal_steps = None, 0, 0
+                if self._goal is None:
+                    return int(Action.MOVE_FORWARD) if not collided else int(Action.TURN_LEFT)
+            goal = self._goal
+            if math.hypot(goal.x - pose.x, goal.y - pose.y) <= self.reach_m:
+                heading = goal.heading
+                if goal.face is not None:
+                    heading = math.atan2(goal.face[1] - pose.y, goal.face[0] - pose.x)
+                if heading is not None and abs(wrap_angle(heading - pose.heading)) > self._turn / 2 + 1e-6:
+                    return int(Action.TURN_LEFT if wrap_angle(heading - pose.heading) > 0 else Action.TURN_RIGHT)
+                self._goal, self._follower = None, None
+                self.visited_goals += 1
+                continue
+            self._goal_steps += 1
+            if self._goal_steps > self._goal_budget:
+                self._drop_goal()
+                continue
+            action = self._follower.action(pose=pose) if self._follower is not None else None
+            if action is None:  # no plan yet, or strayed from it: replan once
+                if not self._plan(pose):
+                    self._drop_goal()
+                    continue
+                action = self._follower.action(pose=pose)
+                if action is None:  # the snapped start is far from the true pose: aim at the path
+                    action = action_towards(pose=pose, target=tuple(self._follower.path_xy[0]), turn_rad=self._turn)
+            return int(action)
+        return int(self._rng.integers(3))
+
+
+class RandomOracle(_NavGridOracle):
+    """Visits random reachable points along true shortest paths."""
+
+    id = "oracle-random"
+    description = "Cheats with the true navigability: visits random reachable points, nearest first."
+
+    def _make_goals(self, *, start, reachable):
+        return self._random_goals(reachable=reachable)
+
+
+class LandmarksOracle(_NavGridOracle):
+    """Visits the scene's landmark views (position, then the view's heading)."""
+
+    id = "oracle-landmarks"
+    description = "Cheats with the true navigability: visits every mined landmark view, nearest first."
+
+    def _make_goals(self, *, start, reachable):
+        goals = []
+        for landmark in self._context.landmarks:
+            view = getattr(landmark, "pose", landmark)  # a Pose, or a core.landmarks.LandmarkView
+            snapped = self._snap(view.x, view.y)
+            if snapped is None or not reachable[self._frame.to_cell(*snapped)]:
+                self.dropped_goals += 1
+                continue
+            goals.append(Goal(snapped[0], snapped[1], heading=float(view.heading)))
+        return goals
+
+
+class ObjectsOracle(_NavGridOracle):
+    """Visits one viewpoint per annotated object and turns to face it."""
+
+    id = "oracle-objects"
+    description = "Cheats with the true navigability: visits a viewpoint of every object, nearest first."
+
+    def __init__(self, *, reach_m: float | None = None, num_random: int = 40, min_separation_m: float | None = None,
+                 max_collisions_per_goal: int = 6, max_view_distance_m: float | None = None,
+                 render_checks: int = 3) -> None:
+        """``max_view_distance_m`` bounds the viewpoint's distance to the object centre (default
+        1.4 m avd-like, inside the 1.5 m box rule; 2.5 m mp3d-like, inside 3 m); up to
+        ``render_checks`` candidate viewpoints are verified with ``backend.render`` per object."""
+        super().__init__(reach_m=reach_m, num_random=num_random, min_separation_m=min_separation_m,
+                         max_collisions_per_goal=max_collisions_per_goal)
+        if max_view_distance_m is not None and (not isinstance(max_view_distance_m, (int, float)) or max_view_distance_m <= 0):
+            raise ConfigError(f"policy 'oracle-objects': option 'max_view_distance_m' must be a positive number "
+                              f"or null, got {max_view_distance_m!r}")
+        if not isinstance(render_checks, int) or render_checks < 0:
+            raise ConfigError(f"policy 'oracle-objects': option 'render_checks' must be an integer >= 0, got {render_checks!r}")
+        self.max_view_option = max_view_distance_m
+        self.render_checks = render_checks
+
+    def _make_goals(self, *, start, reachable):
+        ctx = self._context
+        frame, s = self._frame, self._frame.cell_size
+        max_d = self.max_view_option or (1.4 if ctx.map_profile == "avd-like" else 2.5)
+        # Occluders: the non-traversable cells minus the agent-radius inflation (real obstacles).
+        blocked = (~self._navgrid.traversable).astype(np.uint8)
+        radius_cells = int(math.ceil(ctx.motion.agent_radius / s))
+        walls = cv2.erode(blocked, disk_kernel(radius_cells), borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
+        cells = np.argwhere(reachable)
+        if len(cells) == 0:
+            return []
+        cell_xy = frame.to_world(cells)
+        half_vfov = math.radians(ctx.camera.vfov_deg) / 2.0
+        goals = []
+        for obj in ctx.objects:
+            cx, cy, cz = obj.center
+            # Near enough, and far enough for the centre to project inside the image when facing it.
+            height = abs(ctx.camera.height_m + self._navgrid.floor_z - cz)
+            min_d = max(height / math.tan(half_vfov) + 0.1, 0.4)
+            d = np.hypot(cell_xy[:, 0] - cx, cell_xy[:, 1] - cy)
+            pick = np.nonzero((d >= min_d) & (d <= max(max_d, min_d + 0.3)))[0]
+            if pick.size == 0:
+                self.dropped_goals += 1
+                continue
+            pick = pick[np.argsort(np.abs(d[pick] - max(min_d + 0.2, 1.0)), kind="stable")][:400]
+            # Line of sight from the object's centre, ignoring the object's own footprint.
+            clear = ~walls
+            hx, hy = obj.size[0] / 2 + s, obj.size[1] / 2 + s
+            r0, c0 = frame.to_cell(cx - hx, cy - hy)
+            r1, c1 = frame.to_cell(cx + hx, cy + hy)
+            clear[max(r0, 0):max(r1 + 1, 0), max(c0, 0):max(c1 + 1, 0)] = True
+            seen = visible_from(free=clear, origin=frame.to_cell(cx, cy), cells=cells[pick])
+            candidates = pick[seen] if seen.any() else pick
+            choice = candidates[0]
+            for k in candidates[: self.render_checks]:
+                if self._renders_object(obj, cell_xy[k]):
+                    choice = k
+                    break
+            goals.append(Goal(float(cell_xy[choice, 0]), float(cell_xy[choice, 1]), face=(cx, cy)))
+        return goals
+
+    def _renders_object(self, obj, xy: np.ndarray) -> bool:
+        """Whether the visited-object test passes from ``xy`` facing the object (render needed)."""
+        backend = self._context.backend
+        if backend is None or not hasattr(backend, "render"):
+            return False
+        pose = Pose(float(xy[0]), float(xy[1]), math.atan2(obj.center[1] - xy[1], obj.center[0] - xy[0]))
+        try:
+            obs = backend.render(pose=pose)
+        except (ExploreError, NotImplementedError):
+            return False
+        seen = objects_in_view(centers=np.array([obj.center]), sizes=np.array([obj.size]), pose=pose,
+                               depth=obs.depth, camera=self._context.camera, floor_z=self._navgrid.floor_z)
+        return bool(seen[0])
+
+
+@hookimpl
+def explore_register_policies(register):
+    register(RandomOracle)
+    register(LandmarksOracle)
+    register(ObjectsOracle)

@@ -1,0 +1,198 @@
+"""Tests of the oracles: goal selection and ordering on hand-made NavGrids (with a point-agent
+simulator), object viewpoints and landmark views in the analytic box-room env, bad inputs,
+determinism, and the oracle-vs-heuristics sanity check on a test scene."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core.errors import ConfigError
+from core.navgrid import NavGrid
+from core.types import Action, CameraSpec, EpisodeContext, EpisodeSpec, MotionSpec, Pose, SceneObject
+from explore_plugins.baselines.oracles import LandmarksOracle, ObjectsOracle, RandomOracle
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "core"))
+from fake_box_room_backend import BoxRoomBackend  # noqa: E402
+
+MOTION = MotionSpec(forward_m=0.25, turn_deg=10.0, agent_radius=0.1)
+
+
+def _context(navgrid, *, landmarks=(), objects=(), profile="mp3d-like", backend=None) -> EpisodeContext:
+    return EpisodeContext(episode=EpisodeSpec(scene_id="hand-made", seed=0), camera=CameraSpec(), motion=MOTION,
+                          map_profile=profile, max_steps=500, navgrid=navgrid, objects=tuple(objects),
+                          landmarks=tuple(landmarks), backend=backend)
+
+
+def _drive(policy, navgrid: NavGrid, pose: Pose, steps: int):
+    """A point agent on the NavGrid: forward is blocked when it would leave traversable cells."""
+    poses, actions, collided = [pose], [], 0
+    for _ in range(steps):
+        a = policy.act(observation={"collision": collided}, info={"true_pose": pose})
+        actions.append(a)
+        collided = 0
+        if a == Action.MOVE_FORWARD:
+            nxt = Pose(pose.x + MOTION.forward_m * math.cos(pose.heading),
+                       pose.y + MOTION.forward_m * math.sin(pose.heading), pose.heading)
+            mid = ((pose.x + nxt.x) / 2, (pose.y + nxt.y) / 2)
+            if navgrid.is_traversable(nxt.x, nxt.y) and navgrid.is_traversable(*mid):
+                pose = nxt
+            else:
+                collided = 1
+        else:
+            turn = math.radians(MOTION.turn_deg) * (1 if a == Action.TURN_LEFT else -1)
+            pose = Pose(pose.x, pose.y, math.atan2(math.sin(pose.heading + turn), math.cos(pose.heading + turn)))
+        poses.append(pose)
+    return poses, actions
+
+
+def _u_corridor() -> NavGrid:
+    """A U: two 0.5 m wide arms (x in [0.5, 1], x in [4, 4.5]) joined along the top (y in [5.5, 6])."""
+    t = np.zeros((70, 60), bool)
+    t[5:60, 5:10] = True
+    t[5:60, 40:45] = True
+    t[55:60, 5:45] = True
+    return NavGrid(traversable=t, origin=(0.0, 0.0), cell_size=0.1)
+
+
+def test_random_goals_are_reachable_separated_and_seeded():
+    nav = _u_corridor()
+    island = nav.traversable.copy()
+    island[20:30, 20:30] = True  # unreachable from the corridor
+    nav = NavGrid(traversable=island, origin=(0.0, 0.0), cell_size=0.1)
+    goal_sets = []
+    for seed in (3, 3, 4):
+        oracle = RandomOracle(min_separation_m=1.0)
+        oracle.reset(context=_context(nav), seed=seed)
+        oracle.act(observation={"collision": 0}, info={"true_pose": Pose(0.75, 0.75, 0.0)})
+        goals = [oracle._goal] + oracle._goals
+        pts = np.array([(g.x, g.y) for g in goals])
+        reach = nav.reachable_from(0.75, 0.75)
+        assert all(reach[nav.world_to_cell(x, y)] for x, y in pts)
+        d = np.linalg.norm(pts[:, None] - pts[None], axis=2) + np.eye(len(pts)) * 99
+        assert d.min() >= 1.0 - 1e-9
+        goal_sets.append(pts)
+    assert np.array_equal(goal_sets[0], goal_sets[1]) and not np.array_equal(goal_sets[0], goal_sets[2])
+
+
+def test_landmarks_are_visited_nearest_first_by_geodesic_not_euclid_and_faced():
+    nav = _u_corridor()
+    # From the bottom of the left arm: B (right arm bottom) is 3.5 m away in a straight line but
+    # ~11 m by the corridor; A (left arm top) is 4.5 m away by both measures: A must come first.
+    a, b = Pose(0.75, 5.0, math.pi / 2), Pose(4.25, 1.0, -math.pi / 2)
+    oracle = LandmarksOracle()
+    oracle.reset(context=_context(nav, landmarks=(b, a)), seed=0)
+    poses, _ = _drive(oracle, nav, Pose(0.75, 0.75, 0.0), 400)
+    def first_match(lm):
+        for t, p in enumerate(poses):
+            if (math.hypot(p.x - lm.x, p.y - lm.y) <= MOTION.forward_m
+                    and abs(math.atan2(math.sin(p.heading - lm.heading), math.cos(p.heading - lm.heading))) <= math.radians(5.01)):
+                return t
+        return None
+    ta, tb = first_match(a), first_match(b)
+    assert ta is not None and tb is not None and ta < tb
+    assert oracle.visited_goals >= 2
+
+
+def test_unreachable_landmarks_are_dropped_and_the_oracle_keeps_exploring():
+    t = _u_corridor().traversable.copy()
+    t[20:30, 20:30] = True  # an island
+    nav = NavGrid(traversable=t, origin=(0.0, 0.0), cell_size=0.1)
+    oracle = LandmarksOracle()
+    oracle.reset(context=_context(nav, landmarks=(Pose(2.5, 2.5, 0.0), Pose(50.0, 50.0, 0.0))), seed=0)
+    poses, actions = _drive(oracle, nav, Pose(0.75, 0.75, 0.0), 200)
+    assert oracle.dropped_goals == 2
+    travelled = sum(math.hypot(p.x - q.x, p.y - q.y) for p, q in zip(poses, poses[1:]))
+    assert travelled > 5.0  # fell back to random reachable goals instead of idling
+
+
+def test_oracle_start_off_the_grid_and_missing_navgrid():
+    nav = _u_corridor()
+    oracle = RandomOracle()
+    oracle.reset(context=_context(nav), seed=0)
+    # A start just outside the traversable cells (e.g. rasterisation) is snapped, not a crash.
+    assert oracle.act(observation={"collision": 0}, info={"true_pose": Pose(0.45, 0.75, 0.0)}) in (0, 1, 2)
+    with pytest.raises(ConfigError, match="NavGrid"):
+        RandomOracle().reset(context=_context(None), seed=0)
+
+
+@pytest.mark.parametrize("cls,options", [(RandomOracle, {"num_random": 0}), (RandomOracle, {"reach_m": -1}),
+                                         (ObjectsOracle, {"render_checks": -1}),
+                                         (ObjectsOracle, {"max_view_distance_m": "far"})])
+def test_bad_options_raise_config_error(cls, options):
+    with pytest.raises(ConfigError, match=list(options)[0]):
+        cls(**options)
+
+
+def test_random_oracle_is_deterministic_under_a_seed():
+    nav = _u_corridor()
+    runs = []
+    for seed in (5, 5, 6):
+        oracle = RandomOracle()
+        oracle.reset(context=_context(nav), seed=seed)
+        runs.append(_drive(oracle, nav, Pose(0.75, 0.75, 0.0), 120)[1])
+    assert runs[0] == runs[1] and runs[0] != runs[2]
+
+
+# --------------------------------------------------------------------------- in the environment
+
+BOXES = ((1, (1.0, 1.0, 0.4), (0.5, 0.5, 0.8)), (2, (-1.6, -0.8, 0.5), (0.6, 0.4, 1.0)),
+         (3, (2.4, -1.4, 0.5), (0.4, 0.4, 1.0)), (4, (-2.5, 1.6, 0.3), (0.3, 0.3, 0.6)))
+
+
+def _box_env(max_steps: int):
+    from core.env import ExplorationEnv
+
+    backend = BoxRoomBackend(camera=CameraSpec(), motion=MotionSpec.mp3d_like(), half_x=3.5, half_y=2.5, boxes=BOXES)
+    return ExplorationEnv(backend=backend, scenes=["box/test-000"], profile="mp3d-like", max_steps=max_steps)
+
+
+def _run(env, policy, *, seed: int, steps: int):
+    obs, info = env.reset(seed=seed)
+    policy.reset(context=env.context, seed=seed)
+    for _ in range(steps):
+        obs, _, _, _, info = env.step(policy.act(observation=obs, info=info))
+    return info
+
+
+def test_object_viewpoints_see_their_object_and_the_oracle_visits_all_objects():
+    env = _box_env(250)
+    oracle = ObjectsOracle()
+    obs, info = env.reset(seed=0)
+    oracle.reset(context=env.context, seed=0)
+    oracle.act(observation=obs, info=info)
+    goals = [oracle._goal] + oracle._goals
+    assert len(goals) == len(BOXES)
+    for goal in goals:  # each viewpoint passes the metric's own visibility test when facing the object
+        obj = next(o for o in env.context.objects if math.isclose(o.center[0], goal.face[0]))
+        assert oracle._renders_object(obj, np.array([goal.x, goal.y]))
+    info = _run(env, ObjectsOracle(), seed=0, steps=250)
+    assert info["objects_visited"] == frozenset(b[0] for b in BOXES)
+
+
+def test_objects_oracle_without_a_renderer_still_picks_line_of_sight_viewpoints():
+    nav = NavGrid(traversable=np.ones((40, 40), bool), origin=(0.0, 0.0), cell_size=0.1)
+    t = nav.traversable.copy()
+    t[18:23, 18:23] = False  # the object's footprint (inflated)
+    nav = NavGrid(traversable=t, origin=(0.0, 0.0), cell_size=0.1)
+    obj = SceneObject(instance_id=9, category="box", center=(2.05, 2.05, 0.5), size=(0.3, 0.3, 1.0))
+    oracle = ObjectsOracle()
+    oracle.reset(context=_context(nav, objects=[obj], backend=None), seed=0)
+    oracle.act(observation={"collision": 0}, info={"true_pose": Pose(0.5, 0.5, 0.0)})
+    goal = oracle._goal
+    d = math.hypot(goal.x - 2.05, goal.y - 2.05)
+    assert 0.5 < d <= 2.5 and goal.face == (2.05, 2.05)
+
+
+def test_oracle_random_area_at_least_every_heuristic_baseline():
+    from explore_plugins.baselines.heuristic import ForwardActionPlusPolicy, ForwardActionPolicy, RandomActionsPolicy
+
+    env = _box_env(150)
+    areas = {}
+    for cls in (RandomOracle, RandomActionsPolicy, ForwardActionPolicy, ForwardActionPlusPolicy):
+        areas[cls.id] = np.mean([_run(env, cls(), seed=s, steps=150)["gt_seen_area"] for s in (0, 1)])
+    assert all(areas["oracle-random"] >= areas[k] for k in areas), areas
