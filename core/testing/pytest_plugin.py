@@ -1,20 +1,58 @@
 """The ``explore_conformance`` pytest plugin (pytest11 entry point of explore-bench).
 
-It makes ``from core.testing import parametrize_with_checks`` work in any project that has
-ExploreBench installed and adds a ``--explore-check-verbose`` flag; the checks themselves live in
-``core.testing.checks`` so ``explore check`` can run them without pytest.
+Installed with ExploreBench, it is active in every pytest session of the environment, so a
+plugin author's test suite gets, with no conftest: fixtures with the seeded synthetic inputs of
+``core.testing.synthetic`` and the plugin registry, and a report-header line saying which
+plugin switches (``EXPLORE_DISABLE_PLUGIN_AUTOLOAD``, ``EXPLORE_PLUGINS``) are in effect, since
+they change what the registry holds. The checks themselves live in ``core.testing.checks`` so
+``explore check`` runs them without pytest; use ``core.testing.parametrize_with_checks``.
 """
 
 from __future__ import annotations
 
+import os
+from typing import Any
+
 import pytest
 
 
-def pytest_addoption(parser: pytest.Parser) -> None:
-    group = parser.getgroup("explore", "ExploreBench conformance checks")
-    group.addoption(
-        "--explore-check-verbose",
-        action="store_true",
-        default=False,
-        help="print each ExploreBench conformance check's detail message on success too",
-    )
+def pytest_report_header(config: pytest.Config) -> str:
+    from core import __version__
+
+    switches = [f"{k}={os.environ[k]}" for k in ("EXPLORE_DISABLE_PLUGIN_AUTOLOAD", "EXPLORE_PLUGINS",
+                                                 "EXPLORE_CHECK_SYNTHETIC") if os.environ.get(k)]  # fmt: skip
+    return f"explore-bench {__version__} conformance plugin; switches: {', '.join(switches) or 'none'}"
+
+
+@pytest.fixture
+def explore_context() -> Any:
+    """A seeded EpisodeContext in the synthetic room (avd-like profile, 32x32 camera)."""
+    from core.testing.synthetic import make_context
+    from core.types import CameraSpec
+
+    return make_context(seed=0, camera=CameraSpec(width=32, height=32))
+
+
+@pytest.fixture
+def explore_transitions(explore_context: Any) -> list:
+    """30 seeded Transitions of a random walk in ``explore_context``."""
+    from core.testing.synthetic import make_transitions
+
+    return make_transitions(count=30, seed=0, context=explore_context)
+
+
+@pytest.fixture
+def explore_step_records(explore_context: Any) -> list:
+    """30 seeded StepRecords (env observation dicts + info); a list, so every info["map"] is the
+    one occupancy map as it stands after the last step (iterate iter_step_records for per-step maps)."""
+    from core.testing.synthetic import iter_step_records
+
+    return list(iter_step_records(count=30, seed=0, context=explore_context))
+
+
+@pytest.fixture
+def explore_registry() -> Any:
+    """The registry of the installed plugins (built once per process; see get_registry)."""
+    from core.plugins import get_registry
+
+    return get_registry()
