@@ -73,6 +73,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=5000)
     parser.add_argument("--pybullet-steps", type=int, default=300)
     parser.add_argument("--cache-dir", default=None, help="default: a fresh temporary folder (the build is timed)")
+    parser.add_argument("--house", default="procedural-large/train-010",
+                        help="a >= 100 m^2 house whose full build is timed (train-010: 129 m^2, the smallest large one); '' skips")
     parser.add_argument("--write", default=None)
     args = parser.parse_args()
     warnings.simplefilter("ignore")
@@ -86,6 +88,17 @@ def main() -> None:
     build_s = time.perf_counter() - t0
     builder.close()
     size_mb = os.path.getsize(path) / 1e6
+
+    house = None
+    if args.house:
+        hb = _graph_backend(cache_dir)
+        t0, c0 = time.perf_counter(), time.process_time()
+        hb.build(scene_id=f"graph:{args.house}", force=True)
+        house_wall, house_cpu = time.perf_counter() - t0, time.process_time() - c0
+        hb.load(scene_id=f"graph:{args.house}")
+        house = (hb.view_graph.num_nodes, hb.view_graph.num_views, house_wall, house_cpu,
+                 float(hb.navigability().traversable.sum()) * hb.navigability().cell_size ** 2)
+        hb.close()
 
     # ---- memory of one loaded scene, then the bare backend step --------------------------
     backend = _graph_backend(cache_dir)
@@ -121,6 +134,8 @@ def main() -> None:
         f"| ExplorationEnv on `graph` (RGB-D + map + crops + smooth-coverage) | {env_graph_sps:,.0f} steps/s | target >= 3,000 |",
         f"| ExplorationEnv on `pybullet`, same scene and profile | {env_pb_sps:,.0f} steps/s | ratio graph/pybullet = {env_graph_sps / env_pb_sps:.1f}x |",
         f"| cache build (render every view once) | {build_s:.1f} s | {g.num_views / build_s:,.0f} views/s |",
+        *([f"| full build of `graph:{args.house}` ({house[4]:.0f} m^2 reachable floor, {house[0]} nodes, "
+            f"{house[1]} views) | {house[3]:.0f} s CPU, {house[2]:.0f} s wall | target < 120 s on one core |"] if house else []),
         f"| cache file | {size_mb:.1f} MB | {size_mb * 1e3 / g.num_views:.1f} kB per view (RGB + depth mm + instance ids) |",
         f"| RSS growth after `load` | {rss_loaded:.1f} MB | lazy: 0 views decoded |",
         f"| RSS growth after {args.steps} steps | {rss_episode:.1f} MB | {decoded} views decoded in the LRU |",

@@ -1,7 +1,6 @@
 """Lattice sampling and collision-free connection on NavGrids."""
 
 import math
-import warnings
 
 import numpy as np
 import pytest
