@@ -207,7 +207,11 @@ def _cmd_scenes(args: argparse.Namespace, rest: list[str]) -> int:
     cli_build = _optional("backends.graph.cache", "cli_build", "explore scenes build")
     parser = argparse.ArgumentParser(prog="explore scenes build", description="Build graph-backend caches.")
     add_arguments(parser)
-    code = cli_build(parser.parse_args(rest))
+    try:
+        build_args = parser.parse_args(rest)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    code = cli_build(build_args)
     return EXIT_OK if code is None else int(code)
 
 
@@ -223,9 +227,12 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args, rest = parser.parse_known_args(argv)
-    if rest and args.command != "scenes":
-        parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    try:  # argparse exits on --help, --version and usage errors; main() returns the code instead
+        args, rest = parser.parse_known_args(argv)
+        if rest and args.command != "scenes":
+            parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     try:
         if args.command == "scenes":
             return _cmd_scenes(args, rest)

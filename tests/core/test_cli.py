@@ -190,3 +190,38 @@ def test_missing_inputs_are_usage_errors(in_process, capsys, tmp_path):
     assert code == 2 and "cannot read the experiment file" in err
     code, _, err = run_main(capsys, "report", str(tmp_path / "no-run"))
     assert code == 2 and "expected a run folder" in err
+
+
+def test_run_train_report_dispatch_to_runner(in_process, capsys, tmp_path, monkeypatch):
+    import types
+
+    calls = []
+    fake = types.ModuleType("core.runner")
+    fake.run_experiment = lambda experiment, *, registry=None, progress=True: calls.append(
+        ("run", experiment.name, registry is not None, progress)) or tmp_path / "run-dir"
+    fake.train_experiment = lambda experiment, *, registry=None: calls.append(("train", experiment.name)) or {}
+    monkeypatch.setitem(sys.modules, "core.runner", fake)
+    good = tmp_path / "good.yaml"
+    good.write_text(EXPERIMENT % "cli-bonus")
+    code, out, err = run_main(capsys, "run", str(good), "--no-progress")
+    assert code == 0, err
+    assert out.strip() == f"results: {tmp_path / 'run-dir'}"
+    assert run_main(capsys, "train", str(good))[0] == 0  # progress is not passed: it does not take it
+    assert calls == [("run", "cli-test", True, False), ("train", "cli-test")]
+    monkeypatch.setitem(sys.modules, "core.runner", None)  # the runner is not installed
+    code, _, err = run_main(capsys, "run", str(good))
+    assert code == 1 and err.strip() == "explore run: error: explore run needs core.runner, which is not part of this installation"
+
+
+def test_scenes_build_dispatches_to_the_graph_cache(in_process, capsys, monkeypatch):
+    import types
+
+    seen = []
+    fake = types.ModuleType("backends.graph.cache")
+    fake.add_build_arguments = lambda parser: parser.add_argument("scenes", nargs="*") and parser
+    fake.cli_build = lambda args: seen.append(args.scenes) or 0
+    monkeypatch.setitem(sys.modules, "backends.graph.cache", fake)
+    assert run_main(capsys, "scenes", "build", "graph:a", "graph:b")[0] == 0
+    assert seen == [["graph:a", "graph:b"]]
+    code, out, _ = run_main(capsys, "plugins", "--bogus")
+    assert code == 2
