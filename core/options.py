@@ -48,13 +48,18 @@ def _check_type(annotation: Any, value: Any, where: str) -> Any:
         adapter = pydantic.TypeAdapter(annotation)
     except Exception:  # a type pydantic cannot build a schema for (numpy arrays...): accept as is
         return value
+    got = "null" if value is None else type(value).__name__
     try:
-        return adapter.validate_python(value)
+        result = adapter.validate_python(value)
     except pydantic.ValidationError as exc:
-        first = exc.errors()[0]
-        detail = first.get("msg", "invalid value")
-        got = "null" if value is None else type(value).__name__
+        detail = exc.errors()[0].get("msg", "invalid value")
         raise ConfigError(f"{where}: expected {_describe(annotation)}, got {got} {value!r} ({detail})") from None
+    # Lax mode would turn "3" into 3 and true into 1: in a YAML file those are mistakes, not data.
+    if isinstance(value, str) and isinstance(result, (bool, int, float)) or (
+        isinstance(value, bool) and not isinstance(result, bool)
+    ):
+        raise ConfigError(f"{where}: expected {_describe(annotation)}, got {got} {value!r}")
+    return result
 
 
 def validate_options(

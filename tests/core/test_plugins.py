@@ -204,3 +204,16 @@ def test_get_registry_is_cached_until_refreshed(make_dist, monkeypatch):
     first = get_registry(refresh=True)
     assert get_registry() is first
     assert get_registry(refresh=True) is not first
+
+
+def test_option_types_are_not_coerced_from_strings_or_bools(make_dist):
+    make_dist("fake-alpha", GOOD_REWARD.format(cls="AlphaReward", rid="alpha-bonus"))
+    reg = _registry()
+    where = "e.yaml: methods[0].reward.options"
+    with pytest.raises(ConfigError, match=r"options.scale: expected float, got str '0.5'$"):
+        reg.instantiate("reward", "alpha-bonus", {"scale": "0.5"}, where)
+    with pytest.raises(ConfigError, match=r"options.bonus: expected int, got bool True$"):
+        reg.instantiate("reward", "alpha-bonus", {"bonus": True}, where)
+    assert reg.instantiate("reward", "alpha-bonus", {"scale": 2}, where).scale == 2.0  # int -> float is fine
+    with pytest.raises(ConfigError, match=r"^e.yaml: methods\[0\].reward.options: reward 'alpha-bonus' rejected"):
+        reg.instantiate("reward", "alpha-bonus", {}, where, injected={"unexpected": 1})
