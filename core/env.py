@@ -242,9 +242,11 @@ class ExplorationEnv(gymnasium.Env):
         w = NOVELTY_CELL_M[self.profile]
         novelty_cell = (int(math.floor(est.y / w)), int(math.floor(est.x / w)))
         p = self.map_profile
-        depth = np.clip(np.nan_to_num(noisy.depth, nan=0.0), 0.0, self.camera.max_depth).astype(np.float32)
+        depth = np.asarray(noisy.depth, np.float32)
+        if self.noise:  # backends guarantee [0, max_depth]; a third-party noise model may not
+            depth = np.clip(np.nan_to_num(depth, nan=0.0), 0.0, self.camera.max_depth)
         obs = {
-            "rgb": np.ascontiguousarray(noisy.rgb, dtype=np.uint8),
+            "rgb": np.asarray(noisy.rgb, np.uint8),
             "depth": depth[..., None],
             "fine_map": self.map.egocentric_channels(pose=est, size_m=p.s_fine, out_px=self.map_px),
             "coarse_map": self.map.egocentric_channels(pose=est, size_m=p.s_coarse, out_px=self.map_px),

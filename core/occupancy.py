@@ -78,7 +78,18 @@ def _camera_rays(camera: CameraSpec) -> tuple[np.ndarray, np.ndarray]:
     v, u = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float64)
     left = -(u - cx) / fx
     up = -(v - cy) / fy
-    return left.ravel(), up.ravel()
+    return left.ravel().astype(np.float32), up.ravel().astype(np.float32)
+
+
+@lru_cache(maxsize=16)
+def _depth_limits(camera: CameraSpec, max_depth: float, eta_h: float) -> np.ndarray:
+    """Per-pixel depth bound folding "valid (d <= max_depth)" and "seen (height < eta_h)" into one
+    comparison: a ray pointing up by ``up`` per metre reaches eta_h at d = (eta_h - h_cam) / up."""
+    _, up = _camera_rays(camera)
+    with np.errstate(divide="ignore"):
+        reach_eta = np.where(up > 0, (eta_h - camera.height_m) / up, np.inf)
+    # Nudged up so that d == max_depth stays valid under the strict comparison.
+    return np.minimum(np.float32(np.nextafter(np.float32(max_depth), np.float32(np.inf))), reach_eta).astype(np.float32)
 
 
 @lru_cache(maxsize=8)
@@ -125,41 +136,66 @@ class OccupancyMap:
 
     # ------------------------------------------------------------------ fusion
 
-    def points_from_depth(self, *, depth: np.ndarray, pose: Pose,
-                          camera: CameraSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World x, y and height-above-the-agent's-floor of every valid depth pixel (0 < d <= max)."""
+    def _seen_points(self, *, depth: np.ndarray, camera: CameraSpec) -> tuple[np.ndarray, np.ndarray]:
+        """Flat indices of the pixels whose point is valid (0 < d <= max) and "seen" (h < eta_h),
+        and those points' depths."""
         d = np.asarray(depth, dtype=np.float32).reshape(-1)
         if d.size != camera.width * camera.height:
             raise ConfigError(f"OccupancyMap.update: depth has {d.size} pixels but the camera is "
                               f"{camera.width}x{camera.height}")
+        limit = _depth_limits(camera, self.profile.max_depth, self.profile.eta_h)
+        idx = np.flatnonzero((d > 0.0) & (d < limit))
+        return idx, d[idx]
+
+    def points_from_depth(self, *, depth: np.ndarray, pose: Pose,
+                          camera: CameraSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World x, y and height-above-the-agent's-floor of every valid depth pixel (0 < d <= max)."""
+        d = np.asarray(depth, dtype=np.float32).reshape(-1)
         left_k, up_k = _camera_rays(camera)
-        valid = (d > 0.0) & (d <= self.profile.max_depth)
-        dv = d[valid].astype(np.float64)
-        fwd = dv
-        left = dv * left_k[valid]
-        height = camera.height_m + dv * up_k[valid]  # camera sits height_m above the floor under it
+        valid = np.flatnonzero((d > 0.0) & (d <= self.profile.max_depth))
+        x, y = self._to_world(d[valid], left_k[valid], pose)
+        return x, y, camera.height_m + d[valid] * up_k[valid]
+
+    @staticmethod
+    def _to_world(d: np.ndarray, left_k: np.ndarray, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
+        # Camera frame: forward = d, left = d * left_k; rotate by the heading, translate by the pose.
         c, s = math.cos(pose.heading), math.sin(pose.heading)
-        x = pose.x + c * fwd - s * left
-        y = pose.y + s * fwd + c * left
-        return x, y, height
+        x = d * (np.float32(c) - np.float32(s) * left_k)
+        y = d * (np.float32(s) + np.float32(c) * left_k)
+        return x + np.float32(pose.x), y + np.float32(pose.y)
 
     def update(self, *, depth: np.ndarray, pose: Pose, camera: CameraSpec) -> FrameUpdate:
         """Fuse one depth frame seen from ``pose``; returns this frame's cells and their counts."""
-        x, y, h = self.points_from_depth(depth=depth, pose=pose, camera=camera)
         p = self.profile
-        seen = h < p.eta_h
-        x, y, h = x[seen], y[seen], h[seen]
+        idx, d = self._seen_points(depth=depth, camera=camera)
         empty = FrameUpdate(cells=np.zeros((0, 2), np.int64), counts=np.zeros(0, np.int32))
-        if x.size == 0:
+        if idx.size == 0:
             return empty
-        cols = np.floor((x - self.origin[0]) / self.cell_size).astype(np.int64)
-        rows = np.floor((y - self.origin[1]) / self.cell_size).astype(np.int64)
-        inside = (rows >= 0) & (rows < self.shape[0]) & (cols >= 0) & (cols < self.shape[1])
-        if not inside.all():
-            rows, cols, h = rows[inside], cols[inside], h[inside]
-            if rows.size == 0:
+        left_k, up_k = _camera_rays(camera)
+        lk = left_k[idx]
+        inv = 1.0 / self.cell_size
+        c, s = math.cos(pose.heading), math.sin(pose.heading)
+        # Map coordinates in cells, fused: col = d * (c - s*left_k) / cell + (x - origin_x) / cell.
+        fc = lk * np.float32(-s * inv)
+        fc += np.float32(c * inv)
+        fc *= d
+        fc += np.float32((pose.x - self.origin[0]) * inv)
+        fr = lk * np.float32(c * inv)
+        fr += np.float32(s * inv)
+        fr *= d
+        fr += np.float32((pose.y - self.origin[1]) * inv)
+        h = d * up_k[idx]  # height relative to the camera; the floor under the agent is at -height_m
+        reach = (p.max_depth * math.sqrt(2.0) + 1.0) * inv  # no point lies further from the camera
+        pc, pr = (pose.x - self.origin[0]) * inv, (pose.y - self.origin[1]) * inv
+        if not (reach <= pc < self.shape[1] - reach and reach <= pr < self.shape[0] - reach):
+            # Near the map's edge: drop points outside (floor() matters only for negatives).
+            inside = (fc >= 0) & (fc < self.shape[1]) & (fr >= 0) & (fr < self.shape[0])
+            fc, fr, h = fc[inside], fr[inside], h[inside]
+            if fc.size == 0:
                 return empty
-        obstacle = h > p.eta_l
+        cols = fc.astype(np.int32)
+        rows = fr.astype(np.int32)
+        obstacle = h > np.float32(p.eta_l - camera.height_m)
         # Rasterise on a window around this frame's points (padded for the closing kernels) so the
         # per-frame cost does not depend on the map size.
         pad = max(p.free_close_px, p.obstacle_close_px)
@@ -169,26 +205,28 @@ class OccupancyMap:
         c1 = min(int(cols.max()) + pad + 1, self.shape[1])
         wh, ww = r1 - r0, c1 - c0
         flat = (rows - r0) * ww + (cols - c0)
-        seen_win = np.bincount(flat, minlength=wh * ww).reshape(wh, ww) > 0
-        obst_win = np.bincount(flat[obstacle], minlength=wh * ww).reshape(wh, ww) > 0
-        free_win = (seen_win & ~obst_win).astype(np.uint8)
-        obst_u8 = obst_win.astype(np.uint8)
+        seen_win = np.zeros(wh * ww, np.uint8)
+        seen_win[flat] = 1
+        obst_u8 = np.zeros(wh * ww, np.uint8)
+        obst_u8[flat[obstacle]] = 1
+        free_win = (seen_win & (1 - obst_u8)).reshape(wh, ww)
+        obst_u8 = obst_u8.reshape(wh, ww)
         if p.free_close_px > 1:
             free_win = cv2.morphologyEx(free_win, cv2.MORPH_CLOSE, _kernel(p.free_close_px))
         if p.obstacle_close_px > 1:
             obst_u8 = cv2.morphologyEx(obst_u8, cv2.MORPH_CLOSE, _kernel(p.obstacle_close_px))
-        obst_mask = obst_u8.astype(bool)
-        frame = free_win.astype(bool) | obst_mask
-        # Newest frame wins: this frame's labels overwrite whatever the cell held before.
-        labels = np.where(obst_mask, OCCUPIED, FREE).astype(np.uint8)
+        # Per-frame label: OCCUPIED where an obstacle is, else FREE where seen (closed masks).
+        labels = np.maximum(free_win, obst_u8 * np.uint8(OCCUPIED))
+        fr_i, fc_i = np.nonzero(labels)
         view = self.grid[r0:r1, c0:c1]
-        self._known_cells += int(np.count_nonzero(frame & (view == UNKNOWN)))
-        view[frame] = labels[frame]
+        # Newest frame wins: this frame's labels overwrite whatever the cells held before.
+        self._known_cells += int(np.count_nonzero(view[fr_i, fc_i] == UNKNOWN))
+        view[fr_i, fc_i] = labels[fr_i, fc_i]
         cview = self.counts[r0:r1, c0:c1]
-        cview[frame] += 1
-        fr, fc = np.nonzero(frame)
-        cells = np.stack([fr + r0, fc + c0], axis=1)
-        return FrameUpdate(cells=cells, counts=cview[fr, fc].copy())
+        counts = cview[fr_i, fc_i] + 1
+        cview[fr_i, fc_i] = counts
+        cells = np.stack([fr_i + r0, fc_i + c0], axis=1)
+        return FrameUpdate(cells=cells, counts=counts)
 
     # ------------------------------------------------------------------ crops
 
@@ -216,6 +254,7 @@ class OccupancyMap:
         """The crop as the env's (P, P, 2) uint8: channel 0 occupied, channel 1 explored (0/255)."""
         crop = self.egocentric_crop(pose=pose, size_m=size_m, out_px=out_px)
         out = np.empty((out_px, out_px, 2), np.uint8)
-        out[..., 0] = (crop == OCCUPIED) * np.uint8(255)
-        out[..., 1] = (crop != UNKNOWN) * np.uint8(255)
+        # Comparisons beat a lookup-table gather here (measured: ~4x faster at 84x84).
+        np.multiply(crop == OCCUPIED, 255, out=out[..., 0], casting="unsafe")
+        np.multiply(crop != UNKNOWN, 255, out=out[..., 1], casting="unsafe")
         return out

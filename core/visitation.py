@@ -41,20 +41,23 @@ def objects_in_view(*, centers: np.ndarray, sizes: np.ndarray, pose: Pose, depth
     cam_z = floor_z + camera.height_m
     dx, dy, dz = centers[:, 0] - pose.x, centers[:, 1] - pose.y, centers[:, 2] - cam_z
     fwd = ch * dx + sh * dy
-    left = -sh * dx + ch * dy
     dist = np.sqrt(dx * dx + dy * dy + dz * dz)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cos_t = np.where(dist > 0, fwd / dist, 1.0)
-        fx, fy, cx, cy = camera.intrinsics()
-        u = np.rint(cx - left * fx / fwd)
-        v = np.rint(cy - dz * fy / fwd)
-    ok = (dist < max_distance) & (cos_t >= math.cos(math.radians(max_angle_deg))) & (fwd > 0)
-    ok &= np.isfinite(u) & np.isfinite(v) & (u >= 0) & (u < camera.width) & (v >= 0) & (v < camera.height)
+    # Distance and angle first: most steps no object passes, and the rest costs ~20 numpy calls.
+    ok = (dist < max_distance) & (fwd > 1e-6) & (fwd >= dist * math.cos(math.radians(max_angle_deg)))
     if not ok.any():
         return ok
+    fx, fy, cx, cy = camera.intrinsics()
+    left = -sh * dx + ch * dy
+    safe = np.where(ok, fwd, 1.0)
+    u = np.rint(cx - left * fx / safe)
+    v = np.rint(cy - dz * fy / safe)
+    ok &= (u >= 0) & (u < camera.width) & (v >= 0) & (v < camera.height)
+    if not ok.any():
+        return ok
+    cos_t = fwd / np.maximum(dist, 1e-9)
     d = np.asarray(depth, np.float32).reshape(camera.height, camera.width)
-    ui = np.clip(np.nan_to_num(u), 0, camera.width - 1).astype(np.int64)
-    vi = np.clip(np.nan_to_num(v), 0, camera.height - 1).astype(np.int64)
+    ui = np.where(ok, u, 0).astype(np.int64)
+    vi = np.where(ok, v, 0).astype(np.int64)
     measured = d[vi, ui].astype(np.float64)
     expected = fwd
     if reference == "box-entry":

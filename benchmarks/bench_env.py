@@ -1,0 +1,185 @@
+"""Benchmark of the exploration environment on a procedural PyBullet house at 84x84.
+
+Measures, each printed as a ratio against a named baseline:
+
+* env steps/s (RGB-D render + occupancy map + egocentric crops + objects tracker + area-coverage
+  reward) against **raw ``getCameraImage`` FPS** on the same scene, client and poses (target
+  >= 0.85). Env and raw camera run in interleaved blocks so load changes hit both; figures are
+  given in CPU time (robust on a shared machine) and wall-clock time;
+* the same ratio with the backend's instance masks off (``semantic: false``; the raw call then
+  passes ``ER_NO_SEGMENTATION_MASK`` too), since an RGB-D agent does not need them;
+* the cost of the map update and of the two crops per step (CPU ms);
+* two processes (one env each, ``multiprocessing`` spawn) against one (target >= 1.7x);
+* peak resident memory of one env process (``ru_maxrss``; target < 300 MB).
+
+Usage: ``python benchmarks/bench_env.py [--steps 400] [--scene procedural-small/test-003]
+[--write docs/benchmarks.md]``. ``--write`` replaces the "Environment" section of that file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import multiprocessing as mp
+import os
+import platform
+import re
+import resource
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _make_env(scene: str, semantic: bool = True):
+    # Direct imports (not the plugin registry) so the process does not import torch via other
+    # plugins: this measures what one env process itself costs.
+    from backends.pybullet.backend import PyBulletBackend
+    from core.env import ExplorationEnv
+    from core.types import CameraSpec, MotionSpec
+    from explore_plugins.paradigms.coverage import AreaCoverageReward
+
+    backend = PyBulletBackend(camera=CameraSpec(), motion=MotionSpec.mp3d_like(), scene_set=scene.split("/")[0],
+                              semantic=semantic)
+    return ExplorationEnv(backend=backend, scenes=[scene], profile="mp3d-like", max_steps=10**9,
+                          reward=AreaCoverageReward())
+
+
+def _raw_capture_fn(backend, *, semantic: bool):
+    """Bare ``p.getCameraImage`` (same client, renderer, size, projection, segmentation) at a pose."""
+    import pybullet as p
+
+    from backends.pybullet.camera import NEAR
+
+    cam = backend.camera_spec
+    cid = backend.client_id
+    flags = 0 if semantic else p.ER_NO_SEGMENTATION_MASK
+    proj = p.computeProjectionMatrixFOV(fov=cam.vfov_deg, aspect=cam.width / cam.height, nearVal=NEAR,
+                                        farVal=cam.max_depth + 1.0, physicsClientId=cid)
+    z = backend.navigability().floor_z + cam.height_m
+
+    def capture(pose):
+        c, s = math.cos(pose.heading), math.sin(pose.heading)
+        view = p.computeViewMatrix([pose.x, pose.y, z], [pose.x + c, pose.y + s, z], [0, 0, 1], physicsClientId=cid)
+        p.getCameraImage(cam.width, cam.height, viewMatrix=view, projectionMatrix=proj, shadow=0,
+                         flags=flags, renderer=p.ER_TINY_RENDERER, physicsClientId=cid)
+
+    return capture
+
+
+def _run_env(scene: str, steps: int, seed: int = 0, warmup: int = 20, blocks: int = 4, raw: bool = False,
+             semantic: bool = True) -> dict:
+    """Env steps/s (wall, CPU) over ``steps`` random-action steps; with ``raw`` also the raw
+    camera's FPS at the same poses and the map's own costs."""
+    env = _make_env(scene, semantic=semantic)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    actions = rng.choice(3, size=steps + warmup, p=[0.6, 0.2, 0.2])
+    for a in actions[:warmup]:
+        env.step(int(a))
+    capture = _raw_capture_fn(env.backend, semantic=semantic) if raw else None
+    env_t, raw_t = np.zeros(2), np.zeros(2)
+    poses = []
+    for block in np.array_split(actions[warmup:], blocks):
+        w0, c0 = time.perf_counter(), time.process_time()
+        block_poses = []
+        for a in block:
+            *_, info = env.step(int(a))
+            block_poses.append(info["true_pose"])
+        env_t += (time.perf_counter() - w0, time.process_time() - c0)
+        poses += block_poses
+        if capture is not None:
+            w0, c0 = time.perf_counter(), time.process_time()
+            for pose in block_poses:
+                capture(pose)
+            raw_t += (time.perf_counter() - w0, time.process_time() - c0)
+    out = {"env_wall": steps / env_t[0], "env_cpu": steps / env_t[1]}
+    if capture is not None:
+        out.update(raw_wall=steps / raw_t[0], raw_cpu=steps / raw_t[1])
+        depth = env.backend.render(pose=poses[-1]).depth
+        m, prof, cam = env.map, env.map_profile, env.camera
+        n = min(200, len(poses))
+        c0 = time.process_time()
+        for pose in poses[:n]:
+            m.update(depth=depth, pose=pose, camera=cam)
+        out["update_ms"] = (time.process_time() - c0) / n * 1e3
+        c0 = time.process_time()
+        for pose in poses[:n]:
+            m.egocentric_channels(pose=pose, size_m=prof.s_fine, out_px=84)
+            m.egocentric_channels(pose=pose, size_m=prof.s_coarse, out_px=84)
+        out["crops_ms"] = (time.process_time() - c0) / n * 1e3
+    env.close()
+    return out
+
+
+def _worker(args):
+    scene, steps, seed = args
+    sps = _run_env(scene, steps, seed=seed)["env_wall"]
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return sps, peak_mb
+
+
+def _parallel(scene: str, steps: int, n: int) -> tuple[float, list[float]]:
+    """Aggregate steps/s of ``n`` spawned processes, each running its own env, and their peak RSS."""
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(n) as pool:
+        results = pool.map(_worker, [(scene, steps, 100 + i) for i in range(n)])
+    return sum(r[0] for r in results), [r[1] for r in results]
+
+
+def _write_section(path: Path, body: str) -> None:
+    text = path.read_text() if path.exists() else "# Benchmarks\n"
+    section = "## Environment\n\n" + body.strip() + "\n"
+    pattern = re.compile(r"^## Environment\n.*?(?=^## |\Z)", re.S | re.M)
+    if pattern.search(text):
+        text = pattern.sub(lambda _: section + "\n", text).rstrip() + "\n"
+    else:
+        text = text.rstrip() + "\n\n" + section
+    path.write_text(text)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", type=int, default=400)
+    ap.add_argument("--scene", default="procedural-small/test-003")
+    ap.add_argument("--write", type=Path, default=None, help="markdown file whose 'Environment' section to replace")
+    args = ap.parse_args()
+
+    r = _run_env(args.scene, args.steps, raw=True)
+    r_nosem = _run_env(args.scene, args.steps, raw=True, semantic=False)
+    one, mem1 = _parallel(args.scene, args.steps, 1)
+    two, mem2 = _parallel(args.scene, args.steps, 2)
+    load = os.getloadavg()[0]
+    rows = [
+        ("env steps/s, CPU time (one process, 84x84, RGB-D + map + reward)", f"{r['env_cpu']:.1f}", ""),
+        ("raw getCameraImage FPS, CPU time, same scene and poses (baseline)", f"{r['raw_cpu']:.1f}", ""),
+        ("env / raw camera (CPU time)", f"{r['env_cpu'] / r['raw_cpu']:.3f}", ">= 0.85"),
+        ("env / raw camera (wall clock, interleaved blocks)", f"{r['env_wall'] / r['raw_wall']:.3f}", ">= 0.85"),
+        ("same without instance masks (backend semantic: false, raw call without segmentation), CPU",
+         f"{r_nosem['env_cpu'] / r_nosem['raw_cpu']:.3f}", ">= 0.85"),
+        ("map update per step (ms CPU)", f"{r['update_ms']:.3f}", "well under 1"),
+        ("fine + coarse crops per step (ms CPU)", f"{r['crops_ms']:.3f}", ""),
+        ("one spawned process: steps/s (wall)", f"{one:.1f}", ""),
+        ("two spawned processes: aggregate steps/s (wall)", f"{two:.1f}", ""),
+        ("two / one (wall)", f"{two / one:.2f}x", ">= 1.7x"),
+        ("peak RSS per env process (MB)", f"{max(mem1 + mem2):.0f}", "< 300"),
+    ]
+    width = max(len(row[0]) for row in rows)
+    for name, value, target in rows:
+        print(f"{name:<{width}}  {value:>10}  {target}")
+    print(f"1-min load average at the end: {load:.1f} on {os.cpu_count()} CPUs")
+    if args.write:
+        table = "\n".join(f"| {n} | {v} | {t} |" for n, v, t in rows)
+        body = (
+            f"`python benchmarks/bench_env.py --steps {args.steps} --scene {args.scene}`; PyBullet TinyRenderer, "
+            f"mp3d-like map, area-coverage reward, random actions (60% forward), no noise. Machine: "
+            f"{platform.machine()}, {os.cpu_count()} CPUs shared with other jobs (1-min load average {load:.1f} "
+            "at the end), so wall-clock figures are contended; CPU-time ratios are the robust ones.\n\n"
+            "| measure | value | target |\n|---|---|---|\n" + table + "\n"
+        )
+        _write_section(args.write, body)
+        print(f"wrote section 'Environment' of {args.write}")
+
+
+if __name__ == "__main__":
+    main()
