@@ -199,7 +199,10 @@ def test_explore_plugins_selects_third_party_entry_points(make_dist, monkeypatch
     assert reg.broken() == []
 
 
-def test_get_registry_is_cached_until_refreshed(make_dist, monkeypatch):
+def test_get_registry_is_cached_until_refreshed(monkeypatch):
+    import core.plugins
+
+    monkeypatch.setattr(core.plugins, "_REGISTRY", None)  # restore the process-wide cache afterwards
     monkeypatch.setenv("EXPLORE_DISABLE_PLUGIN_AUTOLOAD", "1")
     first = get_registry(refresh=True)
     assert get_registry() is first
