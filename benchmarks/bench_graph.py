@@ -89,18 +89,8 @@ def main() -> None:
     builder.close()
     size_mb = os.path.getsize(path) / 1e6
 
-    house = None
-    if args.house:
-        hb = _graph_backend(cache_dir)
-        t0, c0 = time.perf_counter(), time.process_time()
-        hb.build(scene_id=f"graph:{args.house}", force=True)
-        house_wall, house_cpu = time.perf_counter() - t0, time.process_time() - c0
-        hb.load(scene_id=f"graph:{args.house}")
-        house = (hb.view_graph.num_nodes, hb.view_graph.num_views, house_wall, house_cpu,
-                 float(hb.navigability().traversable.sum()) * hb.navigability().cell_size ** 2)
-        hb.close()
-
-    # ---- memory of one loaded scene, then the bare backend step --------------------------
+    # ---- memory of one loaded scene, then the bare backend step (before the big build, whose
+    # freed heap would hide later growth) ----------------------------------------------------
     backend = _graph_backend(cache_dir)
     rss0 = _rss_mb()
     backend.load(scene_id=graph_scene)
@@ -114,6 +104,18 @@ def main() -> None:
     bare_sps = args.steps / (time.perf_counter() - t0)
     rss_episode = _rss_mb() - rss0
     decoded = backend._cache.decoded_views
+    lru_mb = sum(a.nbytes for view in backend._cache._lru.values() for a in view if a is not None) / 1e6
+
+    house = None
+    if args.house:
+        hb = _graph_backend(cache_dir)
+        t0, c0 = time.perf_counter(), time.process_time()
+        hb.build(scene_id=f"graph:{args.house}", force=True)
+        house_wall, house_cpu = time.perf_counter() - t0, time.process_time() - c0
+        hb.load(scene_id=f"graph:{args.house}")
+        house = (hb.view_graph.num_nodes, hb.view_graph.num_views, house_wall, house_cpu,
+                 float(hb.navigability().traversable.sum()) * hb.navigability().cell_size ** 2)
+        hb.close()
 
     # ---- the full env on the graph backend, then on PyBullet -----------------------------
     env_graph_sps = _env_steps_per_s(backend, graph_scene, args.steps)
@@ -133,12 +135,15 @@ def main() -> None:
         f"| bare `GraphBackend.step` | {bare_sps:,.0f} steps/s | views from the lzf HDF5 cache + LRU |",
         f"| ExplorationEnv on `graph` (RGB-D + map + crops + smooth-coverage) | {env_graph_sps:,.0f} steps/s | target >= 3,000 |",
         f"| ExplorationEnv on `pybullet`, same scene and profile | {env_pb_sps:,.0f} steps/s | ratio graph/pybullet = {env_graph_sps / env_pb_sps:.1f}x |",
+        f"| graph backend's share of one env step | {100 * env_graph_sps / bare_sps:.0f}% | the rest is map update, crops, "
+        f"object tracker, reward (core) |",
         f"| cache build (render every view once) | {build_s:.1f} s | {g.num_views / build_s:,.0f} views/s |",
         *([f"| full build of `graph:{args.house}` ({house[4]:.0f} m^2 reachable floor, {house[0]} nodes, "
             f"{house[1]} views) | {house[3]:.0f} s CPU, {house[2]:.0f} s wall | target < 120 s on one core |"] if house else []),
         f"| cache file | {size_mb:.1f} MB | {size_mb * 1e3 / g.num_views:.1f} kB per view (RGB + depth mm + instance ids) |",
         f"| RSS growth after `load` | {rss_loaded:.1f} MB | lazy: 0 views decoded |",
-        f"| RSS growth after {args.steps} steps | {rss_episode:.1f} MB | {decoded} views decoded in the LRU |",
+        f"| RSS growth after {args.steps} steps | {rss_episode:.1f} MB | {decoded} views decoded in the LRU, "
+        f"holding {lru_mb:.1f} MB (LRU cap 1024 views) |",
     ]
     body = "\n".join(lines)
     print(body)
