@@ -336,17 +336,19 @@ class MapNavigator:
         overlay = self.overlay[r0:r1, c0:c1] if self.overlay is not None else None
         free = process_map(grid=grid[r0:r1, c0:c1], cell_size=s, agent_radius=self.motion.agent_radius,
                            close_px=self.close_px, overlay=overlay)
-        # Own cell: drop the inflation around the agent (keep raw obstacles) and free the cell,
-        # since closing/inflation can swallow the agent (the paper's main cause of "no path").
+        # Own cell: when closing/inflation swallowed the agent (the paper's main cause of "no
+        # path"), drop the inflation around it (raw obstacles stay) and free its cell. Only then:
+        # clearing always would let plans graze obstacles right in front of the agent.
         local_start = (start[0] - r0, start[1] - c0)
-        radius_cells = int(math.ceil(self.motion.agent_radius / s))
-        raw_obstacle = grid[r0:r1, c0:c1] == OCCUPIED
-        if overlay is not None:
-            raw_obstacle = raw_obstacle | overlay
-        near = np.zeros_like(free)
-        clear_disk(near, cell=local_start, radius_cells=radius_cells, value=True)
-        free[near] = ~raw_obstacle[near]
-        free[local_start] = True
+        if not free[local_start]:
+            radius_cells = int(math.ceil(self.motion.agent_radius / s))
+            raw_obstacle = grid[r0:r1, c0:c1] == OCCUPIED
+            if overlay is not None:
+                raw_obstacle = raw_obstacle | overlay
+            near = np.zeros_like(free)
+            clear_disk(near, cell=local_start, radius_cells=radius_cells, value=True)
+            free[near] = ~raw_obstacle[near]
+            free[local_start] = True
         return r0, c0, free
 
     def reachable(self, *, grid: np.ndarray, frame: GridFrame, pose: Pose) -> np.ndarray:

@@ -5,7 +5,9 @@ are grouped with OpenCV contours and sorted by length; a target is a random poin
 three longest. The agent navigates there with A* on the processed map (core.planning), replanning
 every step, and samples a new target once it is reached, once planning has failed more than
 ``n_fail`` times, or after ``t_max`` steps (20 for the avd-like profile, 200 for mp3d-like). A
-failed plan yields a random action, as in the paper. The policy reads only what a fair agent has:
+failed plan yields a random action, as in the paper; a collision also counts as a failed plan
+(after marking the cells ahead occupied), so the agent cannot push against an unmapped obstacle
+for ``t_max`` steps. The policy reads only what a fair agent has:
 ``info['map']`` (built from the *estimated* pose), ``info['estimated_pose']`` and the collision bit.
 (The published frontier agent crashed at construction; this one is constructed with plain
 keyword options and is tested end to end on both backends.)
@@ -71,7 +73,7 @@ class FrontierPolicy(Policy):
                  min_frontier_cells: int = 3, close_px: int = 3, lookahead_m: float | None = None,
                  reach_m: float | None = None, reachable_only: bool = False) -> None:
         """``t_max`` defaults by profile (avd-like 20, mp3d-like 200); ``reach_m`` (target reached)
-        defaults to one forward step; ``min_frontier_cells`` drops specks of map noise.
+        defaults to PointNav's success radius (avd-like 0.5 m, mp3d-like 0.25 m); ``min_frontier_cells`` drops specks of map noise.
         ``reachable_only`` (not in the paper, off by default) keeps only frontier cells in the
         agent's connected component of the processed map, so targets seen through gaps the
         planner cannot pass are never drawn."""
@@ -105,12 +107,17 @@ class FrontierPolicy(Policy):
         self._motion = context.motion
         self.t_max = self.t_max_option if self.t_max_option is not None else (
             20 if context.map_profile == "avd-like" else 200)
-        self.reach_m = self.reach_m_option if self.reach_m_option is not None else context.motion.forward_m
+        # Reached: PointNav's success radius (SPEC section 6), 0.5 m on the discrete avd-like graph
+        # (one hop away) and 0.25 m mp3d-like; a frontier point by a wall may have no node nearer.
+        self.reach_m = self.reach_m_option if self.reach_m_option is not None else (
+            0.5 if context.map_profile == "avd-like" else 0.25)
         self._navigator = MapNavigator(motion=context.motion, close_px=self.close_px, lookahead_m=self.lookahead_m)
         self._rng = np.random.default_rng(seed)
         self._target = None
         self._failures = 0
         self._time_spent = 0
+        self._no_frontier_steps = 0
+        self._spin = int(self._rng.choice([Action.TURN_LEFT, Action.TURN_RIGHT]))
         self.last_status = "idle"
 
     @property
@@ -138,9 +145,13 @@ class FrontierPolicy(Policy):
         return float(x), float(y)
 
     def _fallback_action(self, *, collided: bool) -> int:
-        """No frontier left (or none yet): forward, turning randomly after a collision."""
-        if collided:
-            return int(self._rng.choice([Action.TURN_LEFT, Action.TURN_RIGHT]))
+        """No frontier (none seen yet, e.g. facing a wall at the start, or none left): first a
+        full turn on the spot in one seeded direction, which reveals frontiers if there are any;
+        after that forward, turning the same way after a collision (forward-action-plus)."""
+        self._no_frontier_steps += 1
+        per_revolution = int(math.ceil(360.0 / self._motion.turn_deg))
+        if self._no_frontier_steps <= per_revolution or collided:
+            return self._spin
         return int(Action.MOVE_FORWARD)
 
     # ------------------------------------------------------------------ acting
@@ -155,6 +166,9 @@ class FrontierPolicy(Policy):
         collided = bool(int(np.asarray(observation.get("collision", 0))))
         if collided:
             self._navigator.notify_collision(frame=frame, pose=pose)
+            # A plan that ran into something failed: counting it bounds how long the agent can
+            # push against an obstacle the map does not show (e.g. lower than eta_l).
+            self._failures += 1
 
         reached = self._target is not None and math.hypot(
             self._target[0] - pose.x, self._target[1] - pose.y) <= self.reach_m
@@ -165,6 +179,7 @@ class FrontierPolicy(Policy):
         if self._target is None:
             self.last_status = "no-frontier"
             return self._fallback_action(collided=collided)
+        self._no_frontier_steps = 0
 
         nav = self._navigator.step(grid=grid, frame=frame, pose=pose, goal=self._target)
         self._time_spent += 1

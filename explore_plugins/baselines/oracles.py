@@ -45,7 +45,7 @@ class _NavGridOracle(Policy):
 
     def __init__(self, *, reach_m: float | None = None, num_random: int = 40,
                  min_separation_m: float | None = None, max_collisions_per_goal: int = 6) -> None:
-        """``reach_m`` (goal reached) defaults to one forward step; ``num_random`` random points
+        """``reach_m`` (goal reached) defaults to PointNav's success radius (0.5 / 0.25 m); ``num_random`` random points
         at least ``min_separation_m`` apart (default 1 m avd-like, 2 m mp3d-like) are drawn
         whenever the oracle runs out of goals; a goal is given up after ``max_collisions_per_goal``."""
         for name, value in (("reach_m", reach_m), ("min_separation_m", min_separation_m)):
@@ -71,7 +71,9 @@ class _NavGridOracle(Policy):
         self._frame = GridFrame.of(self._navgrid)
         self._motion = context.motion
         self._turn = math.radians(context.motion.turn_deg)
-        self.reach_m = self.reach_m_option if self.reach_m_option is not None else context.motion.forward_m
+        # Reached: PointNav's success radius (SPEC section 6): one hop on the avd-like graph.
+        self.reach_m = self.reach_m_option if self.reach_m_option is not None else (
+            0.5 if context.map_profile == "avd-like" else 0.25)
         self.min_separation_m = self.min_separation_option if self.min_separation_option is not None else (
             1.0 if context.map_profile == "avd-like" else 2.0)
         self._rng = np.random.default_rng(seed)

@@ -169,15 +169,21 @@ def test_profile_defaults_for_t_max():
         assert policy.t_max == expected
 
 
-def test_no_frontier_left_falls_back_to_forward_and_turns_after_collision():
+def test_no_frontier_left_spins_once_then_goes_forward_turning_after_collisions():
     grid = np.full((40, 40), FREE, np.uint8)
     grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = OCCUPIED
     policy = FrontierPolicy()
-    policy.reset(context=_context(), seed=0)
+    policy.reset(context=_context(), seed=0)  # mp3d-like: 10 deg turns, 36 per revolution
     info = {"map": _StandInMap(grid=grid), "estimated_pose": Pose(2.0, 2.0, 0.0)}
-    assert policy.act(observation=_obs(), info=info) == Action.MOVE_FORWARD
+    spin = [policy.act(observation=_obs(), info=info) for _ in range(36)]
     assert policy.last_status == "no-frontier"
-    assert policy.act(observation=_obs(collision=1), info=info) in (Action.TURN_LEFT, Action.TURN_RIGHT)
+    assert len(set(spin)) == 1 and spin[0] in (Action.TURN_LEFT, Action.TURN_RIGHT)
+    assert policy.act(observation=_obs(), info=info) == Action.MOVE_FORWARD
+    assert policy.act(observation=_obs(collision=1), info=info) == spin[0]
+    # A frontier appearing ends the fallback.
+    grid[20:30, 30:39] = UNKNOWN
+    policy.act(observation=_obs(), info=info)
+    assert policy.last_status == "ok" and policy.target is not None
 
 
 def test_agent_outside_its_map_and_own_cell_occupied_do_not_crash():
@@ -198,3 +204,64 @@ def test_agent_outside_its_map_and_own_cell_occupied_do_not_crash():
 def test_bad_options_raise_config_error_naming_the_option(options):
     with pytest.raises(ConfigError, match=list(options)[0]):
         FrontierPolicy(**options)
+
+
+# --------------------------------------------------------------------------- whole episodes
+
+
+def _episode_area(env, policy, *, seed: int, steps: int) -> float:
+    obs, info = env.reset(seed=seed)
+    policy.reset(context=env.context, seed=seed)
+    for _ in range(steps):
+        obs, _, _, _, info = env.step(policy.act(observation=obs, info=info))
+    return float(info["gt_seen_area"])
+
+
+def test_frontier_beats_random_actions_on_procedural_small_with_clean_depth():
+    from core.env import ExplorationEnv
+    from explore_plugins.baselines.heuristic import RandomActionsPolicy
+
+    env = ExplorationEnv(backend="pybullet", scenes=["procedural-small/test-000"], profile="mp3d-like", max_steps=150)
+    try:
+        frontier = [_episode_area(env, FrontierPolicy(), seed=s, steps=150) for s in (0, 1)]
+        random = [_episode_area(env, RandomActionsPolicy(), seed=s, steps=150) for s in (0, 1)]
+    finally:
+        env.close()
+    assert np.mean(frontier) > 1.3 * np.mean(random), (frontier, random)
+
+
+def test_frontier_on_the_graph_backend_explores_and_is_deterministic(tmp_path):
+    """Forward hops and 30 deg turns (avd-like) on a graph built from the analytic box room."""
+    import sys
+    import warnings
+    from pathlib import Path
+
+    from backends.graph.backend import GraphBackend
+    from core.env import ExplorationEnv
+    from explore_plugins.baselines.heuristic import RandomActionsPolicy
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "core"))
+    from fake_box_room_backend import BoxRoomBackend
+
+    camera = CameraSpec(width=32, height=24)
+    boxes = ((1, (1.0, 1.0, 0.4), (0.5, 0.5, 0.8)), (2, (-1.6, -0.8, 0.5), (0.6, 0.4, 1.0)))
+    source = BoxRoomBackend(camera=camera, motion=MotionSpec.avd_like(), half_x=2.5, half_y=1.8, boxes=boxes)
+    backend = GraphBackend(camera=camera, source_backend=source, cache_dir=str(tmp_path))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the lattice may drop unreachable nodes
+        env = ExplorationEnv(backend=backend, scenes=["graph:box/test-000"], profile="avd-like", max_steps=80,
+                             camera=camera)
+        first = _episode_area(env, FrontierPolicy(), seed=0, steps=80)
+        again = _episode_area(env, FrontierPolicy(), seed=0, steps=80)
+        random = np.mean([_episode_area(env, RandomActionsPolicy(), seed=s, steps=80) for s in (0, 1)])
+    assert first == again
+    assert first > 1.3 * random, (first, random)
+
+
+def test_frontier_is_registered_and_passes_the_conformance_checks():
+    from core.plugins import get_registry
+    from core.testing import run_checks
+
+    assert get_registry().get("policy", "frontier") is FrontierPolicy
+    results = run_checks(FrontierPolicy)
+    assert results and all(r.passed for r in results), [r for r in results if not r.passed]
