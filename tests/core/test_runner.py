@@ -187,11 +187,7 @@ def test_runs_are_deterministic(tmp_path, registry):
     a = run_experiment(load_experiment(write_experiment(tmp_path / "a")), registry=registry, progress=False)
     b = run_experiment(load_experiment(write_experiment(tmp_path / "b")), registry=registry, progress=False)
 
-    def values(run_dir):
-        return sorted((r["method"], r["seed"], r["step"], json.dumps(r["metrics"], sort_keys=True))
-                      for r in EpisodeLog(path=run_dir / "episodes.jsonl").read())
-
-    assert values(a) == values(b)
+    assert _values(a) == _values(b)
 
 
 def test_episode_that_raises_is_recorded_and_the_run_goes_on(tmp_path, registry):
@@ -308,7 +304,12 @@ def explore_register_backends(register):
 """
 
 
-def test_process_pool_runs_episodes_in_spawned_workers(tmp_path, monkeypatch):
+def _values(run_dir):
+    return sorted((r["method"], r["seed"], r["step"], json.dumps(r["metrics"], sort_keys=True))
+                  for r in EpisodeLog(path=run_dir / "episodes.jsonl").read())
+
+
+def test_process_pool_runs_episodes_in_spawned_workers(tmp_path, monkeypatch, registry):
     monkeypatch.syspath_prepend(str(tmp_path / "site"))
     monkeypatch.syspath_prepend(str(TESTS_CORE))
     site = tmp_path / "site"
@@ -328,3 +329,7 @@ def test_process_pool_runs_episodes_in_spawned_workers(tmp_path, monkeypatch):
     rows = EpisodeLog(path=run_dir / "episodes.jsonl").read()
     assert len(rows) == 8 and all(r["error"] is None for r in rows)
     assert rows[0]["plugins"]["backend"]["version"] == "1.2"
+    # Same numbers as a serial run: results do not depend on which worker ran which episode.
+    (tmp_path / "serial").mkdir()
+    serial = run_experiment(load_experiment(write_experiment(tmp_path / "serial")), registry=registry, progress=False)
+    assert _values(run_dir) == _values(serial)

@@ -31,7 +31,7 @@ def test_run_resume_and_report(tmp_path: Path) -> None:
         "seeds": [0],
         "interval_steps": [15, 30],
         "output": "out",
-        "executor": {"type": "process", "workers": 2},
+        "executor": {"type": "process", "workers": 1},  # the real pool path, one spawn
     }
     (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(experiment))
 
