@@ -6,12 +6,13 @@ nothing elsewhere in the scene. Without a trained similarity network we use the 
 segmentation as the "appearance": a view's signature is the set of object instances covering at
 least ``min_fraction`` of its pixels, and a view is a landmark when its signature is non-empty and
 no other sampled view of the scene shares it. Views are sampled on the NavGrid with
-``backend.render(pose=)`` (the agent does not move) and the result is cached per scene id and seed.
+``backend.render(pose=)`` (the agent does not move) and the result is cached per backend instance, scene id and seed.
 """
 
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,19 +34,22 @@ class LandmarkView:
         return (self.pose.x, self.pose.y, self.pose.heading, self.focus_depth)
 
 
-_CACHE: dict[tuple, tuple[LandmarkView, ...]] = {}
+# Per backend instance (a scene id names one scene only within its backend's configuration), then
+# per scene id, seed and miner settings.
+_CACHE: "weakref.WeakKeyDictionary[SceneBackend, dict[tuple, tuple[LandmarkView, ...]]]" = weakref.WeakKeyDictionary()
 
 
 def mine_landmarks(*, backend: SceneBackend, navgrid: NavGrid, scene_id: str, seed: int, n_samples: int = 150,
                    min_fraction: float = 0.03, max_landmarks: int = 25) -> tuple[LandmarkView, ...]:
     """Sample ``n_samples`` views, keep those whose instance signature is unique (see module doc)."""
-    key = (type(backend).__qualname__, scene_id, seed, n_samples, min_fraction, max_landmarks)
-    if key in _CACHE:
-        return _CACHE[key]
+    cache = _CACHE.setdefault(backend, {})
+    key = (scene_id, seed, n_samples, min_fraction, max_landmarks)
+    if key in cache:
+        return cache[key]
     rng = np.random.default_rng(seed)
     cells = np.argwhere(navgrid.traversable)
     if len(cells) == 0:
-        _CACHE[key] = ()
+        cache[key] = ()
         return ()
     picks = cells[rng.integers(len(cells), size=n_samples)]
     headings = rng.uniform(-math.pi, math.pi, size=n_samples)
@@ -55,7 +59,7 @@ def mine_landmarks(*, backend: SceneBackend, navgrid: NavGrid, scene_id: str, se
         pose = Pose(x, y, float(h))
         obs = backend.render(pose=pose)
         if obs.semantic is None:  # a backend without instance ids cannot support this miner
-            _CACHE[key] = ()
+            cache[key] = ()
             return ()
         ids, counts = np.unique(obs.semantic, return_counts=True)
         keep = (ids != 0) & (counts >= min_fraction * obs.semantic.size)
@@ -71,5 +75,5 @@ def mine_landmarks(*, backend: SceneBackend, navgrid: NavGrid, scene_id: str, se
         order = rng.permutation(len(unique))[:max_landmarks]
         unique = [unique[i] for i in sorted(order)]
     result = tuple(unique)
-    _CACHE[key] = result
+    cache[key] = result
     return result

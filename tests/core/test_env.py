@@ -207,3 +207,17 @@ def test_backend_id_resolves_through_the_registry_with_suggestions():
 
     with pytest.raises(UnknownComponent, match="backend"):
         ExplorationEnv(backend="pybulet")
+
+
+def test_landmark_mining_is_lazy_unless_asked_for():
+    backend = _backend(boxes=BOXES)
+    env = ExplorationEnv(backend=backend)
+    env.reset(seed=0)
+    assert env.context.landmarks == () and backend.render_calls == 0
+
+    class _NeedsLandmarks(_RecordingReward):
+        needs_landmarks = True
+
+    backend2 = _backend(half_x=3.0, half_y=3.0, boxes=BOXES)
+    ExplorationEnv(backend=backend2, reward=_NeedsLandmarks()).reset(seed=0)
+    assert backend2.render_calls > 0
