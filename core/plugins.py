@@ -157,7 +157,7 @@ def get_plugin_manager(*, builtins: bool = True) -> ExplorePluginManager:
         provenance = Provenance(name=name, module=ep.value, distribution=dist, version=version)
         try:
             module = ep.load()
-        except Exception as exc:  # any import-time failure of a plugin is that plugin's fault
+        except (Exception, SystemExit) as exc:  # any import-time failure is that plugin's fault
             pm.mark_broken(provenance, exc)
             continue
         pm.register_plugin(module, provenance=provenance)
@@ -175,7 +175,7 @@ class Registry:
         self._ok: dict[tuple[str, str], PluginEntry] = {}
         self._broken_ids: dict[tuple[str, str], PluginEntry] = {}
         self._broken: list[BrokenPlugin] = list(plugin_manager.broken)
-        for name, provenance in plugin_manager.provenance.items():
+        for name, provenance in list(plugin_manager.provenance.items()):
             self._collect(plugin_manager.get_plugin(name), provenance)
 
     # ------------------------------------------------------------------ registration
@@ -192,6 +192,9 @@ class Registry:
         except Exception as exc:
             error = self.plugin_manager.mark_broken(provenance, exc)
             self._broken.append(self.plugin_manager.broken[-1])
+            # Nothing of a broken plugin stays callable through the hooks either.
+            self.plugin_manager.unregister(plugin=plugin)
+            self.plugin_manager.provenance.pop(provenance.name, None)
             for entry in staged:
                 key = (entry.kind, entry.id)
                 self._broken_ids.setdefault(key, _replace_status(entry, error))

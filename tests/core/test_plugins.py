@@ -127,6 +127,7 @@ def test_broken_plugin_components_raise_the_recorded_error(make_dist):
         reg.get("reward", "gamma-fine")
     rows = [e for e in reg.entries() if e.distribution == "fake-gamma"]
     assert [(e.id, e.status) for e in rows] == [("gamma-fine", "broken")]
+    assert not reg.plugin_manager.has_plugin("fake-gamma")  # its hooks are not callable either
 
 
 @pytest.mark.parametrize(
