@@ -62,6 +62,8 @@ class GraphBackend(SceneBackend):
             )
         if not 0 < forward_cone_deg < 90:
             raise ConfigError(f"backend 'graph' option forward_cone_deg: expected (0, 90) degrees, got {forward_cone_deg}")
+        if isinstance(source_backend, str) and source_backend == self.id:
+            raise ConfigError("backend 'graph' option source_backend: a graph scene cannot wrap another graph backend")
         if rebuild not in ("auto", "never"):
             raise ConfigError(f"backend 'graph' option rebuild: expected 'auto' or 'never', got {rebuild!r}")
         self.num_headings = int(round(views))
@@ -139,6 +141,8 @@ class GraphBackend(SceneBackend):
                                  params=params, camera=self.camera, progress=self.progress)
 
     def load(self, *, scene_id: str) -> None:
+        if self._cache is not None and self.scene_id == self._resolve(scene_id)[2]:
+            return  # already open: keep the decoded views (envs may call load per episode)
         path = self.build(scene_id=scene_id)
         cache = SceneCache(path=path, max_cached_views=self.max_cached_views)
         if (cache.camera.width, cache.camera.height) != (self.camera.width, self.camera.height):

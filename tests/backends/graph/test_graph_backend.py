@@ -116,6 +116,8 @@ def test_networkx_graph_matches(backend):
 def test_bad_configuration_and_use_before_load(tmp_path):
     with pytest.raises(ConfigError, match="turn_deg"):
         GraphBackend(motion=MotionSpec(forward_m=0.3, turn_deg=25.0))
+    with pytest.raises(ConfigError, match="cannot wrap another graph"):
+        GraphBackend(source_backend="graph")
     b = GraphBackend(cache_dir=str(tmp_path))
     with pytest.raises(SceneLoadError, match="no scene loaded"):
         b.reset(seed=0)

@@ -72,6 +72,8 @@ def test_second_load_reads_cache_lazily(built, tmp_path):
     backend.reset(seed=3)
     backend.step(action=1)
     assert backend._cache.decoded_views == 2
+    backend.load(scene_id=SCENE)  # same scene again: a no-op that keeps the decoded views
+    assert backend._cache.decoded_views == 2
     backend.close()
 
 
