@@ -188,11 +188,25 @@ def test_objects_oracle_without_a_renderer_still_picks_line_of_sight_viewpoints(
     assert 0.5 < d <= 2.5 and goal.face == (2.05, 2.05)
 
 
-def test_oracle_random_area_at_least_every_heuristic_baseline():
+def test_oracle_random_area_at_least_every_heuristic_baseline_on_a_test_scene():
+    from core.env import ExplorationEnv
     from explore_plugins.baselines.heuristic import ForwardActionPlusPolicy, ForwardActionPolicy, RandomActionsPolicy
 
-    env = _box_env(150)
+    env = ExplorationEnv(backend="pybullet", scenes=["procedural-small/test-000"], profile="mp3d-like", max_steps=120)
     areas = {}
-    for cls in (RandomOracle, RandomActionsPolicy, ForwardActionPolicy, ForwardActionPlusPolicy):
-        areas[cls.id] = np.mean([_run(env, cls(), seed=s, steps=150)["gt_seen_area"] for s in (0, 1)])
+    try:
+        for cls in (RandomOracle, RandomActionsPolicy, ForwardActionPolicy, ForwardActionPlusPolicy):
+            areas[cls.id] = np.mean([_run(env, cls(), seed=s, steps=120)["gt_seen_area"] for s in (0, 1)])
+    finally:
+        env.close()
     assert all(areas["oracle-random"] >= areas[k] for k in areas), areas
+
+
+@pytest.mark.parametrize("cls", [RandomOracle, LandmarksOracle, ObjectsOracle], ids=lambda c: c.id)
+def test_oracles_are_registered_and_pass_the_conformance_checks(cls):
+    from core.plugins import get_registry
+    from core.testing import run_checks
+
+    assert get_registry().get("policy", cls.id) is cls
+    results = run_checks(cls)
+    assert results and all(r.passed for r in results), [r for r in results if not r.passed]
