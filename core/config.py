@@ -341,7 +341,8 @@ def _requires(r: _Reader, value: Any) -> tuple[str, ...]:
         try:
             req = Requirement(text)
         except InvalidRequirement as exc:
-            raise r.error(key, f"expected a requirement like 'explore-bench>=0.1', got {text!r} ({exc})") from exc
+            reason = str(exc).splitlines()[0]  # packaging adds a caret diagram on later lines
+            raise r.error(key, f"expected a requirement like 'explore-bench>=0.1', got {text!r} ({reason})") from exc
         try:
             installed = importlib.metadata.version(req.name)
         except importlib.metadata.PackageNotFoundError:

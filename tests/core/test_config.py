@@ -98,7 +98,8 @@ MALFORMED = [
     ("requires-not-installed", patched(requires=["no-such-dist-xyz"]),
      "requires[0]: requires 'no-such-dist-xyz', but distribution 'no-such-dist-xyz' is not installed "
      "(pip install 'no-such-dist-xyz')"),
-    ("requires-unparsable", patched(requires=["explore bench >= 1"]), "requires[0]: expected a requirement like"),
+    ("requires-unparsable", patched(requires=["explore bench >= 1"]), "requires[0]: expected a requirement like 'explore-bench>=0.1', got 'explore bench >= 1' (Expected "
+     "semicolon (after name with no version specifier) or end)"),
     ("empty-methods", patched(methods=[]), "methods: expected a non-empty list, got an empty list"),
     ("duplicate-method-names", patched(methods=[{"name": "a", "policy": "p"}, {"name": "a", "policy": "q"}]),
      "methods[1].name: duplicate method name 'a' (already used by methods[0])"),
@@ -119,7 +120,7 @@ MALFORMED = [
      "scenes.set: expected either 'ids' or 'set'/'split'/'count', not both"),
     ("executor-type", patched(executor={"type": "threads"}),
      "executor.type: expected one of process, serial, ray, got 'threads'"),
-    ("invalid-yaml", "name: [unclosed\n", "line 2, column 1: invalid YAML:"),
+    ("invalid-yaml", "name: [unclosed\n", "line 2, column 1: invalid YAML: expected ',' or ']', but got '<stream end>'"),
 ]
 
 
@@ -129,7 +130,7 @@ def test_malformed_file_gives_exact_message(tmp_path, text, expected):
     with pytest.raises(ConfigError) as err:
         load_experiment(path)
     expected = expected.replace("{tmp}", str(tmp_path.resolve()))
-    assert str(err.value).startswith(f"{path.resolve()}: {expected}"), str(err.value)
+    assert str(err.value) == f"{path.resolve()}: {expected}"
 
 
 def test_missing_file(tmp_path):
