@@ -53,7 +53,15 @@ class GraphBackend(SceneBackend):
         rebuild: Literal["auto", "never"] = "auto",
         max_cached_views: int = 1024,
         progress: bool = False,
+        scene_set: str | None = None,
     ) -> None:
+        """Options (YAML ``backend_options``): ``source_backend`` (a backend id, or an instance
+        in code) and ``source_options`` for wrapped scenes; ``cache_dir`` (default
+        ``$EXPLORE_CACHE_DIR`` or ``~/.cache/explore-bench/graph``); ``avd_root``, the AVD folder
+        whose scans ``scenes()`` lists; ``forward_cone_deg``; ``jitter`` (m) of built lattices;
+        ``rebuild`` ``auto`` | ``never`` for missing/stale/damaged caches; ``max_cached_views`` (LRU);
+        ``progress`` bar while building; ``scene_set`` as an experiment's ``scenes.set``:
+        ``graph:<source set>`` lists that set of the source, ``avd:<root>`` the AVD scans there."""
         self.camera, self.motion = camera, motion
         views = 360.0 / motion.turn_deg if motion.turn_deg > 0 else 0.0
         if motion.turn_deg <= 0 or abs(views - round(views)) > 1e-6 or round(views) < 3:
@@ -67,6 +75,12 @@ class GraphBackend(SceneBackend):
         if rebuild not in ("auto", "never"):
             raise ConfigError(f"backend 'graph' option rebuild: expected 'auto' or 'never', got {rebuild!r}")
         self.num_headings = int(round(views))
+        if scene_set is not None and not isinstance(scene_set, str):
+            raise ConfigError(f"backend 'graph' option scene_set: expected a string, got {scene_set!r}")
+        if scene_set and scene_set.startswith("avd:"):
+            avd_root, source_backend = avd_root or scene_set[4:], ""
+        elif scene_set:
+            source_options = {**(source_options or {}), "scene_set": scene_set.removeprefix("graph:")}
         # A backend instance (tests, scripts) is used as is; a plugin id is built on first use.
         self._source: SceneBackend | None = source_backend if isinstance(source_backend, SceneBackend) else None
         self.source_backend = source_backend.id if isinstance(source_backend, SceneBackend) else str(source_backend)
@@ -112,7 +126,10 @@ class GraphBackend(SceneBackend):
             return "avd", folder, f"avd:{folder}", params
         ref = scene_id[6:] if scene_id.startswith("graph:") else scene_id
         check_source_id(ref)
-        params = {"kind": "source", "source_backend": self.source_backend, "source_options": self.source_options,
+        # scene_set only chooses what the source *lists* (the runner's convention), not what a scene
+        # renders: leave it out of the cache key so one scene never gets two caches.
+        render_options = {k: v for k, v in self.source_options.items() if k != "scene_set"}
+        params = {"kind": "source", "source_backend": self.source_backend, "source_options": render_options,
                   "spacing": self.motion.forward_m, "num_headings": self.num_headings, "jitter": self.jitter,
                   "camera": camera, "compression": "lzf"}
         return "source", ref, f"graph:{ref}", params

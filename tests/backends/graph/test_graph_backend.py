@@ -133,3 +133,13 @@ def test_registered_as_plugins():
     from backends.graph.noise import AVDDepthNoise
 
     assert reg.get("noise", "depth-avd") is AVDDepthNoise
+
+
+def test_scene_set_option_follows_the_runner_convention(tmp_path):
+    b = GraphBackend(scene_set="graph:procedural-large", cache_dir=str(tmp_path))
+    assert b.source_options == {"scene_set": "procedural-large"}
+    plain = GraphBackend(cache_dir=str(tmp_path))
+    assert b.cache_path(scene_id="graph:procedural-large/test-000") == plain.cache_path(
+        scene_id="graph:procedural-large/test-000")  # listing options are not part of the cache key
+    avd = GraphBackend(scene_set=f"avd:{tmp_path}", cache_dir=str(tmp_path))
+    assert avd.avd_root == str(tmp_path) and avd.scenes(split="test") == []  # no source listing
