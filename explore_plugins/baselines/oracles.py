@@ -14,6 +14,7 @@ copies and the normalisers of the visitation metrics; they are deterministic und
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
@@ -88,7 +89,7 @@ class _NavGridOracle(Policy):
         self._goal_steps = 0
         self._goal_budget = 0
         self.visited_goals = 0
-        self.dropped_goals = 0
+        self.drop_reasons: Counter[str] = Counter()  # why goals were given up (diagnostics)
 
     def _make_goals(self, *, start: tuple[float, float], reachable: np.ndarray) -> list[Goal]:
         """The oracle's own goals (subclasses); ``reachable`` is the mask reachable from start."""
@@ -137,7 +138,7 @@ class _NavGridOracle(Policy):
         dist = np.full(len(cells), np.inf)
         dist[inside] = geo[cells[inside, 0], cells[inside, 1]]
         finite = np.isfinite(dist)
-        self.dropped_goals += int((~finite).sum())
+        self.drop_reasons["unreachable"] += int((~finite).sum())
         self._goals = [g for g, ok in zip(self._goals, finite) if ok]
         dist = dist[finite]
         if not self._goals:
@@ -175,9 +176,13 @@ class _NavGridOracle(Policy):
         self._plan_grid = NavGrid(traversable=self._plan_free.copy(), origin=self._navgrid.origin,
                                   cell_size=self._navgrid.cell_size, floor_z=self._navgrid.floor_z)
 
-    def _drop_goal(self) -> None:
+    @property
+    def dropped_goals(self) -> int:
+        return sum(self.drop_reasons.values())
+
+    def _drop_goal(self, reason: str) -> None:
         self._goal, self._follower = None, None
-        self.dropped_goals += 1
+        self.drop_reasons[reason] += 1
 
     # ------------------------------------------------------------------ acting
 
@@ -195,7 +200,7 @@ class _NavGridOracle(Policy):
             self._collisions += 1
             self._follower = None
             if self._collisions > self.max_collisions_per_goal:
-                self._drop_goal()
+                self._drop_goal("collisions")
             else:  # back off the obstacle by turning, then replan from the new heading
                 return int(self._rng.choice([Action.TURN_LEFT, Action.TURN_RIGHT]))
         for _ in range(8):  # a few goals may be finished or dropped within one step
@@ -216,12 +221,12 @@ class _NavGridOracle(Policy):
                 continue
             self._goal_steps += 1
             if self._goal_steps > self._goal_budget:
-                self._drop_goal()
+                self._drop_goal("step-budget")
                 continue
             action = self._follower.action(pose=pose) if self._follower is not None else None
             if action is None:  # no plan yet, or strayed from it: replan once
                 if not self._plan(pose):
-                    self._drop_goal()
+                    self._drop_goal("no-path")
                     continue
                 action = self._follower.action(pose=pose)
                 if action is None:  # the snapped start is far from the true pose: aim at the path
@@ -252,7 +257,7 @@ class LandmarksOracle(_NavGridOracle):
             view = getattr(landmark, "pose", landmark)  # a Pose, or a core.landmarks.LandmarkView
             snapped = self._snap(view.x, view.y)
             if snapped is None or not reachable[self._frame.to_cell(*snapped)]:
-                self.dropped_goals += 1
+                self.drop_reasons["unreachable"] += 1
                 continue
             goals.append(Goal(snapped[0], snapped[1], heading=float(view.heading)))
         return goals
@@ -302,7 +307,7 @@ class ObjectsOracle(_NavGridOracle):
             d = np.hypot(cell_xy[:, 0] - cx, cell_xy[:, 1] - cy)
             pick = np.nonzero((d >= min_d) & (d <= max(max_d, min_d + 0.3)))[0]
             if pick.size == 0:
-                self.dropped_goals += 1
+                self.drop_reasons["no-viewpoint"] += 1
                 continue
             pick = pick[np.argsort(np.abs(d[pick] - max(min_d + 0.2, 1.0)), kind="stable")][:400]
             # Line of sight from the object's centre, ignoring the object's own footprint.
