@@ -6,7 +6,8 @@
    ``MCP_Geometric`` (Dijkstra with Euclidean move costs, what NavGrid uses) is timed as a second
    reference; its costs differ by design (diagonals cost sqrt 2) so only its time is compared.
 2. Frontier: one ``frontier`` episode of T steps on ``procedural-small`` at 84x84 (mp3d-like),
-   whole env + policy, single-threaded; the target is under 5 s for T = 500 on one core.
+   whole env + policy, single-threaded; the target is under 5 s for T = 500 on one core. Wall
+   and CPU (process) time are both printed: on a shared machine CPU time is the steadier one.
 
 Run: ``python benchmarks/bench_planning.py [--pairs 20] [--steps 500] [--skip-episode]``.
 Prints one line per measurement and the speed-up ratios against the named baseline.
@@ -109,15 +110,15 @@ def bench_frontier_episode(steps: int, seed: int = 0) -> dict[str, float]:
     policy = FrontierPolicy()
     policy.reset(context=env.context, seed=seed)
     policy_s = 0.0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         t = time.perf_counter()
         action = policy.act(observation=obs, info=info)
         policy_s += time.perf_counter() - t
         obs, _, _, _, info = env.step(action)
-    total = time.perf_counter() - t0
+    total, cpu = time.perf_counter() - t0, time.process_time() - c0
     env.close()
-    return {"episode_s": total, "policy_s": policy_s, "area_m2": float(info["gt_seen_area"])}
+    return {"episode_s": total, "cpu_s": cpu, "policy_s": policy_s, "area_m2": float(info["gt_seen_area"])}
 
 
 def main() -> None:
@@ -133,7 +134,7 @@ def main() -> None:
     if not args.skip_episode:
         res = bench_frontier_episode(args.steps)
         print(f"frontier episode, procedural-small/test-000, 84x84, mp3d-like, T={args.steps}: "
-              f"{res['episode_s']:.2f} s total ({res['policy_s']:.2f} s in the policy), "
+              f"{res['episode_s']:.2f} s wall, {res['cpu_s']:.2f} s CPU ({res['policy_s']:.2f} s wall in the policy), "
               f"{args.steps / res['episode_s']:.0f} steps/s, area seen {res['area_m2']:.1f} m^2; target < 5 s")
 
 
