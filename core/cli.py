@@ -37,6 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="run the conformance checks on one plugin")
     p.add_argument("plugin_id", metavar="PLUGIN_ID")
     p.add_argument("--kind", default=None, help="plugin kind, when the id is used by several kinds")
+    p.add_argument("--options", default="{}", metavar="JSON",
+                   help='constructor options, e.g. \'{"checkpoint": "ckpt.pt"}\' (default: none)')
 
     p = sub.add_parser("validate", help="check an experiment file and every plugin it names")
     p.add_argument("file", metavar="FILE", type=Path)
@@ -98,6 +100,12 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from core.plugins import get_registry
     from core.testing import run_checks
 
+    try:
+        options = json.loads(args.options)
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"explore check --options: expected a JSON object, got {args.options!r} ({exc})") from None
+    if not isinstance(options, dict):
+        raise ConfigError(f"explore check --options: expected a JSON object, got {args.options!r}")
     registry = get_registry()
     if args.kind:
         classes = [(args.kind, registry.get(args.kind, args.plugin_id))]
@@ -108,7 +116,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
     failed = 0
     for kind, cls in classes:
         print(f"{kind} '{args.plugin_id}' ({cls.__module__}.{cls.__qualname__}):")
-        for result in run_checks(cls):
+        registry.validate_options(kind, args.plugin_id, options, where="explore check --options")
+        for result in run_checks((cls, options)):
             mark = "PASS" if result.passed else "FAIL"
             failed += not result.passed
             detail = "" if result.passed else f": {result.message}"

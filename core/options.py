@@ -77,7 +77,9 @@ def validate_options(
     """
     plugin_id = getattr(cls, "id", cls.__name__)
     hidden = FRAMEWORK_ARGUMENTS.get(kind, frozenset()) | frozenset(injected)
-    params = list(inspect.signature(cls.__init__).parameters.values())[1:]  # drop self
+    # object.__init__ reads as (*args, **kwargs) but accepts nothing: a class without its own
+    # constructor has no options.
+    params = [] if cls.__init__ is object.__init__ else list(inspect.signature(cls.__init__).parameters.values())[1:]
     named = {
         p.name: p
         for p in params

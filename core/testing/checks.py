@@ -97,11 +97,33 @@ def check_id(target: CheckTarget) -> None:
 
 
 def check_keyword_only_init(target: CheckTarget) -> None:
+    if target.cls.__init__ is object.__init__:
+        return  # no constructor of its own: no options
     params = list(inspect.signature(target.cls.__init__).parameters.values())[1:]
     bad = [p.name for p in params if p.kind not in (inspect.Parameter.KEYWORD_ONLY, inspect.Parameter.VAR_KEYWORD)]
     if bad:
         raise _fail(target, f"constructor arguments should be keyword-only (they are YAML options), got "
                             f"positional {', '.join(bad)}; add `*,` before them")  # fmt: skip
+
+
+def _interface_method_check(method: str) -> Callable[[CheckTarget], None]:
+    """A check that ``cls.<method>`` still takes the interface's keyword-only arguments (the
+    runner calls it with exactly those keywords)."""
+
+    def check(target: CheckTarget) -> None:
+        base = PLUGIN_KINDS[target.kind]
+        wanted = [p.name for p in inspect.signature(getattr(base, method)).parameters.values()
+                  if p.kind is inspect.Parameter.KEYWORD_ONLY]  # fmt: skip
+        params = inspect.signature(getattr(target.cls, method)).parameters
+        if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+            return
+        missing = [n for n in wanted if n not in params or params[n].kind is not inspect.Parameter.KEYWORD_ONLY]
+        if missing:
+            raise _fail(target, f"{method}() should take the keyword-only arguments of core.interfaces."
+                                f"{base.__name__}.{method}: missing or not keyword-only: {', '.join(missing)}")  # fmt: skip
+
+    check.__name__ = f"check_{method}_signature"
+    return check
 
 
 # --------------------------------------------------------------------------- rewards
@@ -350,8 +372,8 @@ CHECKS: dict[str, tuple[Callable[[CheckTarget], Any], ...]] = {
     "noise": (check_noise_kind, check_noise_keeps_dtype_and_shape, check_noise_reproducible,
               check_noise_does_not_mutate_input),  # fmt: skip
     "backend": tuple(_backend_check(c) for c in BACKEND_CHECKS),
-    "trainer": (),
-    "task": (),
+    "trainer": (_interface_method_check("train"),),
+    "task": (_interface_method_check("evaluate"),),
 }
 
 

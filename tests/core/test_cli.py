@@ -173,6 +173,10 @@ def test_validate_and_check_in_process(in_process, capsys, tmp_path):
     code, out, err = run_main(capsys, "check", "cli-bonsu")
     assert code == 2 and "unknown plugin id 'cli-bonsu'; did you mean 'cli-bonus'?" in err
     assert "Traceback" not in err  # no traceback without --debug
+    code, out, err = run_main(capsys, "check", "cli-bonus", "--options", '{"scale": 2.5}')
+    assert code == 0 and "all checks passed" in out
+    code, out, err = run_main(capsys, "check", "cli-bonus", "--options", '{"scael": 2.5}')
+    assert code == 2 and "explore check --options.scael: unknown option for reward 'cli-bonus'; did you mean 'scale'?" in err
     code, out, err = run_main(capsys, "check", "cli-bonus", "--kind", "metric")
     assert code == 2 and err.startswith("explore check: error: unknown metric 'cli-bonus'")
 

@@ -221,3 +221,21 @@ def test_option_types_are_not_coerced_from_strings_or_bools(make_dist):
     assert reg.instantiate("reward", "alpha-bonus", {"scale": 2}, where).scale == 2.0  # int -> float is fine
     with pytest.raises(ConfigError, match=r"^e.yaml: methods\[0\].reward.options: reward 'alpha-bonus' rejected"):
         reg.instantiate("reward", "alpha-bonus", {}, where, injected={"unexpected": 1})
+
+
+def test_plugin_without_constructor_has_no_options(make_dist):
+    make_dist("fake-eta", """
+        from core import hookimpl
+        from core.interfaces import Reward
+        class Bare(Reward):
+            id = "bare"
+            def reset(self, *, context): pass
+            def __call__(self, *, transition): return 0.0
+        @hookimpl
+        def explore_register_rewards(register):
+            register(Bare)
+    """)
+    reg = _registry()
+    assert reg.instantiate("reward", "bare", {}, "w").id == "bare"
+    with pytest.raises(ConfigError, match=r"^w.scale: unknown option for reward 'bare' \(its options: none\)$"):
+        reg.validate_options("reward", "bare", {"scale": 1}, where="w")

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from core.errors import BackendCheckError, ConformanceError, InvalidAction
-from core.interfaces import Metric, NoiseModel, Policy, Reward
+from core.interfaces import Metric, NoiseModel, Policy, Reward, Task, Trainer
 from core.testing import (
     CheckTarget,
     check_backend,
@@ -325,3 +325,32 @@ def test_as_target_rejects_non_plugins():
         run_checks(CheckTarget(cls=dict))
     with pytest.raises(ConformanceError, match="expected a plugin class"):
         run_checks("novelty")  # type: ignore[arg-type]
+
+
+class GoodTrainer(Trainer):
+    id = "toy-trainer"
+
+    def train(self, *, make_env, policy_options, reward, output_dir, seed):
+        return output_dir / "final.pt"
+
+
+class OldTrainer(Trainer):
+    id = "old-trainer"
+
+    def train(self, make_env, policy_options, reward, output_dir, *, seed):  # positional: breaks the runner
+        return output_dir
+
+
+class GoodTask(Task):
+    id = "toy-task"
+
+    def evaluate(self, *, context, record, backend):
+        return {}
+
+
+def test_trainer_and_task_signatures():
+    assert all(r.passed for r in run_checks(GoodTrainer) + run_checks(GoodTask))
+    assert _failure(OldTrainer, "check_train_signature") == (
+        "trainer 'old-trainer': train() should take the keyword-only arguments of core.interfaces.Trainer.train: "
+        "missing or not keyword-only: make_env, policy_options, reward, output_dir"
+    )
