@@ -71,6 +71,13 @@ class FrameUpdate:
     counts: np.ndarray  # (N,) int32
 
 
+# grid label -> channel value of the env's map observation (cv2.LUT wants 256 entries)
+_OCCUPIED_LUT = np.zeros(256, np.uint8)
+_OCCUPIED_LUT[OCCUPIED] = 255
+_EXPLORED_LUT = np.zeros(256, np.uint8)
+_EXPLORED_LUT[[FREE, OCCUPIED]] = 255
+
+
 @lru_cache(maxsize=16)
 def _camera_rays(camera: CameraSpec) -> tuple[np.ndarray, np.ndarray]:
     """Per-pixel (left, up) offsets per metre of z-depth, flattened: point = depth * (1, left, up)."""
@@ -95,6 +102,10 @@ def _depth_limits(camera: CameraSpec, max_depth: float, eta_h: float) -> np.ndar
 @lru_cache(maxsize=8)
 def _kernel(size: int) -> np.ndarray:
     return np.ones((size, size), np.uint8)
+
+
+def _empty_update() -> FrameUpdate:
+    return FrameUpdate(cells=np.zeros((0, 2), np.int64), counts=np.zeros(0, np.int32))
 
 
 class OccupancyMap:
@@ -168,9 +179,8 @@ class OccupancyMap:
         """Fuse one depth frame seen from ``pose``; returns this frame's cells and their counts."""
         p = self.profile
         idx, d = self._seen_points(depth=depth, camera=camera)
-        empty = FrameUpdate(cells=np.zeros((0, 2), np.int64), counts=np.zeros(0, np.int32))
         if idx.size == 0:
-            return empty
+            return _empty_update()
         left_k, up_k = _camera_rays(camera)
         lk = left_k[idx]
         inv = 1.0 / self.cell_size
@@ -192,7 +202,7 @@ class OccupancyMap:
             inside = (fc >= 0) & (fc < self.shape[1]) & (fr >= 0) & (fr < self.shape[0])
             fc, fr, h = fc[inside], fr[inside], h[inside]
             if fc.size == 0:
-                return empty
+                return _empty_update()
         cols = fc.astype(np.int32)
         rows = fr.astype(np.int32)
         obstacle = h > np.float32(p.eta_l - camera.height_m)
@@ -207,26 +217,28 @@ class OccupancyMap:
         flat = (rows - r0) * ww + (cols - c0)
         seen_win = np.zeros(wh * ww, np.uint8)
         seen_win[flat] = 1
-        obst_u8 = np.zeros(wh * ww, np.uint8)
-        obst_u8[flat[obstacle]] = 1
-        free_win = (seen_win & (1 - obst_u8)).reshape(wh, ww)
-        obst_u8 = obst_u8.reshape(wh, ww)
+        # Obstacle cells are written as OCCUPIED (2) directly: closing (max then min filters)
+        # keeps the values 0/2, and the per-frame label is then max(free, obstacle).
+        obst_win = np.zeros(wh * ww, np.uint8)
+        obst_win[flat[obstacle]] = OCCUPIED
+        free_win = (seen_win * 2 > obst_win).view(np.uint8).reshape(wh, ww)
+        obst_win = obst_win.reshape(wh, ww)
         if p.free_close_px > 1:
             free_win = cv2.morphologyEx(free_win, cv2.MORPH_CLOSE, _kernel(p.free_close_px))
         if p.obstacle_close_px > 1:
-            obst_u8 = cv2.morphologyEx(obst_u8, cv2.MORPH_CLOSE, _kernel(p.obstacle_close_px))
-        # Per-frame label: OCCUPIED where an obstacle is, else FREE where seen (closed masks).
-        labels = np.maximum(free_win, obst_u8 * np.uint8(OCCUPIED))
-        fr_i, fc_i = np.nonzero(labels)
+            obst_win = cv2.morphologyEx(obst_win, cv2.MORPH_CLOSE, _kernel(p.obstacle_close_px))
+        labels = np.maximum(free_win, obst_win)
+        mask = labels > 0
         view = self.grid[r0:r1, c0:c1]
+        known_before = np.count_nonzero(view)
         # Newest frame wins: this frame's labels overwrite whatever the cells held before.
-        self._known_cells += int(np.count_nonzero(view[fr_i, fc_i] == UNKNOWN))
-        view[fr_i, fc_i] = labels[fr_i, fc_i]
+        np.copyto(view, labels, where=mask)
+        self._known_cells += int(np.count_nonzero(view)) - int(known_before)
         cview = self.counts[r0:r1, c0:c1]
-        counts = cview[fr_i, fc_i] + 1
-        cview[fr_i, fc_i] = counts
+        np.add(cview, mask, out=cview, casting="unsafe")
+        fr_i, fc_i = np.nonzero(mask)
         cells = np.stack([fr_i + r0, fc_i + c0], axis=1)
-        return FrameUpdate(cells=cells, counts=counts)
+        return FrameUpdate(cells=cells, counts=cview[fr_i, fc_i])
 
     # ------------------------------------------------------------------ crops
 
@@ -253,8 +265,4 @@ class OccupancyMap:
     def egocentric_channels(self, *, pose: Pose, size_m: float, out_px: int) -> np.ndarray:
         """The crop as the env's (P, P, 2) uint8: channel 0 occupied, channel 1 explored (0/255)."""
         crop = self.egocentric_crop(pose=pose, size_m=size_m, out_px=out_px)
-        out = np.empty((out_px, out_px, 2), np.uint8)
-        # Comparisons beat a lookup-table gather here (measured: ~4x faster at 84x84).
-        np.multiply(crop == OCCUPIED, 255, out=out[..., 0], casting="unsafe")
-        np.multiply(crop != UNKNOWN, 255, out=out[..., 1], casting="unsafe")
-        return out
+        return cv2.merge([cv2.LUT(crop, _OCCUPIED_LUT), cv2.LUT(crop, _EXPLORED_LUT)])
