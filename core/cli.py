@@ -120,7 +120,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
         for result in run_checks((cls, options)):
             mark = "PASS" if result.passed else "FAIL"
             failed += not result.passed
-            detail = "" if result.passed else f": {result.message}"
+            detail = f": {result.message}" if not result.passed else f" ({result.message})" if result.message else ""
             print(f"  {mark} {result.name}{detail}")
     print(f"{'all checks passed' if not failed else f'{failed} check(s) failed'}")
     return EXIT_OK if not failed else EXIT_FAILURE
