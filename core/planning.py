@@ -314,7 +314,9 @@ class MapNavigator:
 
     @property
     def _snap_m(self) -> float:
-        return self.goal_snap_m if self.goal_snap_m is not None else self.motion.agent_radius + 2 * self.motion.forward_m
+        if self.goal_snap_m is not None:
+            return self.goal_snap_m
+        return self.motion.agent_radius + 2 * self.motion.forward_m
 
     def _processed_window(self, *, grid: np.ndarray, frame: GridFrame, start: tuple[int, int],
                           extra: tuple[int, int] | None) -> tuple[int, int, np.ndarray]:

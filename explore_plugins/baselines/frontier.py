@@ -28,6 +28,11 @@ from core.occupancy import FREE, UNKNOWN
 from core.planning import GridFrame, MapNavigator
 from core.types import Action, EpisodeContext, Pose
 
+def _require(ok: bool, option: str, expected: str, value: Any) -> None:
+    if not ok:
+        raise ConfigError(f"policy 'frontier': option {option!r} must be {expected}, got {value!r}")
+
+
 _CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)
 
 
@@ -73,19 +78,20 @@ class FrontierPolicy(Policy):
                  min_frontier_cells: int = 3, close_px: int = 3, lookahead_m: float | None = None,
                  reach_m: float | None = None, reachable_only: bool = False) -> None:
         """``t_max`` defaults by profile (avd-like 20, mp3d-like 200); ``reach_m`` (target reached)
-        defaults to PointNav's success radius (avd-like 0.5 m, mp3d-like 0.25 m); ``min_frontier_cells`` drops specks of map noise.
+        defaults to PointNav's success radius (avd-like 0.5 m, mp3d-like 0.25 m);
+        ``min_frontier_cells`` drops specks of map noise.
         ``reachable_only`` (not in the paper, off by default) keeps only frontier cells in the
         agent's connected component of the processed map, so targets seen through gaps the
         planner cannot pass are never drawn."""
-        for name, value, low in (("n_fail", n_fail, 0), ("top_k", top_k, 1), ("min_frontier_cells", min_frontier_cells, 1),
-                                 ("close_px", close_px, 1)):
-            if not isinstance(value, int) or value < low:
-                raise ConfigError(f"policy 'frontier': option {name!r} must be an integer >= {low}, got {value!r}")
-        if t_max is not None and (not isinstance(t_max, int) or t_max < 1):
-            raise ConfigError(f"policy 'frontier': option 't_max' must be a positive integer or null, got {t_max!r}")
+        for name, value, low in (("n_fail", n_fail, 0), ("top_k", top_k, 1),
+                                 ("min_frontier_cells", min_frontier_cells, 1), ("close_px", close_px, 1)):
+            _require(isinstance(value, int) and not isinstance(value, bool) and value >= low,
+                     name, f"an integer >= {low}", value)
+        _require(t_max is None or (isinstance(t_max, int) and t_max >= 1), "t_max", "a positive integer or null", t_max)
         for name, value in (("lookahead_m", lookahead_m), ("reach_m", reach_m)):
-            if value is not None and (not isinstance(value, (int, float)) or value <= 0):
-                raise ConfigError(f"policy 'frontier': option {name!r} must be a positive number or null, got {value!r}")
+            _require(value is None or (isinstance(value, (int, float)) and value > 0), name,
+                     "a positive number or null", value)
+        _require(isinstance(reachable_only, bool), "reachable_only", "true or false", reachable_only)
         self.n_fail = n_fail
         self.t_max_option = t_max
         self.top_k = top_k
@@ -93,8 +99,6 @@ class FrontierPolicy(Policy):
         self.close_px = close_px
         self.lookahead_m = lookahead_m
         self.reach_m_option = reach_m
-        if not isinstance(reachable_only, bool):
-            raise ConfigError(f"policy 'frontier': option 'reachable_only' must be true or false, got {reachable_only!r}")
         self.reachable_only = reachable_only
         self._navigator: MapNavigator | None = None
         self._rng = np.random.default_rng(0)

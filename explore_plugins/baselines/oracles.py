@@ -46,20 +46,25 @@ class _NavGridOracle(Policy):
 
     def __init__(self, *, reach_m: float | None = None, num_random: int = 40,
                  min_separation_m: float | None = None, max_collisions_per_goal: int = 6) -> None:
-        """``reach_m`` (goal reached) defaults to PointNav's success radius (0.5 / 0.25 m); ``num_random`` random points
-        at least ``min_separation_m`` apart (default 1 m avd-like, 2 m mp3d-like) are drawn
-        whenever the oracle runs out of goals; a goal is given up after ``max_collisions_per_goal``."""
+        """``reach_m`` (goal reached) defaults to PointNav's success radius (avd-like 0.5 m,
+        mp3d-like 0.25 m); ``num_random`` random points at least ``min_separation_m`` apart
+        (default 1 m avd-like, 2 m mp3d-like) are drawn whenever the oracle runs out of goals;
+        a goal is given up after ``max_collisions_per_goal`` collisions."""
         for name, value in (("reach_m", reach_m), ("min_separation_m", min_separation_m)):
-            if value is not None and (not isinstance(value, (int, float)) or value <= 0):
-                raise ConfigError(f"policy {self.id!r}: option {name!r} must be a positive number or null, got {value!r}")
+            self._require(value is None or (isinstance(value, (int, float)) and value > 0), name,
+                          "a positive number or null", value)
         for name, value in (("num_random", num_random), ("max_collisions_per_goal", max_collisions_per_goal)):
-            if not isinstance(value, int) or value < 1:
-                raise ConfigError(f"policy {self.id!r}: option {name!r} must be an integer >= 1, got {value!r}")
+            self._require(isinstance(value, int) and not isinstance(value, bool) and value >= 1, name,
+                          "an integer >= 1", value)
         self.reach_m_option = reach_m
         self.num_random = num_random
         self.min_separation_option = min_separation_m
         self.max_collisions_per_goal = max_collisions_per_goal
         self._context: EpisodeContext | None = None
+
+    def _require(self, ok: bool, option: str, expected: str, value: Any) -> None:
+        if not ok:
+            raise ConfigError(f"policy {self.id!r}: option {option!r} must be {expected}, got {value!r}")
 
     # ------------------------------------------------------------------ episode state
 
@@ -269,19 +274,20 @@ class ObjectsOracle(_NavGridOracle):
     id = "oracle-objects"
     description = "Cheats with the true navigability: visits a viewpoint of every object, nearest first."
 
-    def __init__(self, *, reach_m: float | None = None, num_random: int = 40, min_separation_m: float | None = None,
-                 max_collisions_per_goal: int = 6, max_view_distance_m: float | None = None,
+    def __init__(self, *, reach_m: float | None = None, num_random: int = 40,
+                 min_separation_m: float | None = None, max_collisions_per_goal: int = 6,
+                 max_view_distance_m: float | None = None,
                  render_checks: int = 3) -> None:
         """``max_view_distance_m`` bounds the viewpoint's distance to the object centre (default
         1.4 m avd-like, inside the 1.5 m box rule; 2.5 m mp3d-like, inside 3 m); up to
         ``render_checks`` candidate viewpoints are verified with ``backend.render`` per object."""
         super().__init__(reach_m=reach_m, num_random=num_random, min_separation_m=min_separation_m,
                          max_collisions_per_goal=max_collisions_per_goal)
-        if max_view_distance_m is not None and (not isinstance(max_view_distance_m, (int, float)) or max_view_distance_m <= 0):
-            raise ConfigError(f"policy 'oracle-objects': option 'max_view_distance_m' must be a positive number "
-                              f"or null, got {max_view_distance_m!r}")
-        if not isinstance(render_checks, int) or render_checks < 0:
-            raise ConfigError(f"policy 'oracle-objects': option 'render_checks' must be an integer >= 0, got {render_checks!r}")
+        self._require(max_view_distance_m is None or (isinstance(max_view_distance_m, (int, float))
+                                                      and max_view_distance_m > 0),
+                      "max_view_distance_m", "a positive number or null", max_view_distance_m)
+        self._require(isinstance(render_checks, int) and render_checks >= 0, "render_checks", "an integer >= 0",
+                      render_checks)
         self.max_view_option = max_view_distance_m
         self.render_checks = render_checks
 
