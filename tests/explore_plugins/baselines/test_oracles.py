@@ -118,6 +118,14 @@ def test_oracle_start_off_the_grid_and_missing_navgrid():
     assert oracle.act(observation={"collision": 0}, info={"true_pose": Pose(0.45, 0.75, 0.0)}) in (0, 1, 2)
     with pytest.raises(ConfigError, match="NavGrid"):
         RandomOracle().reset(context=_context(None), seed=0)
+    # No traversable cell at all: no goal can exist, the oracle still returns valid actions.
+    blocked = NavGrid(traversable=np.zeros((10, 10), bool), origin=(0.0, 0.0), cell_size=0.1)
+    for cls in (RandomOracle, ObjectsOracle):
+        oracle = cls()
+        obj = SceneObject(instance_id=1, category="box", center=(0.5, 0.5, 0.5), size=(0.2, 0.2, 0.2))
+        oracle.reset(context=_context(blocked, objects=[obj]), seed=0)
+        actions = [oracle.act(observation={"collision": c}, info={"true_pose": Pose(0.5, 0.5, 0.0)}) for c in (0, 1)]
+        assert actions == [Action.MOVE_FORWARD, Action.TURN_LEFT]
 
 
 @pytest.mark.parametrize("cls,options", [(RandomOracle, {"num_random": 0}), (RandomOracle, {"reach_m": -1}),
