@@ -1,0 +1,256 @@
+"""Mesh scans (``mesh:/abs/path.glb``): trimesh loads the file, PyBullet renders and collides it.
+
+Loading goes: read with trimesh (``.glb``, ``.gltf``, ``.obj``, ``.ply``) -> flatten the scene
+graph -> scale and turn to z-up (glTF is y-up by specification; ``up_axis="auto"`` follows the
+file type) -> one static body per sub-mesh with its main colour (small meshes through PyBullet's
+vertex-array path, large ones through a written ``.obj`` since the array path fails above ~40k
+vertices) and one concave-trimesh collision shape (``GEOM_FORCE_CONCAVE_TRIMESH``) for the whole
+scan -> navigability from the geometry itself.
+
+Navigability: the floor is the lowest large horizontal surface (area-weighted histogram of the
+heights of upward-facing triangles). Upward triangles within ``step_height`` of it are rasterised
+as floor; every triangle clipped to the band between ``step_height`` and ``agent_height`` above
+the floor is rasterised as obstacle (vertical walls project to lines, which OpenCV draws); then
+:func:`navigability.traversable_from_masks` applies the agent radius.
+
+Objects come from an optional sidecar ``<scan stem>.objects.json``: a list of
+``{"instance_id": int >= 1, "category": str, "center": [x, y, z], "size": [sx, sy, sz]}`` in the
+file's own frame (the loader applies the same scale and axis turn). Mesh scans have no per-object
+bodies, so their semantic masks are all 0; metrics use the annotated boxes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pybullet as p
+import trimesh
+from trimesh.intersections import slice_faces_plane
+
+from backends.pybullet.builder import BuiltScene
+from backends.pybullet.navigability import CELL, traversable_from_masks
+from core.errors import SceneLoadError
+from core.navgrid import NavGrid
+from core.types import MotionSpec, SceneObject
+
+MESH_SUFFIXES = (".glb", ".gltf", ".obj", ".ply")
+ARRAY_PATH_MAX_VERTICES = 30_000  # PyBullet's vertex-array path breaks somewhere above ~40k
+_Y_UP_TO_Z_UP = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], float)  # (x, y, z)_yup -> z-up
+_FLOOR_BIN = 0.02
+_MARGIN = 0.5
+
+
+@dataclass
+class MeshScene:
+    """A loaded scan: its bodies, navigability (with the floor height) and annotated objects."""
+
+    built: BuiltScene
+    navgrid: NavGrid
+    objects: list[SceneObject]
+    mesh: trimesh.Trimesh  # the whole scan in the world frame (z-up, metres)
+
+
+def _fail(path: Path, what: str) -> SceneLoadError:
+    return SceneLoadError(f"mesh scan {path}: {what}")
+
+
+def read_scan(*, path: str | Path, scale: float = 1.0, up_axis: str = "auto") -> tuple[list[tuple[trimesh.Trimesh, tuple]], np.ndarray]:
+    """The scan's sub-meshes in the world frame with their RGBA colours, and the 3x3 linear map
+    applied (scale and axis turn) for annotations. Raises SceneLoadError for bad files."""
+    path = Path(path)
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise _fail(path, f"unsupported file type {path.suffix!r}; expected one of {', '.join(MESH_SUFFIXES)}")
+    if not path.is_file():
+        raise _fail(path, f"file not found (expected a {path.suffix} mesh at this absolute path)")
+    if path.stat().st_size == 0:
+        raise _fail(path, "file is empty (expected a mesh with triangles)")
+    try:
+        loaded = trimesh.load(str(path), force="scene")
+        geoms = loaded.dump()
+    except Exception as err:  # trimesh raises many types for corrupt files
+        raise _fail(path, f"could not be read as {path.suffix} ({type(err).__name__}: {err})") from None
+    meshes = [g for g in geoms if isinstance(g, trimesh.Trimesh) and len(g.faces) > 0]
+    if not meshes:
+        raise _fail(path, "contains no triangles (expected a triangle mesh of an indoor scene)")
+    if up_axis == "auto":
+        up_axis = "y" if path.suffix.lower() in (".glb", ".gltf") else "z"
+    linear = scale * (_Y_UP_TO_Z_UP if up_axis == "y" else np.eye(3))
+    out = []
+    for m in meshes:
+        m = m.copy()
+        transform = np.eye(4)
+        transform[:3, :3] = linear
+        m.apply_transform(transform)
+        out.append((m, _main_color(m)))
+    return out, linear
+
+
+def _main_color(mesh: trimesh.Trimesh) -> tuple[float, float, float, float]:
+    try:
+        c = np.asarray(mesh.visual.main_color, float)[:4] / 255.0
+    except Exception:  # texture visuals without a material colour
+        c = np.array([0.8, 0.8, 0.8, 1.0])
+    return (float(c[0]), float(c[1]), float(c[2]), 1.0)
+
+
+def find_floor(mesh: trimesh.Trimesh, *, path: Path, min_area: float = 1.0) -> float:
+    """Height of the lowest large horizontal upward surface (area-weighted 2 cm histogram)."""
+    normals = mesh.face_normals
+    up = normals[:, 2] > 0.95
+    if not up.any():
+        raise _fail(path, "has no upward-facing horizontal surface, so no floor (is the up axis right? try mesh_up_axis)")
+    z = mesh.triangles_center[up, 2]
+    area = mesh.area_faces[up]
+    bins = np.floor((z - z.min()) / _FLOOR_BIN).astype(np.int64)
+    per_bin = np.bincount(bins, weights=area)
+    need = max(min_area, 0.1 * per_bin.max())
+    big = np.flatnonzero(per_bin >= need)
+    if per_bin.max() < min_area or big.size == 0:
+        raise _fail(path, f"has no horizontal floor of at least {min_area} m^2 (largest flat area {per_bin.max():.2f} m^2)")
+    k = int(big[0])
+    in_bin = bins == k
+    return float(np.average(z[in_bin], weights=area[in_bin]))
+
+
+def _raster_triangles(mask: np.ndarray, tris_xy: np.ndarray, origin, cell: float, *, outline: bool) -> None:
+    """Mark the cells each triangle's footprint covers; with ``outline`` also the cells its edges
+    cross (vertical triangles have no area: their edges are their footprint).
+
+    One ``fillConvexPoly`` per triangle: ``fillPoly`` on many polygons uses the even-odd rule, so
+    overlapping triangles (floor slabs meeting under a wall) would cancel out.
+    """
+    if len(tris_xy) == 0:
+        return
+    shift = 2  # sub-cell precision: OpenCV takes fixed-point coordinates with `shift` bits
+    pts = np.round(((tris_xy - np.asarray(origin)) / cell - 0.5) * (1 << shift)).astype(np.int32)
+    img = np.zeros(mask.shape, np.uint8)
+    e1, e2 = pts[:, 1] - pts[:, 0], pts[:, 2] - pts[:, 0]
+    has_area = (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) != 0
+    for tri in pts[has_area]:
+        cv2.fillConvexPoly(img, tri, 1, lineType=cv2.LINE_8, shift=shift)
+    if outline:
+        cv2.polylines(img, list(pts), True, 1, lineType=cv2.LINE_8, shift=shift)
+    mask |= img.astype(bool)
+
+
+def mesh_navgrid(mesh: trimesh.Trimesh, *, floor_z: float, motion: MotionSpec, agent_height: float) -> NavGrid:
+    lo, hi = mesh.bounds[0, :2] - _MARGIN, mesh.bounds[1, :2] + _MARGIN
+    shape = (int(math.ceil((hi[1] - lo[1]) / CELL)), int(math.ceil((hi[0] - lo[0]) / CELL)))
+    origin = (float(lo[0]), float(lo[1]))
+    floor = np.zeros(shape, bool)
+    up = mesh.face_normals[:, 2] > 0.7
+    zc = mesh.triangles_center[:, 2]
+    walkable = up & (zc >= floor_z - 0.05) & (zc <= floor_z + motion.step_height)
+    _raster_triangles(floor, mesh.triangles[walkable][:, :, :2], origin, CELL, outline=False)
+    # clip to the obstacle band (slice_faces_plane is trimesh's numpy-only clipper)
+    obstacle = np.zeros(shape, bool)
+    v, f = mesh.vertices, mesh.faces
+    zt = v[f][:, :, 2]
+    near = (zt.max(1) > floor_z + motion.step_height) & (zt.min(1) < floor_z + agent_height)
+    v, f = v, f[near]
+    if len(f):
+        v, f = slice_faces_plane(v, f, plane_normal=[0, 0, 1], plane_origin=[0, 0, floor_z + motion.step_height])[:2]
+    if len(f):
+        v, f = slice_faces_plane(v, f, plane_normal=[0, 0, -1], plane_origin=[0, 0, floor_z + agent_height])[:2]
+    if len(f):
+        tris = v[f]
+        # nudge each triangle a third of a cell into the solid it bounds (against its normal), so a
+        # wall face lying exactly on a cell boundary marks the cell behind it, not the free one
+        n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+        n_xy = n[:, :2] / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+        _raster_triangles(obstacle, tris[:, :, :2] - n_xy[:, None, :] * (CELL / 3), origin, CELL, outline=True)
+    trav = traversable_from_masks(floor=floor, obstacle=obstacle, cell=CELL, agent_radius=motion.agent_radius)
+    return NavGrid(traversable=trav, origin=origin, cell_size=CELL, floor_z=floor_z)
+
+
+def read_sidecar(*, path: Path, linear: np.ndarray) -> list[SceneObject]:
+    """Objects of ``<stem>.objects.json`` beside the scan ([] when there is none)."""
+    sidecar = path.with_suffix(".objects.json")
+    if not sidecar.exists():
+        return []
+    try:
+        records = json.loads(sidecar.read_text())
+    except (OSError, ValueError) as err:
+        raise SceneLoadError(f"object annotations {sidecar}: not valid JSON ({err})") from None
+    if not isinstance(records, list):
+        raise SceneLoadError(f"object annotations {sidecar}: expected a JSON list of objects, got {type(records).__name__}")
+    objects, seen = [], set()
+    for i, rec in enumerate(records):
+        where = f"object annotations {sidecar}: [{i}]"
+        if not isinstance(rec, dict):
+            raise SceneLoadError(f"{where} must be an object with instance_id, category, center, size; got {rec!r}")
+        for key in ("instance_id", "category", "center", "size"):
+            if key not in rec:
+                raise SceneLoadError(f"{where} is missing key '{key}'")
+        iid = rec["instance_id"]
+        if not isinstance(iid, int) or isinstance(iid, bool) or iid < 1 or iid in seen:
+            raise SceneLoadError(f"{where}.instance_id must be a unique int >= 1 (0 is structure), got {iid!r}")
+        seen.add(iid)
+        if not isinstance(rec["category"], str) or not rec["category"]:
+            raise SceneLoadError(f"{where}.category must be a non-empty string, got {rec['category']!r}")
+        vecs = {}
+        for key in ("center", "size"):
+            v = rec[key]
+            ok = isinstance(v, list) and len(v) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+            if not ok or (key == "size" and min(v) <= 0):
+                need = "3 positive numbers" if key == "size" else "3 finite numbers"
+                raise SceneLoadError(f"{where}.{key} must be {need}, got {v!r}")
+            vecs[key] = np.asarray(v, float)
+        center = linear @ vecs["center"]
+        size = np.abs(linear) @ vecs["size"]
+        objects.append(SceneObject(instance_id=iid, category=rec["category"], center=tuple(map(float, center)), size=tuple(map(float, size))))
+    return objects
+
+
+def _visual_from_arrays(client, mesh: trimesh.Trimesh, rgba) -> int:
+    return client.createVisualShape(
+        p.GEOM_MESH, vertices=mesh.vertices.tolist(), indices=mesh.faces.reshape(-1).tolist(), normals=mesh.vertex_normals.tolist(), rgbaColor=list(rgba)
+    )
+
+
+def _written_obj(mesh: trimesh.Trimesh, folder: Path, name: str) -> str:
+    target = folder / f"{name}.obj"
+    mesh.export(target, file_type="obj", include_color=False, include_texture=False)
+    return str(target)
+
+
+def load_mesh_scene(*, client, path: str, scale: float, up_axis: str, motion: MotionSpec, agent_height: float) -> MeshScene:
+    """Load a scan into ``client``: visual bodies, one concave collision body, navgrid, objects."""
+    path = Path(path)
+    if not path.is_absolute():
+        raise _fail(path, "mesh scene ids need an absolute path: 'mesh:/abs/path/scan.glb'")
+    parts, linear = read_scan(path=path, scale=scale, up_axis=up_axis)
+    whole = trimesh.util.concatenate([m for m, _ in parts])
+    floor_z = find_floor(whole, path=path)
+    objects = read_sidecar(path=path, linear=linear)
+    built = BuiltScene()
+    # a private folder for the .obj files PyBullet reads (large meshes); removed after loading
+    with tempfile.TemporaryDirectory(prefix="explore-mesh-") as tmp:
+        folder = Path(tmp)
+        if len(whole.vertices) <= ARRAY_PATH_MAX_VERTICES:
+            col = client.createCollisionShape(
+                p.GEOM_MESH, vertices=whole.vertices.tolist(), indices=whole.faces.reshape(-1).tolist(), flags=p.GEOM_FORCE_CONCAVE_TRIMESH
+            )
+        else:
+            col = client.createCollisionShape(p.GEOM_MESH, fileName=_written_obj(whole, folder, "collision"), flags=p.GEOM_FORCE_CONCAVE_TRIMESH)
+        if col < 0:
+            raise _fail(path, "PyBullet could not build a collision mesh from it")
+        for k, (m, rgba) in enumerate(parts):
+            if len(m.vertices) <= ARRAY_PATH_MAX_VERTICES:
+                vis = _visual_from_arrays(client, m, rgba)
+            else:
+                vis = client.createVisualShape(p.GEOM_MESH, fileName=_written_obj(m, folder, f"part{k}"), rgbaColor=list(rgba))
+            if vis < 0:
+                raise _fail(path, f"PyBullet could not build a visual mesh from its part {k}")
+            # the collision mesh rides on the first body: a collision-only body would be rendered
+            # by TinyRenderer as a second, grey copy of the scan
+            body = client.createMultiBody(baseMass=0, baseCollisionShapeIndex=col if k == 0 else -1, baseVisualShapeIndex=vis)
+            built.structure_ids.append(body)
+    navgrid = mesh_navgrid(whole, floor_z=floor_z, motion=motion, agent_height=agent_height)
+    return MeshScene(built=built, navgrid=navgrid, objects=objects, mesh=whole)
