@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -232,8 +233,20 @@ class ExplorationPolicyNet(nn.Module):
             nn.Linear(config.fused_dim + 2 * config.embed_dim, config.hidden_dim), nn.ReLU(inplace=True)
         )
         self.gru = nn.GRUCell(config.hidden_dim, config.hidden_dim)
+        self._init_weights()
         self.actor = _mlp_head(config.hidden_dim, config.head_dim, config.num_actions, gain=0.01)
         self.critic = _mlp_head(config.hidden_dim, config.head_dim, 1, gain=1.0)
+
+    def _init_weights(self) -> None:
+        # Orthogonal sqrt(2) init (CleanRL's) keeps activations from shrinking through the ReLU
+        # stack; with PyTorch's default init, the 0.01-gain actor starves the encoders of gradient
+        # and cloning a cue as plain as the collision bit stalls for hundreds of updates.
+        for name, module in self.named_modules():
+            if "trunk" in name.split("."):
+                continue  # the ResNet keeps its own (or ImageNet) initialisation
+            if isinstance(module, (nn.Linear, nn.Conv2d)):
+                nn.init.orthogonal_(module.weight, gain=math.sqrt(2))
+                nn.init.zeros_(module.bias)
 
     @property
     def hidden_dim(self) -> int:

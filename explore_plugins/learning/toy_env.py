@@ -115,18 +115,17 @@ class ToyExplorationEnv(gymnasium.Env):
 
 
 class ToyForwardExpert(Policy):
-    """An expert for the toy env: forward, and turn left when the cell ahead is a wall.
+    """An expert for the toy env: forward, and turn left right after a collision.
 
-    It reads the toy env's view (red = wall ahead), so it needs no ground truth; it stands in for
-    the oracles when testing the imitation trainer without a simulator.
+    It reads only the collision bit, so it needs no ground truth; it stands in for the oracles
+    when testing the imitation trainer without a simulator.
     """
 
     id = "toy-forward-expert"
-    description = "Forward unless a wall is ahead, then turn left (toy env only)."
+    description = "Forward; turn left after a collision (toy env only)."
 
     def reset(self, *, context: Any, seed: int) -> None:
         pass
 
     def act(self, *, observation: dict[str, np.ndarray], info: dict[str, Any]) -> int:
-        wall_ahead = bool(observation["rgb"][0, 0, 0] == 255)
-        return 1 if wall_ahead else 0
+        return 1 if int(np.asarray(observation["collision"]).reshape(-1)[0]) else 0

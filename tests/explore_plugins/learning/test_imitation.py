@@ -1,0 +1,64 @@
+"""Imitation: the epsilon staircase, inflection weights, and cloning a simple expert end to end."""
+
+import pytest
+import torch
+
+from core.errors import CheckpointError, ConfigError
+from explore_plugins.learning.checkpoint import read_checkpoint
+from explore_plugins.learning.imitation import ImitationTrainer, epsilon_at, inflection_weights
+from explore_plugins.learning.learned_policy import ImitationLandmarksPolicy, LearnedPolicy
+from explore_plugins.learning.toy_env import ToyExplorationEnv, ToyForwardExpert
+
+TINY = {"feature_dim": 16, "fused_dim": 32, "embed_dim": 8, "hidden_dim": 32, "head_dim": 16}
+
+
+def test_epsilon_schedule_avd_and_mp3d():
+    avd = [epsilon_at(update=u, start=0.0, end=0.3, increment=0.1, every=100) for u in (0, 99, 100, 250, 399, 5000)]
+    assert avd == pytest.approx([0.0, 0.0, 0.1, 0.2, 0.3, 0.3])
+    assert epsilon_at(update=4999, start=0.0, end=0.5, increment=0.1, every=1000) == pytest.approx(0.4)
+    assert epsilon_at(update=9000, start=0.0, end=0.5, increment=0.1, every=1000) == pytest.approx(0.5)
+
+
+def test_inflection_weights_mark_expert_action_changes_and_episode_starts():
+    experts = torch.tensor([[0], [0], [1], [1], [1], [0]])
+    masks = torch.tensor([[1.0], [1.0], [1.0], [1.0], [0.0], [1.0]])  # new episode at t=4
+    weights = inflection_weights(expert_actions=experts, masks=masks, coefficient=3.0)
+    assert weights[:, 0].tolist() == [3.0, 1.0, 3.0, 1.0, 3.0, 3.0]
+
+
+def test_imitation_clones_the_expert_and_records_it(tmp_path):
+    trainer = ImitationTrainer(expert=ToyForwardExpert, total_steps=1600, num_envs=2, vectorization="sync",
+                               rollout_length=20, epochs=2, lr=2e-3, eps_every=10, checkpoint_every=20)
+    path = trainer.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path, seed=1)
+    logs = trainer.last_loop.last_logs
+    assert logs["loss/expert_agreement"] > 0.9
+    assert logs["loss/epsilon"] == pytest.approx(0.3)
+    assert 1.0 <= logs["loss/inflection_coef"] <= 10.0
+    payload = read_checkpoint(path=path)
+    assert payload["algorithm"] == "imitation" and payload["trainer_state"]["expert"] == "toy-forward-expert"
+
+    # The cloned policy acts like the expert on fresh episodes.
+    policy, expert = LearnedPolicy(checkpoint=path, greedy=True), ToyForwardExpert()
+    env = ToyExplorationEnv()
+    agree = total = 0
+    for episode in range(3):
+        obs, info = env.reset(seed=100 + episode)
+        policy.reset(context=None, seed=episode)
+        for _ in range(30):
+            action = policy.act(observation=obs, info=info)
+            agree += action == expert.act(observation=obs, info=info)
+            total += 1
+            obs, _, _, _, info = env.step(action)
+    assert agree / total > 0.9
+    # ...but it is no imitation of oracle-landmarks
+    with pytest.raises(CheckpointError, match="on toy-forward-expert, expected the imitation trainer on 'oracle-landmarks'"):
+        ImitationLandmarksPolicy(checkpoint=path)
+
+
+def test_imitation_options_are_checked():
+    with pytest.raises(ConfigError, match="eps_end: expected a probability"):
+        ImitationTrainer(eps_end=1.5)
+    with pytest.raises(ConfigError, match="policy 'imitation-objects' needs option 'checkpoint'.*oracle-objects"):
+        from explore_plugins.learning.learned_policy import ImitationObjectsPolicy
+
+        ImitationObjectsPolicy()
