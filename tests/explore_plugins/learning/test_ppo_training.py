@@ -156,3 +156,18 @@ def test_async_processes_train_and_are_deterministic_in_the_seed(tmp_path):
                                    output_dir=tmp_path / f"run{run}", seed=7))
     a, b = (read_checkpoint(path=p)["model"] for p in paths)
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_curiosity_is_computed_on_gru_states_trained_online_and_checkpointed(tmp_path):
+    from explore_plugins.paradigms.curiosity import CuriosityReward
+
+    reward = CuriosityReward(feature_dim=TINY["hidden_dim"], scale=1.0, lr=1e-3)
+    before = {k: v.clone() for k, v in reward.model.state_dict().items()}
+    trainer = _trainer(total_steps=200, checkpoint_every=5)
+    path = trainer.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=reward, output_dir=tmp_path, seed=0)
+    logs = trainer.last_loop.last_logs
+    assert logs["rollout/feature_reward"] > 0 and np.isfinite(logs["reward/curiosity_loss"])
+    after = reward.model.state_dict()
+    assert any(not torch.equal(before[k], after[k]) for k in before)  # F learned online
+    saved = read_checkpoint(path=path)["reward_state"]
+    assert all(torch.equal(saved["model"][k], after[k]) for k in after)
