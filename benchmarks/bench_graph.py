@@ -2,6 +2,8 @@
 
 Measures, each printed with its baseline:
 
+Steps/s are measured in process CPU time (and wall-clock), since the machine may be shared.
+
 * bare ``GraphBackend.step`` steps/s (random actions, views served from the HDF5 cache);
 * ExplorationEnv steps/s on the graph backend — RGB-D + occupancy map + egocentric crops +
   smooth-coverage reward, avd-like profile — (target >= 3,000) and the same env on the PyBullet
@@ -26,7 +28,12 @@ import time
 import warnings
 from pathlib import Path
 
-import numpy as np
+# One simulator per core is the deployment model: keep numpy/OpenCV single-threaded so CPU time
+# is one core's time.
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 
 def _rss_mb() -> float:
@@ -61,10 +68,10 @@ def _env_steps_per_s(backend, scene: str, steps: int, profile: str = "avd-like")
     acts = _actions(steps + 20, 1)
     for a in acts[:20]:
         env.step(int(a))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for a in acts[20:]:
         env.step(int(a))
-    return steps / (time.perf_counter() - t0)
+    return steps / (time.process_time() - c0), steps / (time.perf_counter() - t0)
 
 
 def main() -> None:
@@ -78,6 +85,9 @@ def main() -> None:
     parser.add_argument("--write", default=None)
     args = parser.parse_args()
     warnings.simplefilter("ignore")
+    import cv2
+
+    cv2.setNumThreads(1)
     cache_dir = args.cache_dir or tempfile.mkdtemp(prefix="bench-graph-")
     graph_scene = f"graph:{args.scene}"
 
@@ -98,10 +108,11 @@ def main() -> None:
     g = backend.view_graph
     backend.reset(seed=0)
     acts = _actions(args.steps, 0)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for a in acts:
         backend.step(action=int(a))
-    bare_sps = args.steps / (time.perf_counter() - t0)
+    bare_sps = args.steps / (time.process_time() - c0)
+    bare_wall = args.steps / (time.perf_counter() - t0)
     rss_episode = _rss_mb() - rss0
     decoded = backend._cache.decoded_views
     lru_mb = sum(a.nbytes for view in backend._cache._lru.values() for a in view if a is not None) / 1e6
@@ -118,23 +129,27 @@ def main() -> None:
         hb.close()
 
     # ---- the full env on the graph backend, then on PyBullet -----------------------------
-    env_graph_sps = _env_steps_per_s(backend, graph_scene, args.steps)
+    env_graph_sps, env_graph_wall = _env_steps_per_s(backend, graph_scene, args.steps)
     from backends.pybullet.backend import PyBulletBackend
     from core.types import CameraSpec, MotionSpec
 
     pb = PyBulletBackend(camera=CameraSpec(), motion=MotionSpec.avd_like(), scene_set=args.scene.split("/")[0])
-    env_pb_sps = _env_steps_per_s(pb, args.scene, args.pybullet_steps)
+    env_pb_sps, env_pb_wall = _env_steps_per_s(pb, args.scene, args.pybullet_steps)
 
     lines = [
         f"Scene `{graph_scene}` at 84x84, avd-like motion (0.3 m hops, 30 deg turns): "
         f"{g.num_nodes} nodes, {g.num_views} views, {g.edges.shape[0]} edges; "
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs (shared: timings are under contention).",
         "",
+        "Steps/s are per second of this process's CPU time (robust to the shared machine), wall-clock in brackets.",
+        "",
         "| measurement | value | baseline / note |",
         "|---|---|---|",
-        f"| bare `GraphBackend.step` | {bare_sps:,.0f} steps/s | views from the lzf HDF5 cache + LRU |",
-        f"| ExplorationEnv on `graph` (RGB-D + map + crops + smooth-coverage) | {env_graph_sps:,.0f} steps/s | target >= 3,000 |",
-        f"| ExplorationEnv on `pybullet`, same scene and profile | {env_pb_sps:,.0f} steps/s | ratio graph/pybullet = {env_graph_sps / env_pb_sps:.1f}x |",
+        f"| bare `GraphBackend.step` | {bare_sps:,.0f} steps/s ({bare_wall:,.0f} wall) | views from the lzf HDF5 cache + LRU |",
+        f"| ExplorationEnv on `graph` (RGB-D + map + crops + smooth-coverage) | {env_graph_sps:,.0f} steps/s "
+        f"({env_graph_wall:,.0f} wall) | target >= 3,000 |",
+        f"| ExplorationEnv on `pybullet`, same scene and profile | {env_pb_sps:,.0f} steps/s ({env_pb_wall:,.0f} wall) "
+        f"| ratio graph/pybullet = {env_graph_sps / env_pb_sps:.1f}x |",
         f"| graph backend's share of one env step | {100 * env_graph_sps / bare_sps:.0f}% | the rest is map update, crops, "
         f"object tracker, reward (core) |",
         f"| cache build (render every view once) | {build_s:.1f} s | {g.num_views / build_s:,.0f} views/s |",
