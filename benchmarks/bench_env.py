@@ -78,7 +78,7 @@ def _run_env(scene: str, steps: int, seed: int = 0, warmup: int = 20, blocks: in
     for a in actions[:warmup]:
         env.step(int(a))
     capture = _raw_capture_fn(env.backend, semantic=semantic) if raw else None
-    env_t, raw_t = np.zeros(2), np.zeros(2)
+    env_t, raw_t, render_t = np.zeros(2), np.zeros(2), np.zeros(2)
     poses = []
     for block in np.array_split(actions[warmup:], blocks):
         w0, c0 = time.perf_counter(), time.process_time()
@@ -93,9 +93,13 @@ def _run_env(scene: str, steps: int, seed: int = 0, warmup: int = 20, blocks: in
             for pose in block_poses:
                 capture(pose)
             raw_t += (time.perf_counter() - w0, time.process_time() - c0)
+            w0, c0 = time.perf_counter(), time.process_time()
+            for pose in block_poses:
+                env.backend.render(pose=pose)
+            render_t += (time.perf_counter() - w0, time.process_time() - c0)
     out = {"env_wall": steps / env_t[0], "env_cpu": steps / env_t[1]}
     if capture is not None:
-        out.update(raw_wall=steps / raw_t[0], raw_cpu=steps / raw_t[1])
+        out.update(raw_wall=steps / raw_t[0], raw_cpu=steps / raw_t[1], render_cpu=steps / render_t[1])
         depth = env.backend.render(pose=poses[-1]).depth
         m, prof, cam = env.map, env.map_profile, env.camera
         n = min(200, len(poses))
@@ -127,6 +131,19 @@ def _parallel(scene: str, steps: int, n: int) -> tuple[float, list[float]]:
     return sum(r[0] for r in results), [r[1] for r in results]
 
 
+def _scaling(scene: str, steps: int, rounds: int) -> tuple[float, float, float, list[float]]:
+    """Alternate one- and two-process runs ``rounds`` times; medians of each and of the ratios."""
+    ones, twos, ratios, mems = [], [], [], []
+    for _ in range(rounds):
+        one, m1 = _parallel(scene, steps, 1)
+        two, m2 = _parallel(scene, steps, 2)
+        ones.append(one)
+        twos.append(two)
+        ratios.append(two / one)
+        mems += m1 + m2
+    return float(np.median(ones)), float(np.median(twos)), float(np.median(ratios)), mems
+
+
 def _write_section(path: Path, body: str) -> None:
     text = path.read_text() if path.exists() else "# Benchmarks\n"
     section = "## Environment\n\n" + body.strip() + "\n"
@@ -142,39 +159,45 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--scene", default="procedural-small/test-003")
+    ap.add_argument("--rounds", type=int, default=3, help="alternating 1-/2-process rounds (median reported)")
     ap.add_argument("--write", type=Path, default=None, help="markdown file whose 'Environment' section to replace")
     args = ap.parse_args()
 
     r = _run_env(args.scene, args.steps, raw=True)
     r_nosem = _run_env(args.scene, args.steps, raw=True, semantic=False)
-    one, mem1 = _parallel(args.scene, args.steps, 1)
-    two, mem2 = _parallel(args.scene, args.steps, 2)
+    load_start = os.getloadavg()[0]
+    one, two, ratio, mems = _scaling(args.scene, args.steps, args.rounds)
     load = os.getloadavg()[0]
     rows = [
         ("env steps/s, CPU time (one process, 84x84, RGB-D + map + reward)", f"{r['env_cpu']:.1f}", ""),
         ("raw getCameraImage FPS, CPU time, same scene and poses (baseline)", f"{r['raw_cpu']:.1f}", ""),
         ("env / raw camera (CPU time)", f"{r['env_cpu'] / r['raw_cpu']:.3f}", ">= 0.85"),
         ("env / raw camera (wall clock, interleaved blocks)", f"{r['env_wall'] / r['raw_wall']:.3f}", ">= 0.85"),
+        ("backend.render alone / raw camera (CPU): the backend's own buffer conversions",
+         f"{r['render_cpu'] / r['raw_cpu']:.3f}", ""),
         ("same without instance masks (backend semantic: false, raw call without segmentation), CPU",
          f"{r_nosem['env_cpu'] / r_nosem['raw_cpu']:.3f}", ">= 0.85"),
         ("map update per step (ms CPU)", f"{r['update_ms']:.3f}", "well under 1"),
         ("fine + coarse crops per step (ms CPU)", f"{r['crops_ms']:.3f}", ""),
-        ("one spawned process: steps/s (wall)", f"{one:.1f}", ""),
-        ("two spawned processes: aggregate steps/s (wall)", f"{two:.1f}", ""),
-        ("two / one (wall)", f"{two / one:.2f}x", ">= 1.7x"),
-        ("peak RSS per env process (MB)", f"{max(mem1 + mem2):.0f}", "< 300"),
+        (f"one spawned process: steps/s (wall, median of {args.rounds})", f"{one:.1f}", ""),
+        (f"two spawned processes: aggregate steps/s (wall, median of {args.rounds})", f"{two:.1f}", ""),
+        ("two / one (wall, median of the per-round ratios)", f"{ratio:.2f}x",
+         ">= 1.7x" + (f" (not measurable here: load {load_start:.1f} leaves fewer than 2 idle CPUs of {os.cpu_count()})"
+                      if (os.cpu_count() or 1) - load_start < 2 else "")),
+        ("peak RSS per env process (MB)", f"{max(mems):.0f}", "< 300"),
     ]
     width = max(len(row[0]) for row in rows)
     for name, value, target in rows:
         print(f"{name:<{width}}  {value:>10}  {target}")
-    print(f"1-min load average at the end: {load:.1f} on {os.cpu_count()} CPUs")
+    print(f"1-min load average: {load_start:.1f} before the multi-process runs, {load:.1f} at the end, "
+          f"on {os.cpu_count()} CPUs")
     if args.write:
         table = "\n".join(f"| {n} | {v} | {t} |" for n, v, t in rows)
         body = (
             f"`python benchmarks/bench_env.py --steps {args.steps} --scene {args.scene}`; PyBullet TinyRenderer, "
             f"mp3d-like map, area-coverage reward, random actions (60% forward), no noise. Machine: "
-            f"{platform.machine()}, {os.cpu_count()} CPUs shared with other jobs (1-min load average {load:.1f} "
-            "at the end), so wall-clock figures are contended; CPU-time ratios are the robust ones.\n\n"
+            f"{platform.machine()}, {os.cpu_count()} CPUs shared with other jobs (1-min load average {load_start:.1f} / "
+            f"{load:.1f} before / after the multi-process runs), so wall-clock figures are contended; CPU-time ratios are the robust ones.\n\n"
             "| measure | value | target |\n|---|---|---|\n" + table + "\n"
         )
         _write_section(args.write, body)
