@@ -10,6 +10,7 @@ which keeps the per-step cost close to the raw ``getCameraImage`` cost.
 from __future__ import annotations
 
 import math
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +73,7 @@ class PyBulletBackend(SceneBackend):
         self.scene_set = scene_set
         self.agent_height = float(agent_height)
         self.on_collision = on_collision
+        self.renderer = renderer
         self.texture_dir = Path(texture_dir) if texture_dir else None
         self.mesh_scale = float(mesh_scale)
         self.mesh_up_axis = mesh_up_axis
@@ -106,14 +108,24 @@ class PyBulletBackend(SceneBackend):
             from backends.pybullet.mesh import load_mesh_scene
 
             scan = load_mesh_scene(
-                client=c, path=ref.path, scale=self.mesh_scale, up_axis=self.mesh_up_axis, motion=self.motion, agent_height=self.agent_height
+                client=c,
+                path=ref.path,
+                scale=self.mesh_scale,
+                up_axis=self.mesh_up_axis,
+                motion=self.motion,
+                agent_height=self.agent_height,
+                files_only=self.renderer == "egl",
             )
             self._layout, self._built, navgrid, self._objects = None, scan.built, scan.navgrid, scan.objects
             floor_z = scan.navgrid.floor_z
         else:
             layout = box_room(width=ref.box[0], depth=ref.box[1]) if ref.kind == "box" else generate_house(seed=ref.seed, size=ref.size)
             self._layout = layout
-            self._built = build_layout(client=c, layout=layout, texture_dir=self.texture_dir)
+            if self.renderer == "egl":
+                with tempfile.TemporaryDirectory(prefix="explore-structure-") as tmp:
+                    self._built = build_layout(client=c, layout=layout, texture_dir=self.texture_dir, mesh_dir=Path(tmp))
+            else:
+                self._built = build_layout(client=c, layout=layout, texture_dir=self.texture_dir)
             navgrid = layout_navgrid(
                 layout=layout, agent_radius=self.motion.agent_radius, step_height=self.motion.step_height, agent_height=self.agent_height
             )

@@ -76,12 +76,27 @@ def box_faces_mesh(centers: np.ndarray, halves: np.ndarray, *, faces: list[int] 
     return np.concatenate(verts), np.concatenate(norms), np.concatenate(uvs), np.concatenate(idx)
 
 
+def write_obj(path: Path, *, vertices: np.ndarray, normals: np.ndarray, uvs: np.ndarray, indices: np.ndarray) -> Path:
+    """A minimal Wavefront .obj (v / vt / vn, triangles sharing indices) for PyBullet to read."""
+    tri = indices.reshape(-1, 3) + 1
+    lines = ["v %.6f %.6f %.6f" % tuple(r) for r in vertices]
+    lines += ["vt %.6f %.6f" % tuple(r) for r in uvs]
+    lines += ["vn %.6f %.6f %.6f" % tuple(r) for r in normals]
+    lines += ["f %d/%d/%d %d/%d/%d %d/%d/%d" % (a, a, a, b, b, b, c, c, c) for a, b, c in tri]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 class SceneBuilder:
     """Creates bodies in one client, loading each procedural texture once."""
 
-    def __init__(self, *, client, texture_dir: Path | None):
+    def __init__(self, *, client, texture_dir: Path | None, mesh_dir: Path | None = None):
         self.client = client
         self.texture_dir = texture_dir
+        # EGL's shape converter cannot take vertex arrays (it expects files): with ``mesh_dir``
+        # the structure meshes are written there as .obj and loaded by file name instead
+        self.mesh_dir = mesh_dir
+        self._written = 0
         self._textures: dict[tuple[str, int], int] = {}
 
     def texture(self, key: tuple[str, int]) -> int:
@@ -94,9 +109,14 @@ class SceneBuilder:
         """One static body: textured visual mesh of the given box faces, compound box collision."""
         c = self.client
         v, n, uv, idx = box_faces_mesh(centers, halves, faces=faces)
-        vis = c.createVisualShape(
-            p.GEOM_MESH, vertices=v.tolist(), indices=idx.astype(int).tolist(), uvs=uv.tolist(), normals=n.tolist(), rgbaColor=list(rgba)
-        )
+        if self.mesh_dir is None:
+            vis = c.createVisualShape(
+                p.GEOM_MESH, vertices=v.tolist(), indices=idx.astype(int).tolist(), uvs=uv.tolist(), normals=n.tolist(), rgbaColor=list(rgba)
+            )
+        else:
+            self._written += 1
+            path = write_obj(self.mesh_dir / f"structure{self._written}.obj", vertices=v, normals=n, uvs=uv, indices=idx)
+            vis = c.createVisualShape(p.GEOM_MESH, fileName=str(path), rgbaColor=list(rgba))
         col = -1
         if collide:
             k = len(centers)
@@ -123,9 +143,12 @@ class SceneBuilder:
         return body
 
 
-def build_layout(*, client, layout: HouseLayout, texture_dir: Path | None = None) -> BuiltScene:
-    """Create the bodies of ``layout`` in ``client``; returns their bookkeeping."""
-    b = SceneBuilder(client=client, texture_dir=texture_dir)
+def build_layout(*, client, layout: HouseLayout, texture_dir: Path | None = None, mesh_dir: Path | None = None) -> BuiltScene:
+    """Create the bodies of ``layout`` in ``client``; returns their bookkeeping.
+
+    ``mesh_dir``: write structure meshes there as .obj files (needed by the EGL renderer).
+    """
+    b = SceneBuilder(client=client, texture_dir=texture_dir, mesh_dir=mesh_dir)
     scene = BuiltScene()
     # walls: one body, all faces (their tops are hidden under the ceiling anyway)
     wc = np.array([w.center for w in layout.walls])

@@ -220,8 +220,15 @@ def _written_obj(mesh: trimesh.Trimesh, folder: Path, name: str) -> str:
     return str(target)
 
 
-def load_mesh_scene(*, client, path: str, scale: float, up_axis: str, motion: MotionSpec, agent_height: float) -> MeshScene:
-    """Load a scan into ``client``: visual bodies, one concave collision body, navgrid, objects."""
+def load_mesh_scene(
+    *, client, path: str, scale: float, up_axis: str, motion: MotionSpec, agent_height: float, files_only: bool = False
+) -> MeshScene:
+    """Load a scan into ``client``: visual bodies, one concave collision body, navgrid, objects.
+
+    ``files_only``: pass every visual mesh through a written .obj (the EGL renderer cannot take
+    vertex arrays).
+    """
+    array_max = -1 if files_only else ARRAY_PATH_MAX_VERTICES
     path = Path(path)
     if not path.is_absolute():
         raise _fail(path, "mesh scene ids need an absolute path: 'mesh:/abs/path/scan.glb'")
@@ -242,7 +249,7 @@ def load_mesh_scene(*, client, path: str, scale: float, up_axis: str, motion: Mo
         if col < 0:
             raise _fail(path, "PyBullet could not build a collision mesh from it")
         for k, (m, rgba) in enumerate(parts):
-            if len(m.vertices) <= ARRAY_PATH_MAX_VERTICES:
+            if len(m.vertices) <= array_max:
                 vis = _visual_from_arrays(client, m, rgba)
             else:
                 vis = client.createVisualShape(p.GEOM_MESH, fileName=_written_obj(m, folder, f"part{k}"), rgbaColor=list(rgba))

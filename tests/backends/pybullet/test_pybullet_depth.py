@@ -78,3 +78,30 @@ def test_depth_beyond_max_depth_is_invalid():
     centre = obs.depth[cam.height // 2, cam.width // 2]
     assert centre == 0.0
     backend.close()
+
+
+def test_egl_renderer_matches_ray_casts_or_reports_why_not():
+    """Where EGL is usable (a GPU, or Mesa's software EGL) it must render the same geometry as the
+    ray casts; where it is not, asking for it must raise BackendCheckError, never crash."""
+    from backends.pybullet.camera import egl_plugin_path
+    from core.errors import BackendCheckError
+
+    cam = CameraSpec(width=32, height=32)
+    probe = p.connect(p.DIRECT)
+    try:
+        usable = egl_plugin_path() is not None and p.loadPlugin(egl_plugin_path(), "_eglRendererPlugin", physicsClientId=probe) >= 0
+    finally:
+        p.disconnect(probe)
+    if not usable:
+        with pytest.raises(BackendCheckError, match="egl"):
+            PyBulletBackend(camera=cam, motion=MotionSpec(), renderer="egl")
+        return
+    backend = PyBulletBackend(camera=cam, motion=MotionSpec(), renderer="egl")
+    backend.load(scene_id="procedural-small/test-001")
+    for seed in range(2):
+        obs = backend.reset(seed=seed)
+        truth, body = _ray_depth(backend, backend.true_pose(), cam)
+        assert np.mean(np.abs(obs.depth - truth) < 0.02) >= 0.98
+        assert np.mean(obs.semantic == backend._camera.lut[body + 1]) >= 0.97
+        assert obs.rgb.std() > 5
+    backend.close()
