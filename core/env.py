@@ -133,6 +133,11 @@ class ExplorationEnv(gymnasium.Env):
             "delta": spaces.Box(-10.0, 10.0, (3,), np.float32),
             "collision": spaces.Discrete(2),
         })
+        # Optional backend capabilities beyond the SceneBackend ABC (the graph backend has both):
+        # ``visited_objects()`` -> instance ids visited in the current view by the backend's own
+        # annotation rule, and ``current_view()`` -> (node, heading index) for novelty states.
+        self._backend_visited_objects = getattr(self.backend, "visited_objects", None)
+        self._node_of = getattr(self.backend, "current_view", None)
         self._loaded_scene: str | None = None
         self._scene_cache: dict[str, tuple] = {}
         self._episode_index = -1
@@ -239,8 +244,11 @@ class ExplorationEnv(gymnasium.Env):
         if self._gt_map is not self.map:
             self._gt_map.update(depth=raw.depth, pose=true_pose, camera=self.camera)
         self._update_visits(raw, true_pose)
-        w = NOVELTY_CELL_M[self.profile]
-        novelty_cell = (int(math.floor(est.y / w)), int(math.floor(est.x / w)))
+        if self._node_of is not None:  # a graph backend: the novelty state is the node (SPEC 3)
+            novelty_cell = (int(self._node_of()[0]), 0)
+        else:
+            w = NOVELTY_CELL_M[self.profile]
+            novelty_cell = (int(math.floor(est.y / w)), int(math.floor(est.x / w)))
         p = self.map_profile
         depth = np.asarray(noisy.depth, np.float32)
         if self.noise:  # backends guarantee [0, max_depth]; a third-party noise model may not
@@ -270,7 +278,12 @@ class ExplorationEnv(gymnasium.Env):
         return obs, info, transition
 
     def _update_visits(self, raw: Observation, true_pose: Pose) -> None:
-        if len(self._object_ids):
+        if self._backend_visited_objects is not None:
+            # The backend annotates objects per view (AVD-style boxes: area > 70 px^2 AND < 1.5 m).
+            seen = self._backend_visited_objects()
+            if seen:
+                self._objects_visited = self._objects_visited | frozenset(int(i) for i in seen)
+        elif len(self._object_ids):
             mask = objects_in_view(centers=self._object_centers, sizes=self._object_sizes, pose=true_pose,
                                    depth=raw.depth, camera=self.camera, floor_z=self._navgrid.floor_z,
                                    reference=self.object_depth_reference)

@@ -221,3 +221,24 @@ def test_landmark_mining_is_lazy_unless_asked_for():
     backend2 = _backend(half_x=3.0, half_y=3.0, boxes=BOXES)
     ExplorationEnv(backend=backend2, reward=_NeedsLandmarks()).reset(seed=0)
     assert backend2.render_calls > 0
+
+
+def test_backend_supplied_object_visits_and_graph_nodes_are_used():
+    class _GraphLike(BoxRoomBackend):
+        def visited_objects(self):
+            return frozenset({99})
+
+        def current_view(self):
+            return (5, 2)
+
+    env = ExplorationEnv(backend=_GraphLike(camera=CAM, motion=MotionSpec.avd_like(), boxes=BOXES), profile="avd-like")
+    _, info = env.reset(seed=0, options={"start_pose": Pose(0.0, 0.0, 0.0)})
+    assert info["objects_visited"] == frozenset({99})  # the backend's rule replaces the centre test
+    *_, info = env.step(Action.TURN_LEFT)
+    assert info["transition"].novelty_cell == (5, 0)
+
+
+def test_novelty_cell_is_the_grid_cell_of_the_estimated_position():
+    env = ExplorationEnv(backend=_backend(), profile="mp3d-like")
+    _, info = env.reset(seed=0, options={"start_pose": Pose(1.2, -0.7, 0.0)})
+    assert info["transition"].novelty_cell == (math.floor(-0.7 / 0.5), math.floor(1.2 / 0.5))
