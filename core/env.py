@@ -91,7 +91,13 @@ def _as_action(action: Any) -> int:
 
 
 class ExplorationEnv(gymnasium.Env):
-    """Embodied visual exploration with an occupancy-map memory; see the module docstring."""
+    """Embodied visual exploration with an occupancy-map memory; see the module docstring.
+
+    Options beyond docs/contracts.md (all additive, with defaults): ``map_px`` side of the
+    egocentric map crops; ``landmarks`` mine landmark views at reset (also turned on by a reward
+    with ``needs_landmarks = True``); ``object_depth_reference`` ``centre`` (paper) or
+    ``box-entry`` for the objects-visited depth check; ``render_mode`` ``rgb_array``.
+    """
 
     metadata = {"render_modes": ["rgb_array"]}
 
@@ -104,6 +110,11 @@ class ExplorationEnv(gymnasium.Env):
         self.map_profile = MapProfile.named(profile)
         if not isinstance(max_steps, int) or max_steps < 1:
             raise ConfigError(f"ExplorationEnv max_steps: expected a positive int, got {max_steps!r}")
+        if not isinstance(map_px, int) or map_px < 8:
+            raise ConfigError(f"ExplorationEnv map_px: expected an int >= 8, got {map_px!r}")
+        if object_depth_reference not in ("centre", "box-entry"):
+            raise ConfigError("ExplorationEnv object_depth_reference: expected 'centre' or 'box-entry', "
+                              f"got {object_depth_reference!r}")
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"ExplorationEnv render_mode: expected None or 'rgb_array', got {render_mode!r}")
         for model in noise:

@@ -242,3 +242,11 @@ def test_novelty_cell_is_the_grid_cell_of_the_estimated_position():
     env = ExplorationEnv(backend=_backend(), profile="mp3d-like")
     _, info = env.reset(seed=0, options={"start_pose": Pose(1.2, -0.7, 0.0)})
     assert info["transition"].novelty_cell == (math.floor(-0.7 / 0.5), math.floor(1.2 / 0.5))
+
+
+@pytest.mark.parametrize("kwargs, match", [({"max_steps": 0}, "max_steps"), ({"map_px": 2}, "map_px"),
+                                           ({"object_depth_reference": "middle"}, "object_depth_reference"),
+                                           ({"profile": "habitat"}, "avd-like"), ({"noise": ["depth"]}, "NoiseModel")])
+def test_bad_constructor_options_raise_config_errors(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        ExplorationEnv(backend=_backend(), **kwargs)
