@@ -232,7 +232,7 @@ class ExplorationPolicyNet(nn.Module):
         self.pre_gru = nn.Sequential(
             nn.Linear(config.fused_dim + 2 * config.embed_dim, config.hidden_dim), nn.ReLU(inplace=True)
         )
-        self.gru = nn.GRUCell(config.hidden_dim, config.hidden_dim)
+        self.gru = nn.GRU(config.hidden_dim, config.hidden_dim)
         self._init_weights()
         self.actor = _mlp_head(config.hidden_dim, config.head_dim, config.num_actions, gain=0.01)
         self.critic = _mlp_head(config.hidden_dim, config.head_dim, 1, gain=1.0)
@@ -286,7 +286,8 @@ class ExplorationPolicyNet(nn.Module):
 
         Returns (action logits (B,A), values (B,), new hidden (B,H)).
         """
-        hidden = self.gru(self.encode(obs), hidden * masks.unsqueeze(1))
+        _, hidden = self.gru(self.encode(obs).unsqueeze(0), (hidden * masks.unsqueeze(1)).unsqueeze(0))
+        hidden = hidden.squeeze(0)
         return self.actor(hidden), self.critic(hidden).squeeze(1), hidden
 
     def forward_sequence(
@@ -294,18 +295,22 @@ class ExplorationPolicyNet(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Unroll over (L, B, ...) observations from ``hidden0`` (B,H), masks (L,B).
 
-        The encoders run once over all L*B frames; only the GRU loops over time.
+        The encoders run once over all L*B frames. The GRU runs fused (``nn.GRU``) over each
+        stretch of time in which no env starts an episode, clearing states only at those starts
+        (habitat-lab's trick): far fewer small matrix products than a step-by-step cell loop.
         Returns logits (L,B,A), values (L,B), hidden states (L,B,H) after each step.
         """
         length, batch = masks.shape
         flat = {k: v.reshape(length * batch, *v.shape[2:]) for k, v in obs.items()}
         inputs = self.encode(flat).reshape(length, batch, -1)
-        hidden = hidden0
+        resets = (torch.nonzero((masks[1:] == 0).any(dim=1)).flatten() + 1).tolist()
+        starts = [0, *resets, length]
+        hidden = hidden0.unsqueeze(0)
         outputs = []
-        for t in range(length):
-            hidden = self.gru(inputs[t], hidden * masks[t].unsqueeze(1))
-            outputs.append(hidden)
-        states = torch.stack(outputs)
+        for begin, end in zip(starts[:-1], starts[1:]):
+            out, hidden = self.gru(inputs[begin:end], hidden * masks[begin].view(1, -1, 1))
+            outputs.append(out)
+        states = torch.cat(outputs)
         return self.actor(states), self.critic(states).squeeze(-1), states
 
 

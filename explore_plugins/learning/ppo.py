@@ -136,6 +136,7 @@ class PPOTrainer(Trainer):
         checkpoint_every: int = 10,
         keep_checkpoints: int = 3,
         torch_threads: int = 1,
+        update_threads: int | None = None,
     ) -> None:
         check_positive(algorithm=self.id, total_steps=total_steps, num_envs=num_envs, rollout_length=rollout_length,
                        num_mini_batch=num_mini_batch, ppo_epochs=ppo_epochs, clip=clip, lr=lr,
@@ -145,6 +146,7 @@ class PPOTrainer(Trainer):
             vectorization=vectorization, rollout_length=rollout_length, chunk_length=chunk_length,
             num_mini_batch=num_mini_batch, lr=lr, adam_eps=adam_eps, max_grad_norm=max_grad_norm,
             checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints, torch_threads=torch_threads,
+            update_threads=update_threads,
         )
         self.ppo_options = dict(
             clip=clip, ppo_epochs=ppo_epochs, value_coef=value_coef, entropy_coef=entropy_coef, gamma=gamma,

@@ -10,6 +10,7 @@ chosen during a rollout and what one update optimises.
 from __future__ import annotations
 
 import math
+import os
 import random
 import time
 from abc import ABC, abstractmethod
@@ -72,7 +73,9 @@ class LoopConfig:
     keep_checkpoints: int = 3
     """How many recent checkpoints to keep."""
     torch_threads: int = 1
-    """Intra-op threads of the learner process (workers use one each)."""
+    """Intra-op threads of the learner while collecting rollouts (env workers use one each)."""
+    update_threads: int | None = None
+    """Intra-op threads during updates, when the env workers idle (default: min(4, CPU count))."""
 
 
 class LearningLoop(ABC):
@@ -304,7 +307,11 @@ class LearningLoop(ABC):
             # ---- Phase 3: learn.
             storage.finish(next_value=next_value, gamma=self.gamma, gae_lambda=self.gae_lambda)
             self.net.train()
-            losses = self.update(storage=storage, update=update)
+            torch.set_num_threads(cfg.update_threads or min(4, os.cpu_count() or 1))
+            try:
+                losses = self.update(storage=storage, update=update)
+            finally:
+                torch.set_num_threads(cfg.torch_threads)
             update += 1
 
             # ---- Phase 4: logs, checkpoint, next rollout's start.
