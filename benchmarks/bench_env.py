@@ -159,24 +159,33 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=400)
     ap.add_argument("--scene", default="procedural-small/test-003")
+    ap.add_argument("--repeats", type=int, default=3, help="single-process env/raw runs (median reported)")
     ap.add_argument("--rounds", type=int, default=3, help="alternating 1-/2-process rounds (median reported)")
     ap.add_argument("--write", type=Path, default=None, help="markdown file whose 'Environment' section to replace")
     args = ap.parse_args()
 
-    r = _run_env(args.scene, args.steps, raw=True)
-    r_nosem = _run_env(args.scene, args.steps, raw=True, semantic=False)
+    # Repeated single-process runs; each figure is the median over repeats (ratios per repeat).
+    runs = [_run_env(args.scene, args.steps, raw=True, seed=k) for k in range(args.repeats)]
+    runs_nosem = [_run_env(args.scene, args.steps, raw=True, semantic=False, seed=k) for k in range(args.repeats)]
+    r = {key: float(np.median([run[key] for run in runs])) for key in runs[0]}
+    ratios = [run["env_cpu"] / run["raw_cpu"] for run in runs]
+    r["ratio_cpu"] = float(np.median(ratios))
+    r["ratio_wall"] = float(np.median([run["env_wall"] / run["raw_wall"] for run in runs]))
+    r["ratio_render"] = float(np.median([run["render_cpu"] / run["raw_cpu"] for run in runs]))
+    ratio_nosem = float(np.median([run["env_cpu"] / run["raw_cpu"] for run in runs_nosem]))
     load_start = os.getloadavg()[0]
     one, two, ratio, mems = _scaling(args.scene, args.steps, args.rounds)
     load = os.getloadavg()[0]
     rows = [
         ("env steps/s, CPU time (one process, 84x84, RGB-D + map + reward)", f"{r['env_cpu']:.1f}", ""),
         ("raw getCameraImage FPS, CPU time, same scene and poses (baseline)", f"{r['raw_cpu']:.1f}", ""),
-        ("env / raw camera (CPU time)", f"{r['env_cpu'] / r['raw_cpu']:.3f}", ">= 0.85"),
-        ("env / raw camera (wall clock, interleaved blocks)", f"{r['env_wall'] / r['raw_wall']:.3f}", ">= 0.85"),
+        (f"env / raw camera (CPU time; median of {args.repeats}, range {min(ratios):.3f}-{max(ratios):.3f})",
+         f"{r['ratio_cpu']:.3f}", ">= 0.85"),
+        ("env / raw camera (wall clock, interleaved blocks)", f"{r['ratio_wall']:.3f}", ">= 0.85"),
         ("backend.render alone / raw camera (CPU): the backend's own buffer conversions",
-         f"{r['render_cpu'] / r['raw_cpu']:.3f}", ""),
+         f"{r['ratio_render']:.3f}", ""),
         ("same without instance masks (backend semantic: false, raw call without segmentation), CPU",
-         f"{r_nosem['env_cpu'] / r_nosem['raw_cpu']:.3f}", ">= 0.85"),
+         f"{ratio_nosem:.3f}", ">= 0.85"),
         ("map update per step (ms CPU)", f"{r['update_ms']:.3f}", "well under 1"),
         ("fine + coarse crops per step (ms CPU)", f"{r['crops_ms']:.3f}", ""),
         (f"one spawned process: steps/s (wall, median of {args.rounds})", f"{one:.1f}", ""),
@@ -194,7 +203,8 @@ def main() -> None:
     if args.write:
         table = "\n".join(f"| {n} | {v} | {t} |" for n, v, t in rows)
         body = (
-            f"`python benchmarks/bench_env.py --steps {args.steps} --scene {args.scene}`; PyBullet TinyRenderer, "
+            f"`python benchmarks/bench_env.py --steps {args.steps} --repeats {args.repeats} --rounds {args.rounds} "
+            f"--scene {args.scene}`; PyBullet TinyRenderer, "
             f"mp3d-like map, area-coverage reward, random actions (60% forward), no noise. Machine: "
             f"{platform.machine()}, {os.cpu_count()} CPUs shared with other jobs (1-min load average {load_start:.1f} / "
             f"{load:.1f} before / after the multi-process runs), so wall-clock figures are contended; CPU-time ratios are the robust ones.\n\n"
