@@ -17,7 +17,7 @@ import numpy as np
 import pybullet as p
 from pybullet_utils import bullet_client
 
-from backends.pybullet.builder import BuiltScene, build_layout
+from backends.pybullet.builder import BuiltScene, build_layout, wall_tops_bodies
 from backends.pybullet.camera import RENDERERS, AgentCamera
 from backends.pybullet.motion import COLLISION_MODES, KinematicAgent
 from backends.pybullet.navigability import largest_region, layout_navgrid
@@ -245,6 +245,7 @@ class PyBulletBackend(SceneBackend):
         saved = [p.getBasePositionAndOrientation(b, physicsClientId=cid) for b in self._built.ceiling_ids]
         for b in self._built.ceiling_ids:
             p.resetBasePositionAndOrientation(b, [0, 0, -1000], [0, 0, 0, 1], physicsClientId=cid)
+        tops = wall_tops_bodies(client=self._client, layout=self._layout, texture_dir=self.texture_dir) if self._layout else []
         try:
             # TinyRenderer only rasterises perspective projections, so look from far above through
             # a narrow frustum: at 200 m a 3 m tall scene is scaled by at most 1.5 %
@@ -257,6 +258,8 @@ class PyBulletBackend(SceneBackend):
             width, height = max(int((x1 - x0) * pixels_per_m), 8), max(int((y1 - y0) * pixels_per_m), 8)
             _, _, rgba, _, _ = p.getCameraImage(width, height, view, proj, shadow=0, renderer=p.ER_TINY_RENDERER, flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=cid)
         finally:
+            for body in tops:
+                p.removeBody(body, physicsClientId=cid)
             for b, (pos, orn) in zip(self._built.ceiling_ids, saved):
                 p.resetBasePositionAndOrientation(b, pos, orn, physicsClientId=cid)
         img = np.asarray(rgba, np.uint8).reshape(height, width, 4)[..., :3]

@@ -2,8 +2,9 @@
 
 Walls, floors and ceiling are a few large bodies whose visual meshes carry tiled UVs (1 texture
 repeat per metre) so the procedural textures keep their scale on long walls; their collision
-shapes are compound boxes. Every furniture *part* is its own static body (PyBullet colours a
-whole compound body at once, so separate bodies are the way to colour parts differently); the
+shapes are compound boxes. An object's parts are grouped by colour and texture, one static
+compound body per group (PyBullet colours a whole body at once, and fewer bodies render
+faster); the
 returned lookup table maps any body id to its object's instance id (structure = 0), which is how
 segmentation masks become instance masks with one numpy take.
 """
@@ -29,6 +30,9 @@ _FACES = [
     ((0, 0, 1), (1, 0, 0), (0, 1, 0)),
     ((0, 0, -1), (1, 0, 0), (0, -1, 0)),
 ]
+
+
+MAX_COMPOUND = 16  # PyBullet keeps at most 16 shapes of a createVisual/CollisionShapeArray
 
 
 @dataclass
@@ -105,8 +109,19 @@ class SceneBuilder:
             self._textures[key] = self.client.loadTexture(str(path))
         return self._textures[key]
 
+    def mesh_bodies(self, *, centers, halves, faces, texture, rgba=(1, 1, 1, 1), collide=True) -> list[int]:
+        """``mesh_body`` over chunks of at most MAX_COMPOUND boxes (PyBullet's compound limit)."""
+        centers, halves = np.asarray(centers, float), np.asarray(halves, float)
+        return [
+            self.mesh_body(centers=centers[k : k + MAX_COMPOUND], halves=halves[k : k + MAX_COMPOUND], faces=faces, texture=texture, rgba=rgba, collide=collide)
+            for k in range(0, len(centers), MAX_COMPOUND)
+        ]
+
     def mesh_body(self, *, centers, halves, faces, texture, rgba=(1, 1, 1, 1), collide=True) -> int:
-        """One static body: textured visual mesh of the given box faces, compound box collision."""
+        """One static body: textured visual mesh of the given box faces, compound box collision
+        (at most MAX_COMPOUND boxes: PyBullet silently drops the rest of a compound)."""
+        if len(centers) > MAX_COMPOUND:
+            raise ValueError(f"a compound body takes at most {MAX_COMPOUND} boxes, got {len(centers)}; use mesh_bodies")
         c = self.client
         v, n, uv, idx = box_faces_mesh(centers, halves, faces=faces)
         if self.mesh_dir is None:
@@ -126,6 +141,28 @@ class SceneBuilder:
         body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis)
         if texture is not None:
             c.changeVisualShape(body, -1, textureUniqueId=self.texture(texture), rgbaColor=list(rgba))
+        return body
+
+    def group_body(self, parts: list[Part]) -> int:
+        """One static body of parts sharing a colour and texture (compound visual and collision)."""
+        if len(parts) > MAX_COMPOUND:
+            raise ValueError(f"a compound body takes at most {MAX_COMPOUND} parts, got {len(parts)}")
+        if len(parts) == 1:
+            return self.part_body(parts[0])
+        c = self.client
+        types = [p.GEOM_BOX if q.shape == "box" else p.GEOM_CYLINDER for q in parts]
+        halves = [list(q.half) if q.shape == "box" else [0.0, 0.0, 0.0] for q in parts]
+        radii = [0.0 if q.shape == "box" else q.half[0] for q in parts]
+        lengths = [0.0 if q.shape == "box" else 2 * q.half[2] for q in parts]
+        frames = [list(q.center) for q in parts]
+        vis = c.createVisualShapeArray(shapeTypes=types, halfExtents=halves, radii=radii, lengths=lengths, visualFramePositions=frames)
+        col = c.createCollisionShapeArray(shapeTypes=types, halfExtents=halves, radii=radii, lengths=lengths, collisionFramePositions=frames)
+        body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis)
+        first = parts[0]
+        if first.texture is not None:
+            c.changeVisualShape(body, -1, textureUniqueId=self.texture(first.texture), rgbaColor=list(first.rgba))
+        else:
+            c.changeVisualShape(body, -1, rgbaColor=list(first.rgba))
         return body
 
     def part_body(self, part: Part) -> int:
@@ -150,10 +187,14 @@ def build_layout(*, client, layout: HouseLayout, texture_dir: Path | None = None
     """
     b = SceneBuilder(client=client, texture_dir=texture_dir, mesh_dir=mesh_dir)
     scene = BuiltScene()
-    # walls: one body, all faces (their tops are hidden under the ceiling anyway)
-    wc = np.array([w.center for w in layout.walls])
-    wh = np.array([w.half for w in layout.walls])
-    scene.structure_ids.append(b.mesh_body(centers=wc, halves=wh, faces=[0, 1, 2, 3, 4, 5], texture=layout.wall_texture))
+    # walls: one body of their side faces only; tops hide under the ceiling and bottoms in the
+    # floor, and TinyRenderer pays for every triangle it is given (tops: see wall_tops_body)
+    standing = [w for w in layout.walls if w.zmin() <= 1e-6]
+    lintels = [w for w in layout.walls if w.zmin() > 1e-6]  # seen from below in doorways
+    for walls, faces in ((standing, [0, 1, 2, 3]), (lintels, [0, 1, 2, 3, 5])):
+        if walls:
+            wc, wh = np.array([w.center for w in walls]), np.array([w.half for w in walls])
+            scene.structure_ids += b.mesh_bodies(centers=wc, halves=wh, faces=faces, texture=layout.wall_texture)
     # floors: one body per room, slabs reaching under the walls so no gap shows at their base
     pad = WALL_T / 2
     for room in layout.rooms:
@@ -161,17 +202,30 @@ def build_layout(*, client, layout: HouseLayout, texture_dir: Path | None = None
         lo, hi = rects[:, :2] - pad, rects[:, 2:] + pad
         centers = np.column_stack([(lo + hi) / 2, np.full(len(rects), -0.025)])
         halves = np.column_stack([(hi - lo) / 2, np.full(len(rects), 0.025)])
-        scene.structure_ids.append(b.mesh_body(centers=centers, halves=halves, faces=[4], texture=room.floor_texture))
+        scene.structure_ids += b.mesh_bodies(centers=centers, halves=halves, faces=[4], texture=room.floor_texture)
     # ceiling: visible only from below; moved away for top-down views (see backend.topdown_view)
     rects = np.array([r for room in layout.rooms for r in room.rects], float)
     lo, hi = rects[:, :2] - pad, rects[:, 2:] + pad
     h = layout.ceiling_height
     centers = np.column_stack([(lo + hi) / 2, np.full(len(rects), h + 0.025)])
     halves = np.column_stack([(hi - lo) / 2, np.full(len(rects), 0.025)])
-    ceiling = b.mesh_body(centers=centers, halves=halves, faces=[5], texture=("plaster", 1), rgba=(0.97, 0.97, 0.97, 1))
-    scene.structure_ids.append(ceiling)
-    scene.ceiling_ids.append(ceiling)
+    ceiling = b.mesh_bodies(centers=centers, halves=halves, faces=[5], texture=("plaster", 1), rgba=(0.97, 0.97, 0.97, 1))
+    scene.structure_ids += ceiling
+    scene.ceiling_ids += ceiling
     for obj in layout.objects:
+        # one body per (colour, texture) group of an object's parts: fewer bodies render faster
+        groups: dict[tuple, list[Part]] = {}
         for part in obj.parts:
-            scene.body_instance[b.part_body(part)] = obj.instance_id
+            groups.setdefault((part.rgba, part.texture), []).append(part)
+        for parts in groups.values():
+            for k in range(0, len(parts), MAX_COMPOUND):
+                scene.body_instance[b.group_body(parts[k : k + MAX_COMPOUND])] = obj.instance_id
     return scene
+
+
+def wall_tops_bodies(*, client, layout: HouseLayout, texture_dir: Path | None = None) -> list[int]:
+    """Temporary bodies of the walls' top faces, for views from above (remove them afterwards)."""
+    b = SceneBuilder(client=client, texture_dir=texture_dir)
+    wc = np.array([w.center for w in layout.walls])
+    wh = np.array([w.half for w in layout.walls])
+    return b.mesh_bodies(centers=wc, halves=wh, faces=[4], texture=None, rgba=(0.55, 0.55, 0.55, 1.0), collide=False)

@@ -70,7 +70,8 @@ def _wood(rng) -> tuple[Color, tuple[str, int]]:
 
 def _legs(w, d, h, r, rgba) -> list[Part]:
     ox, oy = w / 2 - r * 1.5, d / 2 - r * 1.5
-    return [_cyl(sx * ox, sy * oy, h / 2, r, h / 2, rgba) for sx in (-1, 1) for sy in (-1, 1)]
+    # square legs: a box is 12 triangles, a TinyRenderer cylinder over a hundred
+    return [_box(sx * ox, sy * oy, h / 2, r, r, h / 2, rgba) for sx in (-1, 1) for sy in (-1, 1)]
 
 
 def _bed(size, rng):
@@ -161,7 +162,7 @@ def _sink(size, rng):
     return [
         _box(0, 0, (h - 0.15) / 2, w / 2, d / 2, (h - 0.15) / 2, _tone(rng, (0.8, 0.75, 0.7))),
         _box(0, 0, h - 0.075, w / 2, d / 2, 0.075, (0.97, 0.97, 0.97, 1.0)),
-        _cyl(0, d / 2 - 0.06, h + 0.1, 0.015, 0.1, (0.7, 0.7, 0.72, 1.0)),
+        _box(0, d / 2 - 0.06, h + 0.1, 0.015, 0.015, 0.1, (0.7, 0.7, 0.72, 1.0)),
     ]
 
 
@@ -177,7 +178,7 @@ def _lamp(size, rng):
     w, d, h = size
     metal = (0.3, 0.3, 0.32, 1.0)
     shade = _tone(rng, (0.95, 0.9, 0.75), 0.05)
-    return [_cyl(0, 0, 0.015, 0.15, 0.015, metal), _cyl(0, 0, (h - 0.3) / 2, 0.015, (h - 0.3) / 2, metal), _cyl(0, 0, h - 0.15, w / 2, 0.15, shade)]
+    return [_cyl(0, 0, 0.015, 0.15, 0.015, metal), _box(0, 0, (h - 0.3) / 2, 0.015, 0.015, (h - 0.3) / 2, metal), _cyl(0, 0, h - 0.15, w / 2, 0.15, shade)]
 
 
 def _box_item(size, rng):
@@ -196,7 +197,7 @@ def _counter(size, rng):
 def _stove(size, rng):
     w, d, h = size
     parts = [_box(0, 0, h / 2, w / 2, d / 2, h / 2, (0.2, 0.2, 0.22, 1.0))]
-    parts += [_cyl(sx * w / 4, sy * d / 4, h + 0.005, 0.08, 0.005, (0.05, 0.05, 0.05, 1.0)) for sx in (-1, 1) for sy in (-1, 1)]
+    parts += [_box(sx * w / 4, sy * d / 4, h + 0.005, 0.08, 0.08, 0.005, (0.05, 0.05, 0.05, 1.0)) for sx in (-1, 1) for sy in (-1, 1)]
     return parts
 
 
@@ -206,7 +207,7 @@ def _armchair(size, rng):
 
 def _washing_machine(size, rng):
     w, d, h = size
-    return [_box(0, 0, h / 2, w / 2, d / 2, h / 2, (0.93, 0.93, 0.95, 1.0)), _cyl(0, -d / 2 - 0.01, h * 0.45, 0.17, 0.01, (0.3, 0.35, 0.4, 1.0))]
+    return [_box(0, 0, h / 2, w / 2, d / 2, h / 2, (0.93, 0.93, 0.95, 1.0)), _box(0, -d / 2 - 0.01, h * 0.45, 0.17, 0.01, 0.17, (0.3, 0.35, 0.4, 1.0))]
 
 
 def _vase(size, rng):

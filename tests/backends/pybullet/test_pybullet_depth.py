@@ -13,29 +13,32 @@ from core.types import CameraSpec, MotionSpec, Pose
 
 
 def _ray_depth(backend: PyBulletBackend, pose: Pose, cam: CameraSpec):
-    """z-depth (0 where no hit within max_depth) and hit body ids through every pixel centre."""
+    """z-depth (0 where no hit within max_depth) and hit body ids (-1: none within 60 m) through
+    every pixel centre."""
     fx, fy, cx, cy = cam.intrinsics()
     jj, ii = np.meshgrid(np.arange(cam.width), np.arange(cam.height))
     c, s = math.cos(pose.heading), math.sin(pose.heading)
     fwd, right, up = np.array([c, s, 0.0]), np.array([s, -c, 0.0]), np.array([0.0, 0.0, 1.0])
     dirs = fwd + ((jj - cx) / fx)[..., None] * right - ((ii - cy) / fy)[..., None] * up
     eye = np.array([pose.x, pose.y, cam.height_m])
-    ends = eye + dirs.reshape(-1, 3) * cam.max_depth  # forward component 1: fraction * max = z-depth
+    reach = 60.0  # beyond any house, so a miss means a hole; forward component 1: fraction * reach = z-depth
+    ends = eye + dirs.reshape(-1, 3) * reach
     hits = []
     for k in range(0, len(ends), 4096):
         chunk = ends[k : k + 4096]
         hits += p.rayTestBatch([eye.tolist()] * len(chunk), chunk.tolist(), physicsClientId=backend.client_id)
     frac = np.array([h[2] for h in hits])
     body = np.array([h[0] for h in hits])
-    depth = np.where(body >= 0, frac * cam.max_depth, 0.0).reshape(cam.height, cam.width)
+    depth = frac * reach
+    depth = np.where((body >= 0) & (depth <= cam.max_depth), depth, 0.0).reshape(cam.height, cam.width)
     return depth, body.reshape(cam.height, cam.width)
 
 
-@pytest.fixture(scope="module")
-def house():
+@pytest.fixture(scope="module", params=["procedural-small/test-001", "procedural-large/test-000"])
+def house(request):
     cam = CameraSpec()
     backend = PyBulletBackend(camera=cam, motion=MotionSpec.mp3d_like())
-    backend.load(scene_id="procedural-small/test-001")
+    backend.load(scene_id=request.param)
     yield backend, cam
     backend.close()
 
@@ -48,7 +51,8 @@ def test_depth_matches_ray_casts(house):
     for _ in range(6):
         obs = backend.reset(seed=int(rng.integers(1 << 30)))
         pose = backend.true_pose()
-        truth, _ = _ray_depth(backend, pose, cam)
+        truth, body = _ray_depth(backend, pose, cam)
+        assert (body >= 0).all(), "a ray left the closed house: its collision geometry has a hole"
         assert obs.depth.dtype == np.float32 and obs.depth.shape == (cam.height, cam.width)
         fractions.append(float(np.mean(np.abs(obs.depth - truth) < 0.02)))
     assert min(fractions) >= 0.99, fractions
