@@ -198,13 +198,11 @@ class ExplorationEnv(gymnasium.Env):
         true_pose = self.backend.true_pose()
         self._episode_index += 1
         self._step = 0
-        self._start = true_pose
         self._est = true_pose
         self.map = OccupancyMap(profile=self.map_profile, center=(true_pose.x, true_pose.y))
         # Without noise the agent's map *is* the ground-truth map: share it and skip a second fusion.
         self._gt_map = OccupancyMap(profile=self.map_profile, center=(true_pose.x, true_pose.y)) if self.noise else self.map
         self._navgrid = navgrid
-        self._objects = objects
         self._object_centers = np.array([o.center for o in objects], np.float64).reshape(-1, 3)
         self._object_sizes = np.array([o.size for o in objects], np.float64).reshape(-1, 3)
         self._object_ids = np.array([o.instance_id for o in objects], np.int64)
