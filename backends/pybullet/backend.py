@@ -137,10 +137,8 @@ class PyBulletBackend(SceneBackend):
         self._eye_z = floor_z + self.camera_spec.height_m
         self._camera.lut = self._built.instance_lut()
         self._agent = KinematicAgent(
-            client_id=self._cid, motion=self.motion, navgrid=navgrid, agent_height=floor_z + self.agent_height, on_collision=self.on_collision
+            client_id=self._cid, motion=self.motion, navgrid=navgrid, agent_height=self.agent_height, on_collision=self.on_collision
         )
-        # the agent's rays must start above the floor at its height, not at z = 0
-        self._agent.ray_heights = self._agent.ray_heights + floor_z
         self._scene_id = ref.scene_id
 
     @property

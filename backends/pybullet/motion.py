@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pybullet as p
 
 from core.navgrid import NavGrid
@@ -31,27 +30,35 @@ class KinematicAgent:
     def __init__(
         self, *, client_id: int | None, motion: MotionSpec, navgrid: NavGrid, agent_height: float, on_collision: str = "stay"
     ):
+        """``agent_height`` is measured from the floor (``navgrid.floor_z``)."""
         self.client_id = client_id
         self.motion = motion
         self.on_collision = on_collision
         self.trav = navgrid.traversable
+        self.trav_list = navgrid.traversable.tolist()  # nested lists: fast scalar indexing
         self.ox, self.oy = navgrid.origin
         self.cell = navgrid.cell_size
         self.n_sub = max(1, int(math.ceil(motion.forward_m / self.cell)))
-        self.fractions = np.arange(1, self.n_sub + 1, dtype=np.float64) / self.n_sub
         self.turn = math.radians(motion.turn_deg)
-        lo = motion.step_height + 0.05
-        self.ray_heights = np.array([lo, (lo + agent_height) / 2, agent_height - 0.05])
+        lo, hi = motion.step_height + 0.05, agent_height - 0.05
+        self.ray_heights = [navgrid.floor_z + z for z in (lo, (lo + hi) / 2, hi)]
 
     def _free_prefix(self, x: float, y: float, c: float, s: float) -> int:
-        """How many sub-steps (from the start) stay on traversable cells."""
-        d = self.fractions * self.motion.forward_m
-        cols = np.floor((x + c * d - self.ox) / self.cell).astype(np.intp)
-        rows = np.floor((y + s * d - self.oy) / self.cell).astype(np.intp)
-        h, w = self.trav.shape
-        ok = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
-        ok[ok] = self.trav[rows[ok], cols[ok]]
-        return self.n_sub if ok.all() else int(np.argmin(ok))
+        """How many sub-steps (from the start) stay on traversable cells.
+
+        Plain Python on purpose: for a handful of sub-steps it is several times faster than
+        numpy's per-call overhead, and this runs on every forward step.
+        """
+        trav, ox, oy, cell = self.trav, self.ox, self.oy, self.cell
+        h, w = trav.shape
+        step = self.motion.forward_m / self.n_sub
+        for k in range(1, self.n_sub + 1):
+            d = k * step
+            col = math.floor((x + c * d - ox) / cell)
+            row = math.floor((y + s * d - oy) / cell)
+            if not (0 <= row < h and 0 <= col < w and self.trav_list[row][col]):
+                return k - 1
+        return self.n_sub
 
     def _rays_clear(self, x: float, y: float, c: float, s: float, dist: float) -> bool:
         if self.client_id is None or dist <= 0.0:
@@ -81,7 +88,7 @@ class KinematicAgent:
             return pose, 0.0, True
         # slide: the longest free prefix that also passes the geometry check
         for k in range(free, 0, -1):
-            d = self.fractions[k - 1] * self.motion.forward_m
+            d = k * self.motion.forward_m / self.n_sub
             if self._rays_clear(pose.x, pose.y, c, s, d):
                 return Pose(pose.x + c * d, pose.y + s * d, pose.heading), float(d), True
         return pose, 0.0, True

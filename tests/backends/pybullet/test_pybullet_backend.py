@@ -220,3 +220,27 @@ def test_clients_are_independent():
     assert a.navigability().shape != b.navigability().shape
     a.close()
     b.close()
+
+
+def test_geometry_rays_block_what_the_grid_misses():
+    """The swept ray check stops a move into geometry even where the grid (here: all free) allows it."""
+    from backends.pybullet.motion import KinematicAgent
+    from core.navgrid import NavGrid
+
+    backend = PyBulletBackend(camera=CameraSpec(width=8, height=8), motion=MotionSpec())
+    backend.load(scene_id="procedural-box/3x3")
+    everywhere = NavGrid(traversable=np.ones((100, 100), bool), origin=(-1.0, -1.0), cell_size=0.05)
+    agent = KinematicAgent(client_id=backend.client_id, motion=backend.motion, navgrid=everywhere, agent_height=1.5)
+    pose = Pose(1.5, 1.5, 0.0)
+    for _ in range(20):
+        new, dist, collided = agent.forward(pose)
+        if collided:
+            break
+        pose = new
+    assert collided and 3.0 - 0.25 - 0.18 <= pose.x <= 3.0 - 0.18 + 1e-9
+    # a flank ray catches a thin pole the centre ray passes by
+    pole = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.02, 0.02, 1.0], physicsClientId=backend.client_id)
+    p.createMultiBody(0, pole, basePosition=[1.2, 0.5 + 0.15, 1.0], physicsClientId=backend.client_id)
+    _, _, collided = agent.forward(Pose(1.0, 0.5, 0.0))
+    assert collided
+    backend.close()
