@@ -30,6 +30,7 @@ __all__ = [
     "MapNavigator",
     "NavStep",
     "PathFollower",
+    "WaypointController",
     "action_towards",
     "astar",
     "clear_disk",
@@ -206,6 +207,29 @@ def action_towards(*, pose: Pose, target: tuple[float, float], turn_rad: float) 
     return Action.TURN_LEFT if error > 0 else Action.TURN_RIGHT
 
 
+@dataclass
+class WaypointController:
+    """:func:`action_towards` with hysteresis against left-right dithering.
+
+    When a waypoint lies between two reachable headings and the plan (or the map) shifts a
+    little from step to step, the plain rule can alternate left/right forever. After a turn, a
+    turn the other way is replaced by forward whenever the waypoint is within one full turn
+    step, which ends the dither without ever driving more than a step off the bearing.
+    """
+
+    turn_rad: float
+    last: Action | None = None
+
+    def __call__(self, *, pose: Pose, target: tuple[float, float]) -> Action:
+        action = action_towards(pose=pose, target=target, turn_rad=self.turn_rad)
+        if action != Action.MOVE_FORWARD and self.last not in (None, Action.MOVE_FORWARD, action):
+            error = wrap_angle(math.atan2(target[1] - pose.y, target[0] - pose.x) - pose.heading)
+            if abs(error) <= self.turn_rad + 1e-6:
+                action = Action.MOVE_FORWARD
+        self.last = action
+        return action
+
+
 def pick_waypoint(*, path_xy: np.ndarray, position: tuple[float, float], lookahead_m: float) -> tuple[float, float]:
     """The first path point, after the one nearest the agent, at least ``lookahead_m`` away
     (the last point if none is); ``path_xy`` is (N, 2) world coordinates."""
@@ -245,8 +269,9 @@ def smooth_waypoint(*, free: np.ndarray, path: np.ndarray, start: tuple[float, f
     """String-pulling: the farthest cell of ``path`` (within ``max_cells``) seen in a straight
     line from ``start``, so the unit-cost A* zig-zags (many equal-cost 8-connected paths) do
     not steer the agent. Sight is first tested with ``margin_cells`` of clearance (``free``
-    eroded), since the agent is anywhere inside its cell, not at its centre; then without; if
-    nothing is in sight, the first cell at least ``min_cells`` along the path is returned.
+    eroded), since the agent is anywhere inside its cell, not at its centre; then without. A
+    mask's answer counts only if it is two cells away or more (or the path's end); if no
+    mask gives one, the first cell at least ``min_cells`` along the path is returned.
     ``start`` is the agent's position in continuous cell coordinates (see :func:`visible_from`)."""
     o = np.asarray(start, dtype=np.float64) + (0.5 if np.issubdtype(np.asarray(start).dtype, np.integer) else 0.0)
     d = np.linalg.norm(path + 0.5 - o, axis=1)
@@ -262,7 +287,10 @@ def smooth_waypoint(*, free: np.ndarray, path: np.ndarray, start: tuple[float, f
             seen = visible_from(free=mask, origin=start, cells=path[1:prefix_end])
             if seen.any():
                 k = 1 + int(np.nonzero(seen)[0][-1])
-                return int(path[k, 0]), int(path[k, 1])
+                # A waypoint in or next to the agent's own cell gives no bearing (the agent would
+                # turn toward its cell centre): then try the next, laxer mask.
+                if d[k] >= min(min_cells, 2.0) or k == len(path) - 1:
+                    return int(path[k, 0]), int(path[k, 1])
     ahead = np.nonzero(d >= min_cells)[0]
     k = int(ahead[0]) if ahead.size else len(path) - 1
     return int(path[k, 0]), int(path[k, 1])
@@ -296,11 +324,41 @@ class MapNavigator:
     lookahead_m: float | None = None  # default: 2 forward steps
     window_margin_m: float = 3.0
     goal_snap_m: float | None = None  # default: agent radius + 2 forward steps
+    use_trail: bool = True  # cells the agent has stood on stay traversable (see _record_trail)
     overlay: np.ndarray | None = field(default=None, repr=False)
+    trail: np.ndarray | None = field(default=None, repr=False)
+    _last_cell: tuple[int, int] | None = field(default=None, repr=False)
+    _controller: WaypointController | None = field(default=None, repr=False)
 
     def reset(self) -> None:
-        """Forget the collision overlay (call at every episode start)."""
+        """Forget the collision overlay, the trail and the controller state (every episode)."""
         self.overlay = None
+        self.trail = None
+        self._last_cell = None
+        self._controller = None
+
+    def _record_trail(self, *, frame: GridFrame, cell: tuple[int, int]) -> None:
+        """Draw the segment from the last planning position to this one into the trail.
+
+        Where the agent's centre has been is traversable whatever the map says: inflation
+        rounded up to whole cells, plus closing, can otherwise shut the narrow passage the agent
+        has just come through and leave it walled in (the paper's frontier agent "gets stuck").
+        Jumps longer than a metre (a new episode, a relocalised pose) are not drawn.
+        """
+        if not self.use_trail:
+            return
+        if self.trail is None or self.trail.shape != tuple(frame.shape):
+            self.trail = np.zeros(frame.shape, bool)
+            self._last_cell = None
+        last = self._last_cell if self._last_cell is not None else cell
+        if math.hypot(cell[0] - last[0], cell[1] - last[1]) * frame.cell_size > 1.0:
+            last = cell
+        r0, r1 = min(last[0], cell[0]), max(last[0], cell[0]) + 1
+        c0, c1 = min(last[1], cell[1]), max(last[1], cell[1]) + 1
+        patch = np.zeros((r1 - r0, c1 - c0), np.uint8)
+        cv2.line(patch, (last[1] - c0, last[0] - r0), (cell[1] - c0, cell[0] - r0), 1, thickness=1)
+        self.trail[r0:r1, c0:c1] |= patch > 0
+        self._last_cell = cell
 
     def _overlay_for(self, shape: tuple[int, int]) -> np.ndarray:
         if self.overlay is None or self.overlay.shape != tuple(shape):
@@ -351,6 +409,8 @@ class MapNavigator:
             clear_disk(near, cell=local_start, radius_cells=radius_cells, value=True)
             free[near] = ~raw_obstacle[near]
             free[local_start] = True
+        if self.trail is not None and self.trail.shape == grid.shape:
+            free |= self.trail[r0:r1, c0:c1]
         return r0, c0, free
 
     def reachable(self, *, grid: np.ndarray, frame: GridFrame, pose: Pose) -> np.ndarray:
@@ -375,25 +435,33 @@ class MapNavigator:
         if not (frame.in_bounds(start) and frame.in_bounds(goal_cell)):
             return NavStep(action=None, status="out-of-map")
         s = frame.cell_size
+        self._record_trail(frame=frame, cell=start)
         r0, c0, free = self._processed_window(grid=grid, frame=frame, start=start, extra=goal_cell)
         local_start = (start[0] - r0, start[1] - c0)
         local_goal = (goal_cell[0] - r0, goal_cell[1] - c0)
-        if not free[local_goal]:
-            snapped = nearest_true(free, cell=local_goal, max_radius_cells=int(math.ceil(self._snap_m / s)))
+        # A goal in an obstacle, or in a free pocket the agent cannot reach (a frontier seen
+        # under furniture), is snapped to the nearest cell the agent *can* reach, if one lies
+        # within goal_snap_m: the agent then gets as close to it as the map allows.
+        _, labels = cv2.connectedComponents(free.astype(np.uint8), connectivity=8)
+        mine = labels[local_start]
+        if not free[local_goal] or labels[local_goal] != mine:
+            snapped = nearest_true(labels == mine, cell=local_goal, max_radius_cells=int(math.ceil(self._snap_m / s)))
             if snapped is None:
                 return NavStep(action=None, status="no-path")
             local_goal = snapped
         path = astar(traversable=free, start=local_start, goal=local_goal)
-        global_goal = (local_goal[0] + r0, local_goal[1] + c0)
         if path is None:
-            return NavStep(action=None, status="no-path", goal_cell=global_goal)
+            return NavStep(action=None, status="no-path", goal_cell=(local_goal[0] + r0, local_goal[1] + c0))
+        global_goal = (local_goal[0] + r0, local_goal[1] + c0)
         path_xy = frame.to_world(path + np.array([r0, c0]))
         lookahead = self.lookahead_m if self.lookahead_m is not None else 2 * self.motion.forward_m
         here = ((pose.y - frame.origin[1]) / s - r0, (pose.x - frame.origin[0]) / s - c0)
         wp = smooth_waypoint(free=free, path=path, start=here, min_cells=lookahead / s,
                              max_cells=max(4 * lookahead, 1.0) / s)
         waypoint = tuple(frame.to_world(np.array([[wp[0] + r0, wp[1] + c0]]))[0])
-        action = action_towards(pose=pose, target=waypoint, turn_rad=math.radians(self.motion.turn_deg))
+        if self._controller is None:
+            self._controller = WaypointController(turn_rad=math.radians(self.motion.turn_deg))
+        action = self._controller(pose=pose, target=waypoint)
         return NavStep(action=action, status="ok", path_xy=path_xy, goal_cell=global_goal)
 
 
@@ -413,6 +481,7 @@ class PathFollower:
     frame: GridFrame | None = None
     lookahead_m: float | None = None
     max_deviation_m: float | None = None
+    _controller: WaypointController | None = field(default=None, repr=False)
 
     def action(self, *, pose: Pose) -> Action | None:
         if len(self.path_xy) == 0:
@@ -436,4 +505,6 @@ class PathFollower:
             waypoint = tuple(self.frame.to_world(np.array([wp]))[0])
         else:
             waypoint = pick_waypoint(path_xy=self.path_xy, position=(pose.x, pose.y), lookahead_m=lookahead)
-        return action_towards(pose=pose, target=waypoint, turn_rad=math.radians(self.motion.turn_deg))
+        if self._controller is None:
+            self._controller = WaypointController(turn_rad=math.radians(self.motion.turn_deg))
+        return self._controller(pose=pose, target=waypoint)

@@ -118,6 +118,7 @@ class FrontierPolicy(Policy):
         self._navigator = MapNavigator(motion=context.motion, close_px=self.close_px, lookahead_m=self.lookahead_m)
         self._rng = np.random.default_rng(seed)
         self._target = None
+        self._planned_goal: tuple[float, float] | None = None
         self._failures = 0
         self._time_spent = 0
         self._no_frontier_steps = 0
@@ -174,10 +175,13 @@ class FrontierPolicy(Policy):
             # push against an obstacle the map does not show (e.g. lower than eta_l).
             self._failures += 1
 
-        reached = self._target is not None and math.hypot(
-            self._target[0] - pose.x, self._target[1] - pose.y) <= self.reach_m
+        # Reached: near the target, or near the reachable cell the planner snapped it to (a
+        # frontier point by a wall or under furniture may be closer to nothing the agent can get to).
+        reached = any(p is not None and math.hypot(p[0] - pose.x, p[1] - pose.y) <= self.reach_m
+                      for p in (self._target, self._planned_goal))
         if self._target is None or reached or self._failures > self.n_fail or self._time_spent > self.t_max:
             self._target = self._sample_target(grid=grid, frame=frame, pose=pose)
+            self._planned_goal = None
             self._failures = 0
             self._time_spent = 0
         if self._target is None:
@@ -191,6 +195,8 @@ class FrontierPolicy(Policy):
             self._failures += 1
             self.last_status = nav.status
             return int(self._rng.integers(3))
+        gx, gy = frame.to_world(np.array([nav.goal_cell]))[0]
+        self._planned_goal = (float(gx), float(gy))
         self.last_status = "ok"
         return int(nav.action)
 

@@ -45,17 +45,21 @@ class _NavGridOracle(Policy):
     """Shared machinery: greedy nearest-first goal order, true shortest paths, path following."""
 
     def __init__(self, *, reach_m: float | None = None, num_random: int = 40,
-                 min_separation_m: float | None = None, max_collisions_per_goal: int = 6) -> None:
+                 min_separation_m: float | None = None, max_collisions_per_goal: int = 6,
+                 order: str = "steps") -> None:
         """``reach_m`` (goal reached) defaults to PointNav's success radius (avd-like 0.5 m,
         mp3d-like 0.25 m); ``num_random`` random points at least ``min_separation_m`` apart
         (default 1 m avd-like, 2 m mp3d-like) are drawn whenever the oracle runs out of goals;
-        a goal is given up after ``max_collisions_per_goal`` collisions."""
+        a goal is given up after ``max_collisions_per_goal`` collisions; ``order`` is ``steps``
+        or ``geodesic`` (see :meth:`_next_goal`)."""
         for name, value in (("reach_m", reach_m), ("min_separation_m", min_separation_m)):
             self._require(value is None or (isinstance(value, (int, float)) and value > 0), name,
                           "a positive number or null", value)
         for name, value in (("num_random", num_random), ("max_collisions_per_goal", max_collisions_per_goal)):
             self._require(isinstance(value, int) and not isinstance(value, bool) and value >= 1, name,
                           "an integer >= 1", value)
+        self._require(order in ("steps", "geodesic"), "order", "'steps' or 'geodesic'", order)
+        self.order = order
         self.reach_m_option = reach_m
         self.num_random = num_random
         self.min_separation_option = min_separation_m
@@ -130,8 +134,13 @@ class _NavGridOracle(Policy):
     def _reachable_mask(self, start: tuple[float, float]) -> np.ndarray:
         return np.isfinite(self._navgrid.geodesic_from(*start))
 
-    def _next_goal(self, start: tuple[float, float]) -> Goal | None:
-        """Pop the goal nearest to ``start`` by geodesic distance; unreachable ones are dropped."""
+    def _next_goal(self, start: tuple[float, float], heading: float) -> Goal | None:
+        """Pop the nearest goal; unreachable ones are dropped.
+
+        Nearest means fewest steps with ``order="steps"`` (the default): the geodesic in forward
+        steps plus the turns needed to face the goal, so the oracle does not reverse direction
+        for a goal a little nearer behind it (each reversal costs 180/turn_deg steps); with
+        ``order="geodesic"`` it is the geodesic distance alone."""
         if not self._goals:
             self._goals = self._random_goals(reachable=self._reachable_mask(start))
         if not self._goals:
@@ -148,7 +157,12 @@ class _NavGridOracle(Policy):
         dist = dist[finite]
         if not self._goals:
             return None
-        k = int(np.argmin(dist))  # argmin takes the first of ties: deterministic
+        cost = dist
+        if self.order == "steps":
+            bearing = np.array([math.atan2(g.y - start[1], g.x - start[0]) for g in self._goals])
+            turn = np.abs(np.arctan2(np.sin(bearing - heading), np.cos(bearing - heading)))
+            cost = dist / self._motion.forward_m + turn / self._turn
+        k = int(np.argmin(cost))  # argmin takes the first of ties: deterministic
         goal = self._goals.pop(k)
         # Step budget: 3x the geodesic in forward steps plus two full turns, then give up.
         self._goal_budget = int(3 * dist[k] / self._motion.forward_m + 4 * math.pi / self._turn + 20)
@@ -210,7 +224,7 @@ class _NavGridOracle(Policy):
                 return int(self._rng.choice([Action.TURN_LEFT, Action.TURN_RIGHT]))
         for _ in range(8):  # a few goals may be finished or dropped within one step
             if self._goal is None:
-                self._goal = self._next_goal(start)
+                self._goal = self._next_goal(start, pose.heading)
                 self._follower, self._collisions, self._goal_steps = None, 0, 0
                 if self._goal is None:
                     return int(Action.MOVE_FORWARD) if not collided else int(Action.TURN_LEFT)
@@ -276,13 +290,13 @@ class ObjectsOracle(_NavGridOracle):
 
     def __init__(self, *, reach_m: float | None = None, num_random: int = 40,
                  min_separation_m: float | None = None, max_collisions_per_goal: int = 6,
-                 max_view_distance_m: float | None = None,
+                 order: str = "steps", max_view_distance_m: float | None = None,
                  render_checks: int = 3) -> None:
         """``max_view_distance_m`` bounds the viewpoint's distance to the object centre (default
         1.4 m avd-like, inside the 1.5 m box rule; 2.5 m mp3d-like, inside 3 m); up to
         ``render_checks`` candidate viewpoints are verified with ``backend.render`` per object."""
         super().__init__(reach_m=reach_m, num_random=num_random, min_separation_m=min_separation_m,
-                         max_collisions_per_goal=max_collisions_per_goal)
+                         max_collisions_per_goal=max_collisions_per_goal, order=order)
         self._require(max_view_distance_m is None or (isinstance(max_view_distance_m, (int, float))
                                                       and max_view_distance_m > 0),
                       "max_view_distance_m", "a positive number or null", max_view_distance_m)

@@ -79,17 +79,18 @@ def test_random_goals_are_reachable_separated_and_seeded():
     assert np.array_equal(goal_sets[0], goal_sets[1]) and not np.array_equal(goal_sets[0], goal_sets[2])
 
 
-def test_landmarks_are_visited_nearest_first_by_geodesic_not_euclid_and_faced():
+@pytest.mark.parametrize("order", ["steps", "geodesic"])
+def test_landmarks_are_visited_nearest_first_by_geodesic_not_euclid_and_faced(order):
     nav = _u_corridor()
     # From the bottom of the left arm: B (right arm bottom) is 3.5 m away in a straight line but
     # ~11 m by the corridor; A (left arm top) is 4.5 m away by both measures: A must come first.
     a, b = Pose(0.75, 5.0, math.pi / 2), Pose(4.25, 1.0, -math.pi / 2)
-    oracle = LandmarksOracle()
+    oracle = LandmarksOracle(order=order)
     oracle.reset(context=_context(nav, landmarks=(b, a)), seed=0)
     poses, _ = _drive(oracle, nav, Pose(0.75, 0.75, 0.0), 400)
     def first_match(lm):
         for t, p in enumerate(poses):
-            if (math.hypot(p.x - lm.x, p.y - lm.y) <= MOTION.forward_m
+            if (math.hypot(p.x - lm.x, p.y - lm.y) <= MOTION.forward_m + 0.1  # goals snap to cell centres
                     and abs(math.atan2(math.sin(p.heading - lm.heading), math.cos(p.heading - lm.heading))) <= math.radians(5.01)):
                 return t
         return None
@@ -129,6 +130,7 @@ def test_oracle_start_off_the_grid_and_missing_navgrid():
 
 
 @pytest.mark.parametrize("cls,options", [(RandomOracle, {"num_random": 0}), (RandomOracle, {"reach_m": -1}),
+                                         (LandmarksOracle, {"order": "euclid"}),
                                          (ObjectsOracle, {"render_checks": -1}),
                                          (ObjectsOracle, {"max_view_distance_m": "far"})])
 def test_bad_options_raise_config_error(cls, options):
@@ -200,11 +202,11 @@ def test_oracle_random_area_at_least_every_heuristic_baseline_on_a_test_scene():
     from core.env import ExplorationEnv
     from explore_plugins.baselines.heuristic import ForwardActionPlusPolicy, ForwardActionPolicy, RandomActionsPolicy
 
-    env = ExplorationEnv(backend="pybullet", scenes=["procedural-small/test-000"], profile="mp3d-like", max_steps=120)
+    env = ExplorationEnv(backend="pybullet", scenes=["procedural-small/test-000"], profile="mp3d-like", max_steps=200)
     areas = {}
     try:
         for cls in (RandomOracle, RandomActionsPolicy, ForwardActionPolicy, ForwardActionPlusPolicy):
-            areas[cls.id] = np.mean([_run(env, cls(), seed=s, steps=120)["gt_seen_area"] for s in (0, 1)])
+            areas[cls.id] = np.mean([_run(env, cls(), seed=s, steps=200)["gt_seen_area"] for s in (0, 1)])
     finally:
         env.close()
     assert all(areas["oracle-random"] >= areas[k] for k in areas), areas
