@@ -13,6 +13,7 @@ from core.planning import (
     GridFrame,
     MapNavigator,
     PathFollower,
+    WaypointController,
     action_towards,
     astar,
     path_cost,
@@ -217,3 +218,44 @@ def test_visible_from_and_smooth_waypoint_cut_zigzags_but_not_walls():
     path = astar(traversable=free, start=(10, 2), goal=(10, 18))
     wp = smooth_waypoint(free=free, path=path, start=(10, 2), min_cells=2, max_cells=40)
     assert visible_from(free=free, origin=(10, 2), cells=np.array([wp]))[0] and wp != (10, 18)
+
+
+def test_controller_hysteresis_stops_left_right_dither():
+    turn = math.radians(10)
+    ctrl = WaypointController(turn_rad=turn)
+    # A waypoint that shifts with each replan: at heading 0 it is at +5.5 deg (turn left), at
+    # heading 10 deg it is at +4.5 deg (turn right): the plain rule would alternate forever.
+    at = lambda deg: (math.cos(math.radians(deg)), math.sin(math.radians(deg)))  # noqa: E731
+    assert ctrl(pose=Pose(0.0, 0.0, 0.0), target=at(5.5)) == Action.TURN_LEFT
+    assert action_towards(pose=Pose(0.0, 0.0, turn), target=at(4.5), turn_rad=turn) == Action.TURN_RIGHT
+    assert ctrl(pose=Pose(0.0, 0.0, turn), target=at(4.5)) == Action.MOVE_FORWARD
+    # Far off the bearing it still turns, whatever it did before.
+    assert ctrl(pose=Pose(0.0, 0.0, math.pi / 2), target=(1.0, 0.0)) == Action.TURN_RIGHT
+
+
+def test_goal_in_an_unreachable_pocket_is_snapped_into_the_agents_component():
+    frame = _room_frame()
+    grid = np.full(frame.shape, FREE, np.uint8)
+    grid[25:36, 25] = grid[25:36, 35] = grid[25, 25:36] = grid[35, 25:36] = OCCUPIED  # a closed box
+    nav = MapNavigator(motion=MotionSpec(agent_radius=0.1))
+    step = nav.step(grid=grid, frame=frame, pose=Pose(1.0, 1.0, 0.0), goal=(3.05, 2.75))  # inside, by its wall
+    assert step.status == "ok"
+    r, c = step.goal_cell
+    assert not (25 <= r <= 35 and 25 <= c <= 35)  # outside the box, where the agent can get to
+
+
+def test_trail_keeps_the_passage_the_agent_came_through_open():
+    motion = MotionSpec(forward_m=0.25, turn_deg=10.0, agent_radius=0.18)
+    frame = _room_frame()
+    grid = np.full(frame.shape, FREE, np.uint8)
+    grid[:, 29] = grid[:, 33] = OCCUPIED  # a corridor 3 cells wide: inflation (2 cells) closes it
+    grid[0:20, 29] = FREE  # open below y = 2 m on the left side
+    nav = MapNavigator(motion=motion)
+    for y in np.arange(0.5, 3.01, 0.25):  # the agent walked up the corridor...
+        nav.step(grid=grid, frame=frame, pose=Pose(3.15, float(y), math.pi / 2), goal=(3.15, 5.5))
+    # ...so it can plan back down, although the processed map alone has no way out.
+    back = nav.step(grid=grid, frame=frame, pose=Pose(3.15, 3.0, -math.pi / 2), goal=(1.0, 1.0))
+    assert back.status == "ok"
+    fresh = MapNavigator(motion=motion).step(grid=grid, frame=frame, pose=Pose(3.15, 3.0, -math.pi / 2),
+                                             goal=(1.0, 1.0))
+    assert fresh.status == "no-path"
