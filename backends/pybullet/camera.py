@@ -80,6 +80,7 @@ class AgentCamera:
         self._a = self.far * self.near
         self._b = self.far - self.near
         self.lut = np.zeros(1, np.int32)
+        self._numpy = bool(p.isNumpyEnabled())
 
     def view_matrix(self, x: float, y: float, heading: float, z: float):
         c, s = math.cos(heading), math.sin(heading)
@@ -98,16 +99,21 @@ class AgentCamera:
             renderer=self.renderer,
             physicsClientId=self.client_id,
         )
-        rgba = np.asarray(rgba, np.uint8).reshape(spec.height, spec.width, 4)
-        rgb = cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB)  # ~1.5 us; a numpy strided copy takes ~50
-        zbuf = np.asarray(zbuf, np.float32).reshape(spec.height, spec.width)
-        depth = self._a / (self.far - self._b * zbuf)
-        depth[(depth > spec.max_depth) | (depth < spec.min_depth)] = 0.0
-        semantic = None
-        if self.semantic:
+        if not self._numpy:  # PyBullet built without numpy returns flat tuples
+            rgba = np.asarray(rgba, np.uint8).reshape(spec.height, spec.width, 4)
+            zbuf = np.asarray(zbuf, np.float32).reshape(spec.height, spec.width)
             seg = np.asarray(seg, np.int32).reshape(spec.height, spec.width)
-            semantic = self.lut.take(seg + 1, mode="clip")
-        return rgb, depth.astype(np.float32, copy=False), semantic
+        rgb = cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB)  # ~1.5 us; a numpy strided copy takes ~50
+        # in place, one temporary: depth = far*near / (far - (far-near)*zbuf)
+        depth = np.multiply(zbuf, -self._b, dtype=np.float32)
+        depth += self.far
+        np.divide(self._a, depth, out=depth)
+        invalid = depth > spec.max_depth
+        if spec.min_depth > 0:
+            invalid |= depth < spec.min_depth
+        depth[invalid] = 0.0
+        semantic = self.lut.take(seg + 1, mode="clip") if self.semantic else None
+        return rgb, depth, semantic
 
     def close(self) -> None:
         if self.plugin is not None:
