@@ -39,6 +39,7 @@ class Goal:
     y: float
     face: tuple[float, float] | None = None  # world point to turn toward on arrival
     heading: float | None = None  # or an absolute heading (landmark views)
+    key: int | None = None  # the object instance id / landmark index this goal is for
 
 
 class _NavGridOracle(Policy):
@@ -199,6 +200,25 @@ class _NavGridOracle(Policy):
     def dropped_goals(self) -> int:
         return sum(self.drop_reasons.values())
 
+    # ``info`` key holding the ground-truth set of visited keys (objects, landmarks), if any.
+    visited_info_key: str | None = None
+
+    def _skip_visited(self, info: dict[str, Any]) -> None:
+        """Forget goals whose object / landmark the env already counts as visited: it was seen
+        on the way, so walking to its viewpoint would only spend steps (the oracle may cheat)."""
+        if self.visited_info_key is None or not self._goals and self._goal is None:
+            return
+        done = info.get(self.visited_info_key)
+        if not done:
+            return
+        if self._goals:
+            kept = [g for g in self._goals if g.key not in done]
+            self.visited_goals += len(self._goals) - len(kept)
+            self._goals = kept
+        if self._goal is not None and self._goal.key in done:
+            self._goal, self._follower = None, None
+            self.visited_goals += 1
+
     def _drop_goal(self, reason: str) -> None:
         self._goal, self._follower = None, None
         self.drop_reasons[reason] += 1
@@ -212,6 +232,7 @@ class _NavGridOracle(Policy):
         start = self._snap(pose.x, pose.y) or (pose.x, pose.y)
         if self._goals is None:
             self._goals = self._make_goals(start=start, reachable=self._reachable_mask(start))
+        self._skip_visited(info)
         collided = bool(int(np.asarray(observation.get("collision", 0))))
         if collided:
             self._mark_collision(pose)
@@ -269,16 +290,17 @@ class LandmarksOracle(_NavGridOracle):
 
     id = "oracle-landmarks"
     description = "Cheats with the true navigability: visits every mined landmark view, nearest first."
+    visited_info_key = "landmarks_visited"
 
     def _make_goals(self, *, start, reachable):
         goals = []
-        for landmark in self._context.landmarks:
+        for index, landmark in enumerate(self._context.landmarks):
             view = getattr(landmark, "pose", landmark)  # a Pose, or a core.landmarks.LandmarkView
             snapped = self._snap(view.x, view.y)
             if snapped is None or not reachable[self._frame.to_cell(*snapped)]:
                 self.drop_reasons["unreachable"] += 1
                 continue
-            goals.append(Goal(snapped[0], snapped[1], heading=float(view.heading)))
+            goals.append(Goal(snapped[0], snapped[1], heading=float(view.heading), key=index))
         return goals
 
 
@@ -287,6 +309,7 @@ class ObjectsOracle(_NavGridOracle):
 
     id = "oracle-objects"
     description = "Cheats with the true navigability: visits a viewpoint of every object, nearest first."
+    visited_info_key = "objects_visited"
 
     def __init__(self, *, reach_m: float | None = None, num_random: int = 40,
                  min_separation_m: float | None = None, max_collisions_per_goal: int = 6,
@@ -343,7 +366,8 @@ class ObjectsOracle(_NavGridOracle):
                 if self._renders_object(obj, cell_xy[k]):
                     choice = k
                     break
-            goals.append(Goal(float(cell_xy[choice, 0]), float(cell_xy[choice, 1]), face=(cx, cy)))
+            goals.append(Goal(float(cell_xy[choice, 0]), float(cell_xy[choice, 1]), face=(cx, cy),
+                              key=int(obj.instance_id)))
         return goals
 
     def _renders_object(self, obj, xy: np.ndarray) -> bool:

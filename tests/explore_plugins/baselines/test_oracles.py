@@ -220,3 +220,19 @@ def test_oracles_are_registered_and_pass_the_conformance_checks(cls):
     assert get_registry().get("policy", cls.id) is cls
     results = run_checks(cls)
     assert results and all(r.passed for r in results), [r for r in results if not r.passed]
+
+
+def test_objects_already_visited_on_the_way_are_skipped():
+    t = np.ones((60, 60), bool)
+    t[10:14, 10:14] = False
+    t[45:49, 45:49] = False
+    nav = NavGrid(traversable=t, origin=(0.0, 0.0), cell_size=0.1)
+    near = SceneObject(instance_id=1, category="box", center=(1.2, 1.2, 0.5), size=(0.2, 0.2, 1.0))
+    far = SceneObject(instance_id=2, category="box", center=(4.7, 4.7, 0.5), size=(0.2, 0.2, 1.0))
+    oracle = ObjectsOracle()
+    oracle.reset(context=_context(nav, objects=[near, far]), seed=0)
+    info = {"true_pose": Pose(0.3, 0.3, 0.0), "objects_visited": frozenset()}
+    oracle.act(observation={"collision": 0}, info=info)
+    assert oracle._goal.key == 1 and [g.key for g in oracle._goals] == [2]  # nearest first
+    oracle.act(observation={"collision": 0}, info={**info, "objects_visited": frozenset({1})})
+    assert oracle._goal.key == 2 and oracle._goals == [] and oracle.visited_goals == 1
