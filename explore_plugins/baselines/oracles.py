@@ -6,8 +6,10 @@ cell near the object with a clear line of sight, checked with ``backend.render``
 own visibility test where the backend can render). Goals are visited greedily nearest-first by
 *geodesic* distance on ``context.navgrid`` and reached along its true shortest paths
 (scikit-image MCP) with the shared waypoint controller of :mod:`core.planning`; positions are
-the true pose (``info['true_pose']``). When an oracle has visited all its goals it goes on with
-random reachable points, so it never idles. The oracles are the experts the imitation trainer
+the true pose (``info['true_pose']``). Goals whose object or landmark the env already counts as
+visited (``info['objects_visited']`` / ``info['landmarks_visited']``, seen on the way) are skipped.
+When an oracle has visited all its goals it goes on with random reachable points, so it never
+idles. The oracles are the experts the imitation trainer
 copies and the normalisers of the visitation metrics; they are deterministic under a seed.
 """
 
