@@ -3,14 +3,15 @@
 ``oracle-random`` visits random reachable points, ``oracle-landmarks`` the mined landmark views
 (``context.landmarks``) and ``oracle-objects`` one viewpoint per annotated object (a reachable
 cell near the object with a clear line of sight, checked with ``backend.render`` and the metric's
-own visibility test where the backend can render). Goals are visited greedily nearest-first by
-*geodesic* distance on ``context.navgrid`` and reached along its true shortest paths
-(scikit-image MCP) with the shared waypoint controller of :mod:`core.planning`; positions are
-the true pose (``info['true_pose']``). Goals whose object or landmark the env already counts as
-visited (``info['objects_visited']`` / ``info['landmarks_visited']``, seen on the way) are skipped.
-When an oracle has visited all its goals it goes on with random reachable points, so it never
-idles. The oracles are the experts the imitation trainer
-copies and the normalisers of the visitation metrics; they are deterministic under a seed.
+own visibility test where the backend can render). Goals are visited greedily nearest-first on
+``context.navgrid`` (by default nearest in steps: geodesic plus the turns to face the goal; or by
+geodesic alone) and reached along its true shortest paths (scikit-image MCP) with the shared
+waypoint controller of :mod:`core.planning`; positions are the true pose
+(``info['true_pose']``). Goals whose object or landmark the env already counts as visited
+(``info['objects_visited']`` / ``info['landmarks_visited']``, seen on the way) are skipped. When
+an oracle has visited all its goals it goes on with random reachable points, so it never idles.
+The oracles are the experts the imitation trainer copies and the normalisers of the visitation
+metrics; they are deterministic under a seed.
 """
 
 from __future__ import annotations
