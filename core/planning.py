@@ -6,10 +6,12 @@ shared by the ``frontier`` baseline, the oracles and the PointNav task. An agent
 (unknown counts as free, occupied cells are morphologically closed and inflated by the agent's
 radius with ``cv2.dilate``); A* (the C++ ``pyastar2d`` package, 8-connected, unit cost per
 move) finds a path from the agent's cell to the goal cell; the controller turns toward a
-waypoint a short look-ahead along the path until it faces it within half a turn step, then
-moves forward. :class:`MapNavigator` replans every step on a window around the explored part
-of the map (the rest of the map is unknown, hence free, so a margin around it loses nothing),
-and after a collision it marks the cell ahead as occupied in a local overlay before replanning.
+waypoint on the path (the farthest one in straight-line sight, within a few look-aheads) until
+it faces it within half a turn step, then moves forward. :class:`MapNavigator` replans every
+step on a window around the explored part of the map (the rest of the map is unknown, hence
+free, so a margin around it loses nothing), and after a collision it marks the cells ahead as
+occupied in a local overlay before replanning. :class:`PathFollower` drives along a fixed path
+(the oracles' true shortest paths) with the same waypoint rule.
 """
 
 from __future__ import annotations
@@ -310,11 +312,14 @@ class NavStep:
 class MapNavigator:
     """A* navigation on an agent's occupancy map, replanning at every step (paper Algorithm 1).
 
-    Bad inputs are handled, never raised: the agent's own cell (and the inflation around it) is
-    cleared before planning, since closing/inflation can swallow the agent (the paper's main
-    cause of "no path"); a goal inside an obstacle is snapped to the nearest free cell within
-    ``goal_snap_m``; a goal or agent outside the map gives status "out-of-map"; an unreachable
-    goal gives status "no-path" (the caller then acts randomly, as in the paper).
+    Bad inputs are handled, never raised: when closing/inflation swallowed the agent's own cell
+    (the paper's main cause of "no path") the inflation around it is cleared; cells the agent
+    has stood on (its trail) stay traversable; a goal inside an obstacle or in a pocket the
+    agent cannot reach is snapped to the nearest reachable cell within ``goal_snap_m``; a goal
+    or agent outside the map gives status "out-of-map"; a goal farther than that from anything
+    reachable gives status "no-path" (the caller then acts randomly, as in the paper). After a
+    collision the cells ahead are marked occupied in an overlay. The waypoint is string-pulled
+    along the path and the controller has hysteresis against left-right dithering.
     Planning runs on the bounding box of the known cells plus ``window_margin_m`` (clipped to
     the map, so a map smaller than the window is simply used whole).
     """
