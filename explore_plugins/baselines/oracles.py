@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import cv2
 import numpy as np
@@ -294,6 +294,7 @@ class LandmarksOracle(_NavGridOracle):
     id = "oracle-landmarks"
     description = "Cheats with the true navigability: visits every mined landmark view, nearest first."
     visited_info_key = "landmarks_visited"
+    needs_landmarks: ClassVar[bool] = True  # the runner asks the env to mine landmark views
 
     def _make_goals(self, *, start, reachable):
         goals = []

@@ -218,6 +218,8 @@ def test_oracles_are_registered_and_pass_the_conformance_checks(cls):
     from core.testing import run_checks
 
     assert get_registry().get("policy", cls.id) is cls
+    # Only the landmarks oracle makes the runner mine landmark views (they cost renders).
+    assert getattr(cls, "needs_landmarks", False) is (cls is LandmarksOracle)
     results = run_checks(cls)
     assert results and all(r.passed for r in results), [r for r in results if not r.passed]
 
