@@ -171,3 +171,17 @@ def test_malformed_sidecar(tmp_path, records, match):
         backend.load(scene_id=f"mesh:{path}")
     assert str(sidecar) in str(err.value)
     backend.close()
+
+
+@pytest.mark.parametrize("suffix", [".gltf", ".obj", ".ply"])
+def test_box_room_scan_in_every_format(tmp_path, suffix):
+    from backends.pybullet.procedural import box_room
+
+    path = export_layout(box_room(width=4.0, depth=3.0), path=tmp_path / f"room{suffix}")
+    backend = PyBulletBackend(camera=CAM, motion=MOTION)
+    backend.load(scene_id=f"mesh:{path}")
+    area = backend.navigability().reachable_area(2.0, 1.5)
+    r = MOTION.agent_radius
+    assert area == pytest.approx((4.0 - 2 * r) * (3.0 - 2 * r), rel=0.05)
+    assert backend.objects() == []
+    backend.close()
