@@ -21,7 +21,8 @@ from backends.pybullet.builder import BuiltScene, build_layout, wall_tops_bodies
 from backends.pybullet.camera import RENDERERS, AgentCamera
 from backends.pybullet.motion import COLLISION_MODES, KinematicAgent
 from backends.pybullet.navigability import largest_region, layout_navgrid
-from backends.pybullet.procedural import HouseLayout, box_room, generate_house
+from backends.pybullet.layout import HouseLayout
+from backends.pybullet.procedural import box_room, generate_house
 from backends.pybullet.scene_sets import check_scene_set, parse_scene_id, scene_ids
 from core.errors import ConfigError, InvalidAction, SceneLoadError
 from core.interfaces import SceneBackend

@@ -18,7 +18,7 @@ import numpy as np
 import pybullet as p
 
 from backends.pybullet.furniture import Part
-from backends.pybullet.procedural import WALL_T, HouseLayout
+from backends.pybullet.layout import WALL_T, HouseLayout
 from backends.pybullet.textures import texture_path
 
 # The 6 faces of a unit box: outward normal, and the two in-face axes (u, v) used for UVs.

@@ -15,7 +15,7 @@ import numpy as np
 import trimesh
 
 from backends.pybullet.furniture import Part
-from backends.pybullet.procedural import WALL_T, HouseLayout
+from backends.pybullet.layout import WALL_T, HouseLayout
 
 # z-up (ExploreBench) -> y-up (glTF): rotate -90 deg about x, so +z becomes +y
 Z_UP_TO_Y_UP = trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0])

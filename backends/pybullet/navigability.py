@@ -14,7 +14,7 @@ import numpy as np
 from scipy import ndimage
 
 from backends.pybullet.furniture import Part
-from backends.pybullet.procedural import UNIT, HouseLayout
+from backends.pybullet.layout import UNIT, HouseLayout
 from core.navgrid import NavGrid
 
 CELL = 0.05
