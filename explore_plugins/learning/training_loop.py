@@ -10,7 +10,6 @@ chosen during a rollout and what one update optimises.
 from __future__ import annotations
 
 import math
-import os
 import random
 import time
 from abc import ABC, abstractmethod
@@ -75,7 +74,9 @@ class LoopConfig:
     torch_threads: int = 1
     """Intra-op threads of the learner while collecting rollouts (env workers use one each)."""
     update_threads: int | None = None
-    """Intra-op threads during updates, when the env workers idle (default: min(4, CPU count))."""
+    """Intra-op threads during updates (default ``torch_threads``). More can help on an idle
+    many-core machine; on a shared one, OpenMP threads oversubscribed cores and slowed updates
+    by 10-20x in our measurements, hence the conservative default."""
 
 
 class LearningLoop(ABC):
@@ -307,7 +308,7 @@ class LearningLoop(ABC):
             # ---- Phase 3: learn.
             storage.finish(next_value=next_value, gamma=self.gamma, gae_lambda=self.gae_lambda)
             self.net.train()
-            torch.set_num_threads(cfg.update_threads or min(4, os.cpu_count() or 1))
+            torch.set_num_threads(cfg.update_threads or cfg.torch_threads)
             try:
                 losses = self.update(storage=storage, update=update)
             finally:
