@@ -15,8 +15,9 @@ the floor is rasterised as obstacle (vertical walls project to lines, which Open
 
 Objects come from an optional sidecar ``<scan stem>.objects.json``: a list of
 ``{"instance_id": int >= 1, "category": str, "center": [x, y, z], "size": [sx, sy, sz]}`` in the
-file's own frame (the loader applies the same scale and axis turn). Mesh scans have no per-object
-bodies, so their semantic masks are all 0; metrics use the annotated boxes.
+file's own frame (the loader applies the same scale and axis turn). Triangles inside an annotated
+box are cut out into that object's own body (:func:`split_by_objects`), so instance masks work
+for scans as they do for procedural houses.
 """
 
 from __future__ import annotations
@@ -208,6 +209,38 @@ def read_sidecar(*, path: Path, linear: np.ndarray) -> list[SceneObject]:
     return objects
 
 
+def split_by_objects(parts, objects: list[SceneObject], *, tol: float = 0.01, chunk: int = 65536):
+    """Cut each sub-mesh into one piece per annotated object plus the rest (instance id 0).
+
+    A triangle belongs to the smallest annotated box that contains its centroid. Each piece
+    becomes its own body, so segmentation masks give instance ids with no per-step cost.
+    """
+    if not objects:
+        return [(m, rgba, 0) for m, rgba in parts]
+    # grown by ``tol`` so the object's own faces (centroids on its box) count, but raised by ``tol``
+    # at the bottom so the floor or table top it stands on stays with its owner
+    lo = np.array([np.subtract(o.center, np.divide(o.size, 2)) for o in objects]) - [tol, tol, -tol]
+    hi = np.array([np.add(o.center, np.divide(o.size, 2)) for o in objects]) + tol
+    volume = np.prod(np.maximum(hi - lo, 0.0), axis=1)
+    order = np.argsort(volume)  # smallest box first: a vase on a table belongs to the vase
+    ids = np.array([o.instance_id for o in objects])[order]
+    lo, hi = lo[order], hi[order]
+    out = []
+    for m, rgba in parts:
+        owner = np.zeros(len(m.faces), np.int64)
+        centroids = m.triangles_center
+        for k in range(0, len(centroids), chunk):
+            c = centroids[k : k + chunk, None, :]
+            inside = ((c > lo[None]) & (c < hi[None])).all(axis=2)  # (faces, objects)
+            first = inside.argmax(axis=1)
+            owner[k : k + chunk] = np.where(inside.any(axis=1), ids[first], 0)
+        for iid in np.unique(owner):
+            faces = np.flatnonzero(owner == iid)
+            piece = m if faces.size == len(m.faces) else m.submesh([faces], append=True)
+            out.append((piece, _main_color(piece) if iid else rgba, int(iid)))
+    return out
+
+
 def _visual_from_arrays(client, mesh: trimesh.Trimesh, rgba) -> int:
     return client.createVisualShape(
         p.GEOM_MESH, vertices=mesh.vertices.tolist(), indices=mesh.faces.reshape(-1).tolist(), normals=mesh.vertex_normals.tolist(), rgbaColor=list(rgba)
@@ -248,16 +281,21 @@ def load_mesh_scene(
             col = client.createCollisionShape(p.GEOM_MESH, fileName=_written_obj(whole, folder, "collision"), flags=p.GEOM_FORCE_CONCAVE_TRIMESH)
         if col < 0:
             raise _fail(path, "PyBullet could not build a collision mesh from it")
-        for k, (m, rgba) in enumerate(parts):
+        pieces = split_by_objects(parts, objects)
+        # the collision mesh rides on a structure body: a collision-only body would be rendered
+        # by TinyRenderer as a second, grey copy of the scan
+        carrier = next((k for k, (_, _, iid) in enumerate(pieces) if iid == 0), 0)
+        for k, (m, rgba, iid) in enumerate(pieces):
             if len(m.vertices) <= array_max:
                 vis = _visual_from_arrays(client, m, rgba)
             else:
                 vis = client.createVisualShape(p.GEOM_MESH, fileName=_written_obj(m, folder, f"part{k}"), rgbaColor=list(rgba))
             if vis < 0:
                 raise _fail(path, f"PyBullet could not build a visual mesh from its part {k}")
-            # the collision mesh rides on the first body: a collision-only body would be rendered
-            # by TinyRenderer as a second, grey copy of the scan
-            body = client.createMultiBody(baseMass=0, baseCollisionShapeIndex=col if k == 0 else -1, baseVisualShapeIndex=vis)
-            built.structure_ids.append(body)
+            body = client.createMultiBody(baseMass=0, baseCollisionShapeIndex=col if k == carrier else -1, baseVisualShapeIndex=vis)
+            if iid:
+                built.body_instance[body] = iid
+            else:
+                built.structure_ids.append(body)
     navgrid = mesh_navgrid(whole, floor_z=floor_z, motion=motion, agent_height=agent_height)
     return MeshScene(built=built, navgrid=navgrid, objects=objects, mesh=whole)

@@ -60,7 +60,8 @@ def test_glb_round_trip_keeps_navigability_depth_and_objects(procedural, exporte
         obs = scan.reset(seed=seed)
         ref = procedural.render(pose=scan.true_pose())
         assert np.mean(np.abs(obs.depth - ref.depth) < 0.02) >= 0.99
-        assert (obs.semantic == 0).all()  # scans have no per-object bodies
+        # instance ids come from the sidecar boxes cutting the scan into per-object bodies
+        assert np.mean(obs.semantic == ref.semantic) >= 0.98
     objs, ref_objs = scan.objects(), procedural.objects()
     assert [o.instance_id for o in objs] == [o.instance_id for o in ref_objs]
     for a, b in zip(objs, ref_objs):
