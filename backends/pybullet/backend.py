@@ -50,13 +50,15 @@ class PyBulletBackend(SceneBackend):
         agent_height: float = 1.5,
         on_collision: str = "stay",
         texture_dir: str | None = None,
+        textures: bool = True,
         mesh_scale: float = 1.0,
         mesh_up_axis: str = "auto",
     ) -> None:
         """Options (YAML ``backend_options``): ``scene_set`` whose ids ``scenes()`` lists;
         ``renderer`` ``tiny`` | ``egl``; ``semantic`` instance masks on/off; ``agent_height``
         (m) the top of the obstacle band for navigability; ``on_collision`` ``stay`` |
-        ``last-free``; ``texture_dir`` cache of procedural textures; ``mesh_scale`` and
+        ``last-free``; ``texture_dir`` cache of procedural textures; ``textures`` off for flat mean
+        colours (faster TinyRenderer); ``mesh_scale`` and
         ``mesh_up_axis`` (``auto`` | ``y`` | ``z``) for ``mesh:`` scenes."""
         check_scene_set(scene_set)
         if renderer not in RENDERERS:
@@ -76,6 +78,7 @@ class PyBulletBackend(SceneBackend):
         self.on_collision = on_collision
         self.renderer = renderer
         self.texture_dir = Path(texture_dir) if texture_dir else None
+        self.textures = bool(textures)
         self.mesh_scale = float(mesh_scale)
         self.mesh_up_axis = mesh_up_axis
         self._client = bullet_client.BulletClient(connection_mode=p.DIRECT)
@@ -124,9 +127,9 @@ class PyBulletBackend(SceneBackend):
             self._layout = layout
             if self.renderer == "egl":
                 with tempfile.TemporaryDirectory(prefix="explore-structure-") as tmp:
-                    self._built = build_layout(client=c, layout=layout, texture_dir=self.texture_dir, mesh_dir=Path(tmp))
+                    self._built = build_layout(client=c, layout=layout, texture_dir=self.texture_dir, mesh_dir=Path(tmp), textured=self.textures)
             else:
-                self._built = build_layout(client=c, layout=layout, texture_dir=self.texture_dir)
+                self._built = build_layout(client=c, layout=layout, texture_dir=self.texture_dir, textured=self.textures)
             navgrid = layout_navgrid(
                 layout=layout, agent_radius=self.motion.agent_radius, step_height=self.motion.step_height, agent_height=self.agent_height
             )
@@ -211,6 +214,8 @@ class PyBulletBackend(SceneBackend):
 
     def render(self, *, pose: Pose) -> Observation:
         self._require_scene("render")
+        if not (math.isfinite(pose.x) and math.isfinite(pose.y) and math.isfinite(pose.heading)):
+            raise SceneLoadError(f"pybullet backend: render(pose=) needs finite x, y, heading, got {pose}")
         return self._observe(pose, _ZERO, False)
 
     def _observe(self, pose: Pose, delta: OdometryDelta, collided: bool) -> Observation:

@@ -19,7 +19,7 @@ import pybullet as p
 
 from backends.pybullet.furniture import Part
 from backends.pybullet.layout import WALL_T, HouseLayout
-from backends.pybullet.textures import texture_path
+from backends.pybullet.textures import make_texture, texture_path
 
 # The 6 faces of a unit box: outward normal, and the two in-face axes (u, v) used for UVs.
 _FACES = [
@@ -94,9 +94,13 @@ def write_obj(path: Path, *, vertices: np.ndarray, normals: np.ndarray, uvs: np.
 class SceneBuilder:
     """Creates bodies in one client, loading each procedural texture once."""
 
-    def __init__(self, *, client, texture_dir: Path | None, mesh_dir: Path | None = None):
+    def __init__(self, *, client, texture_dir: Path | None, mesh_dir: Path | None = None, textured: bool = True):
         self.client = client
         self.texture_dir = texture_dir
+        # untextured: each texture becomes its mean colour (TinyRenderer's texture lookups are
+        # about a quarter of its time on a textured house)
+        self.textured = textured
+        self._means: dict[tuple[str, int], np.ndarray] = {}
         # EGL's shape converter cannot take vertex arrays (it expects files): with ``mesh_dir``
         # the structure meshes are written there as .obj and loaded by file name instead
         self.mesh_dir = mesh_dir
@@ -108,6 +112,18 @@ class SceneBuilder:
             path = texture_path(kind=key[0], variant=key[1], cache_dir=self.texture_dir)
             self._textures[key] = self.client.loadTexture(str(path))
         return self._textures[key]
+
+    def finish(self, body: int, texture: tuple[str, int] | None, rgba) -> None:
+        """Give ``body`` its texture (tinted by ``rgba``), or the texture's mean colour times ``rgba``."""
+        if texture is None:
+            self.client.changeVisualShape(body, -1, rgbaColor=list(rgba))
+        elif self.textured:
+            self.client.changeVisualShape(body, -1, textureUniqueId=self.texture(texture), rgbaColor=list(rgba))
+        else:
+            if texture not in self._means:
+                self._means[texture] = make_texture(kind=texture[0], variant=texture[1]).reshape(-1, 3).mean(0) / 255.0
+            tint = np.append(np.asarray(rgba[:3]) * self._means[texture], rgba[3])
+            self.client.changeVisualShape(body, -1, rgbaColor=tint.tolist())
 
     def mesh_bodies(self, *, centers, halves, faces, texture, rgba=(1, 1, 1, 1), collide=True) -> list[int]:
         """``mesh_body`` over chunks of at most MAX_COMPOUND boxes (PyBullet's compound limit)."""
@@ -139,8 +155,7 @@ class SceneBuilder:
                 shapeTypes=[p.GEOM_BOX] * k, halfExtents=np.asarray(halves).tolist(), collisionFramePositions=np.asarray(centers).tolist()
             )
         body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis)
-        if texture is not None:
-            c.changeVisualShape(body, -1, textureUniqueId=self.texture(texture), rgbaColor=list(rgba))
+        self.finish(body, texture, rgba)
         return body
 
     def group_body(self, parts: list[Part]) -> int:
@@ -158,11 +173,7 @@ class SceneBuilder:
         vis = c.createVisualShapeArray(shapeTypes=types, halfExtents=halves, radii=radii, lengths=lengths, visualFramePositions=frames)
         col = c.createCollisionShapeArray(shapeTypes=types, halfExtents=halves, radii=radii, lengths=lengths, collisionFramePositions=frames)
         body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis)
-        first = parts[0]
-        if first.texture is not None:
-            c.changeVisualShape(body, -1, textureUniqueId=self.texture(first.texture), rgbaColor=list(first.rgba))
-        else:
-            c.changeVisualShape(body, -1, rgbaColor=list(first.rgba))
+        self.finish(body, parts[0].texture, parts[0].rgba)
         return body
 
     def part_body(self, part: Part) -> int:
@@ -176,16 +187,19 @@ class SceneBuilder:
             col = c.createCollisionShape(p.GEOM_CYLINDER, radius=r, height=length)
         body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis, basePosition=list(part.center))
         if part.texture is not None:
-            c.changeVisualShape(body, -1, textureUniqueId=self.texture(part.texture), rgbaColor=list(part.rgba))
+            self.finish(body, part.texture, part.rgba)
         return body
 
 
-def build_layout(*, client, layout: HouseLayout, texture_dir: Path | None = None, mesh_dir: Path | None = None) -> BuiltScene:
+def build_layout(
+    *, client, layout: HouseLayout, texture_dir: Path | None = None, mesh_dir: Path | None = None, textured: bool = True
+) -> BuiltScene:
     """Create the bodies of ``layout`` in ``client``; returns their bookkeeping.
 
-    ``mesh_dir``: write structure meshes there as .obj files (needed by the EGL renderer).
+    ``mesh_dir``: write structure meshes there as .obj files (needed by the EGL renderer);
+    ``textured=False``: mean texture colours instead of textures (faster TinyRenderer).
     """
-    b = SceneBuilder(client=client, texture_dir=texture_dir, mesh_dir=mesh_dir)
+    b = SceneBuilder(client=client, texture_dir=texture_dir, mesh_dir=mesh_dir, textured=textured)
     scene = BuiltScene()
     # walls: one body of their side faces only; tops hide under the ceiling and bottoms in the
     # floor, and TinyRenderer pays for every triangle it is given (tops: see wall_tops_body)

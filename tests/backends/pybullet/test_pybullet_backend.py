@@ -244,3 +244,18 @@ def test_geometry_rays_block_what_the_grid_misses():
     _, _, collided = agent.forward(Pose(1.0, 0.5, 0.0))
     assert collided
     backend.close()
+
+
+def test_untextured_option_keeps_geometry_and_changes_only_colours(house):
+    flat = PyBulletBackend(camera=house.camera_spec, motion=house.motion, textures=False)
+    flat.load(scene_id=house.scene_id)
+    house.reset(seed=9)
+    pose = house.true_pose()
+    a, b = house.render(pose=pose), flat.render(pose=pose)
+    assert np.array_equal(a.depth, b.depth) and np.array_equal(a.semantic, b.semantic)
+    assert not np.array_equal(a.rgb, b.rgb)
+    # flat colours are the textures' means: the images agree on average
+    assert abs(float(a.rgb.mean()) - float(b.rgb.mean())) < 20
+    with pytest.raises(SceneLoadError, match="finite"):
+        flat.render(pose=Pose(float("inf"), 0.0, 0.0))
+    flat.close()
