@@ -178,16 +178,22 @@ def path_cost(path: np.ndarray) -> float:
     return float(max(len(path) - 1, 0))
 
 
-def collision_cells(*, frame: GridFrame, pose: Pose, agent_radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Cells to mark blocked after a collision: a segment across the agent's width, one cell
-    beyond its radius, straight ahead (the obstacle may have hit a flank, and one cell would
-    let the next plan squeeze past it). The agent's own cell is never included."""
+def collision_cells(*, frame: GridFrame, pose: Pose, agent_radius: float,
+                    forward_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Cells to mark blocked after a collision: where the obstacle may be.
+
+    A blocked forward move means something lay in the region the agent's body would have swept:
+    across its width (a flank may have hit), from one cell beyond its radius to ``forward_m``
+    plus its radius ahead (backends test the whole move, not its first centimetres). Without
+    ``forward_m`` only the nearest row is marked. The agent's own cell is never included.
+    """
     r, s = agent_radius, frame.cell_size
     c, sn = math.cos(pose.heading), math.sin(pose.heading)
     lateral = np.arange(-r, r + 1e-9, s / 2)
-    ahead = r + s
-    xs = pose.x + ahead * c - lateral * sn
-    ys = pose.y + ahead * sn + lateral * c
+    ahead = np.arange(r + s, (forward_m if forward_m is not None else s) + r + 1e-9, s / 2)
+    along, across = np.meshgrid(ahead, lateral, indexing="ij")
+    xs = (pose.x + along * c - across * sn).ravel()
+    ys = (pose.y + along * sn + across * c).ravel()
     rows = np.floor((ys - frame.origin[1]) / s).astype(np.int64)
     cols = np.floor((xs - frame.origin[0]) / s).astype(np.int64)
     own = frame.to_cell(pose.x, pose.y)
@@ -372,7 +378,8 @@ class MapNavigator:
 
     def notify_collision(self, *, frame: GridFrame, pose: Pose) -> None:
         """Mark the cells just ahead of the agent occupied (the forward motion was blocked)."""
-        rows, cols = collision_cells(frame=frame, pose=pose, agent_radius=self.motion.agent_radius)
+        rows, cols = collision_cells(frame=frame, pose=pose, agent_radius=self.motion.agent_radius,
+                                     forward_m=self.motion.forward_m)
         self._overlay_for(frame.shape)[rows, cols] = True
 
     @property

@@ -184,7 +184,10 @@ class _NavGridOracle(Policy):
         return False
 
     def _mark_collision(self, pose: Pose) -> None:
-        """Block, for planning, the centre positions that would touch what the agent just hit."""
+        """Block, for planning, the centre positions that would touch what the agent just hit:
+        the row of cells just ahead across its width, grown by the radius less a cell. (Marking
+        the whole swept move, as MapNavigator does, measured worse for the oracles: on a true
+        grid a collision is a local raster error, not an unknown obstacle.)"""
         rows, cols = collision_cells(frame=self._frame, pose=pose, agent_radius=self._motion.agent_radius)
         if rows.size == 0:
             return

@@ -193,7 +193,10 @@ def test_collision_overlay_blocks_the_cell_ahead_and_forces_a_detour():
     assert before.action == Action.MOVE_FORWARD
     nav.notify_collision(frame=frame, pose=pose)
     ahead = frame.to_cell(1.0 + 0.18 + 0.1, 3.0)
-    assert nav.overlay[ahead]
+    far = frame.to_cell(1.0 + 0.25 + 0.18 - 0.02, 3.0 + 0.15)  # the whole swept move, full width
+    beyond = frame.to_cell(1.0 + 0.25 + 0.18 + 0.15, 3.0)
+    assert nav.overlay[ahead] and nav.overlay[far] and not nav.overlay[beyond]
+    assert not nav.overlay[frame.to_cell(1.0, 3.0)]  # never the agent's own cell
     after = nav.step(grid=grid, frame=frame, pose=pose, goal=(5.0, 3.0))
     assert after.status == "ok" and after.action != Action.MOVE_FORWARD
     nav.reset()
