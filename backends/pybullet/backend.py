@@ -19,9 +19,9 @@ from pybullet_utils import bullet_client
 
 from backends.pybullet.builder import BuiltScene, build_layout, wall_tops_bodies
 from backends.pybullet.camera import RENDERERS, AgentCamera
+from backends.pybullet.layout import HouseLayout
 from backends.pybullet.motion import COLLISION_MODES, KinematicAgent
 from backends.pybullet.navigability import largest_region, layout_navgrid
-from backends.pybullet.layout import HouseLayout
 from backends.pybullet.procedural import box_room, generate_house
 from backends.pybullet.scene_sets import check_scene_set, parse_scene_id, scene_ids
 from core.errors import ConfigError, InvalidAction, SceneLoadError
@@ -58,8 +58,8 @@ class PyBulletBackend(SceneBackend):
         ``renderer`` ``tiny`` | ``egl``; ``semantic`` instance masks on/off; ``agent_height``
         (m) the top of the obstacle band for navigability; ``on_collision`` ``stay`` |
         ``last-free``; ``texture_dir`` cache of procedural textures; ``textures`` off for flat mean
-        colours (faster TinyRenderer); ``mesh_scale`` and
-        ``mesh_up_axis`` (``auto`` | ``y`` | ``z``) for ``mesh:`` scenes."""
+        colours (faster TinyRenderer); ``mesh_scale`` and ``mesh_up_axis`` (``auto`` | ``y`` |
+        ``z``) for ``mesh:`` scenes. See docs/pybullet_backend.md."""
         check_scene_set(scene_set)
         if renderer not in RENDERERS:
             raise ConfigError(f"pybullet backend option 'renderer' must be one of {RENDERERS}, got {renderer!r}")
