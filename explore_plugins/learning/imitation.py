@@ -11,6 +11,7 @@ every step, with inflection weighting (steps where the expert's action changes w
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any, Callable
 
@@ -35,6 +36,27 @@ def inflection_weights(*, expert_actions: torch.Tensor, masks: torch.Tensor, coe
     previous = torch.cat([torch.full_like(expert_actions[:1], -1), expert_actions[:-1]])
     changed = (expert_actions != previous) | (masks == 0)
     return torch.where(changed, torch.full_like(masks, coefficient), torch.ones_like(masks))
+
+
+def expert_class(expert: str | type[Policy]) -> type[Policy]:
+    if isinstance(expert, str):
+        from core.plugins import get_registry
+
+        return get_registry().get("policy", expert)  # type: ignore[return-value]
+    return expert
+
+
+def env_factory_for_expert(*, make_env: Any, expert: type[Policy]) -> Any:
+    """The env factory with landmark mining switched on when the expert needs landmark views.
+
+    The runner decides landmark mining from the *classes* a method names; which oracle the
+    imitation trainer clones is an option, so the trainer completes that decision here for a
+    :class:`core.episode.EnvFactory` (a dataclass with a ``landmarks`` field).
+    """
+    if (getattr(expert, "needs_landmarks", False) and dataclasses.is_dataclass(make_env)
+            and getattr(make_env, "landmarks", True) is False):  # fmt: skip
+        return dataclasses.replace(make_env, landmarks=True)
+    return make_env
 
 
 class ExpertFactory:
@@ -193,6 +215,7 @@ class ImitationTrainer(Trainer):
         # The env's paradigm reward is irrelevant to cloning; `reward` is accepted and unused.
         self.last_loop = _ImitationLoop(config=self.loop_config, **self.options)
         self.last_loop.expert_id = self.expert_id
+        make_env = env_factory_for_expert(make_env=make_env, expert=expert_class(self.options["expert"].expert))
         return self.last_loop.run(
             make_env=make_env, policy_options=policy_options, reward=None, output_dir=output_dir, seed=seed
         )
