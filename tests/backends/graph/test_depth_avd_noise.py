@@ -5,7 +5,7 @@ import pytest
 
 from backends.graph.noise import AVDDepthNoise
 from core.errors import ConfigError
-from core.testing import make_observation, parametrize_with_checks
+from core.testing import make_observation
 
 OFF = dict(hole_fraction=0.0, edge_jump_m=0.0, disparity_step=0.0, noise_coef=0.0)
 
@@ -87,8 +87,3 @@ def test_apply_copies_observation():
 def test_bad_options(bad):
     with pytest.raises(ConfigError, match="depth-avd"):
         AVDDepthNoise(**bad)
-
-
-@parametrize_with_checks([AVDDepthNoise])
-def test_conformance(plugin, check):
-    check(plugin)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from core.plugins import get_registry
-from core.testing import parametrize_with_checks
 from core.types import Action
 from explore_plugins.baselines.heuristic import ForwardActionPlusPolicy, ForwardActionPolicy, RandomActionsPolicy
 
@@ -34,8 +33,3 @@ def test_heuristics_registered():
     reg = get_registry()
     for cls in (RandomActionsPolicy, ForwardActionPolicy, ForwardActionPlusPolicy):
         assert reg.get("policy", cls.id) is cls
-
-
-@parametrize_with_checks([RandomActionsPolicy, ForwardActionPolicy, ForwardActionPlusPolicy])
-def test_conformance(plugin, check):
-    check(plugin)

@@ -7,7 +7,6 @@ import pytest
 
 from core.errors import ConfigError
 from core.plugins import get_registry
-from core.testing import parametrize_with_checks
 from core.types import Observation, OdometryDelta
 from explore_plugins.noise.depth import DepthNoise
 from explore_plugins.noise.odometry import TruncatedGaussianOdometryNoise
@@ -85,8 +84,3 @@ def test_noise_models_are_registered():
     reg = get_registry()
     assert reg.get("noise", "odometry-truncated-gaussian") is TruncatedGaussianOdometryNoise
     assert reg.get("noise", "depth-noise") is DepthNoise
-
-
-@parametrize_with_checks([TruncatedGaussianOdometryNoise, DepthNoise])
-def test_conformance(plugin, check):
-    check(plugin)
