@@ -39,6 +39,11 @@ def _make_env(scene: str, semantic: bool = True):
     from core.types import CameraSpec, MotionSpec
     from explore_plugins.paradigms.coverage import AreaCoverageReward
 
+    import cv2
+
+    # The deployment model is one single-threaded simulator per core (the runner's workers do the
+    # same): OpenCV's thread pool on 84x84 frames only adds wake-ups and contention.
+    cv2.setNumThreads(1)
     backend = PyBulletBackend(camera=CameraSpec(), motion=MotionSpec.mp3d_like(), scene_set=scene.split("/")[0],
                               semantic=semantic)
     return ExplorationEnv(backend=backend, scenes=[scene], profile="mp3d-like", max_steps=10**9,
