@@ -10,6 +10,7 @@ which keeps the per-step cost close to the raw ``getCameraImage`` cost.
 from __future__ import annotations
 
 import math
+import weakref
 import tempfile
 from pathlib import Path
 
@@ -83,6 +84,9 @@ class PyBulletBackend(SceneBackend):
         self.mesh_up_axis = mesh_up_axis
         self._client = bullet_client.BulletClient(connection_mode=p.DIRECT)
         self._cid = self._client._client
+        # Disconnect at the latest when the interpreter exits, while modules still exist:
+        # BulletClient.__del__ run during shutdown fails noisily ('NoneType' has no 'getpid').
+        self._finalizer = weakref.finalize(self, _disconnect, self._client)
         self._camera = AgentCamera(client_id=self._cid, spec=camera, renderer=renderer, semantic=semantic)
         self._scene_id: str | None = None
         self._layout: HouseLayout | None = None
@@ -272,13 +276,17 @@ class PyBulletBackend(SceneBackend):
     def close(self) -> None:
         if self._client is not None:
             self._camera.close()
-            self._client.disconnect()
+            self._finalizer()  # disconnects, once
             self._client = None
 
-    def __del__(self):  # best effort: free the physics client with the backend
+
+def _disconnect(client: bullet_client.BulletClient) -> None:
+    """Disconnect once and mark the client closed so its own ``__del__`` does nothing."""
+    cid, client._client = client._client, -1
+    if cid >= 0:
         try:
-            self.close()
-        except Exception:
+            p.disconnect(physicsClientId=cid)
+        except p.error:
             pass
 
 
