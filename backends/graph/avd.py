@@ -32,7 +32,6 @@ from typing import Any
 
 import cv2
 import numpy as np
-import scipy.io
 
 from backends.graph.cache import CacheWriter
 from backends.graph.lattice import keep_largest_component
@@ -82,6 +81,8 @@ def _vector(value: Any, *, field: str, name: str) -> np.ndarray:
 def read_image_structs(path: Path) -> tuple[dict[str, dict[str, Any]], float]:
     """Image records keyed by name (position, direction, links) and the world scale (units -> mm)."""
     try:
+        import scipy.io  # imported here: only AVD folders need it, and it is slow to import
+
         mat = scipy.io.loadmat(str(path))
     except Exception as err:  # scipy raises several types for a damaged .mat
         raise SceneLoadError(f"AVD {path}: cannot read ({type(err).__name__}: {err})") from err

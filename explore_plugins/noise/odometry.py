@@ -13,7 +13,6 @@ from dataclasses import replace
 from typing import ClassVar, Literal
 
 import numpy as np
-from scipy.stats import truncnorm
 
 from core.errors import ConfigError
 from core.interfaces import NoiseModel
@@ -45,6 +44,8 @@ class TruncatedGaussianOdometryNoise(NoiseModel):
 
     def sample_unit(self, *, size: int | tuple[int, ...]) -> np.ndarray:
         """Standard truncated-normal draws in sigma units (exposed for statistical tests)."""
+        from scipy.stats import truncnorm  # imported on use: scipy.stats costs ~0.5 s at plugin load
+
         return truncnorm.rvs(-self._bound, self._bound, size=size, random_state=self._rng)
 
     def perturb(self, *, delta: np.ndarray) -> np.ndarray:
