@@ -1,4 +1,4 @@
-# ExploreBench quickstart: the heuristic baselines on procedural AVD-like flats.
+# ExploreBench quickstart: the heuristic baselines and frontier exploration on procedural AVD-like flats.
 #
 #   explore run experiments/quickstart.yaml      # then: explore report experiments/runs/quickstart
 #
@@ -18,6 +18,7 @@ methods:
   - {name: random-actions, policy: random-actions}
   - {name: forward-action, policy: forward-action}
   - {name: forward-action-plus, policy: forward-action-plus}
+  - {name: frontier, policy: frontier}   # SPEC section 5: A* to one of the 3 longest frontiers
 metrics:
   - area-visited           # m^2 seen, and the fraction of what an exhaustive sweep sees
   - objects-visited
