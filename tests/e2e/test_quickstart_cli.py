@@ -60,6 +60,7 @@ def test_shipped_quickstart_resolves_against_the_installed_plugins() -> None:
     from core.plugins import get_registry
 
     experiment = resolve(load_experiment(REPO / "experiments" / "quickstart.yaml"), get_registry())
-    assert [m.policy.id for m in experiment.methods] == ["random-actions", "forward-action", "forward-action-plus"]
+    assert [m.policy.id for m in experiment.methods] == ["random-actions", "forward-action", "forward-action-plus",
+                                                         "frontier"]
     assert experiment.env.max_steps == 200 and experiment.interval_steps == (50, 100, 200)
     assert experiment.output == REPO / "experiments" / "runs" / "quickstart"
