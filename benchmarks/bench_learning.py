@@ -60,10 +60,10 @@ def prebuild(scenes: list[str]) -> float:
 
 
 def rollout_throughput(*, scenes: list[str], num_envs: int, vectorization: str, steps: int,
-                       policy_options: dict) -> float:
+                       policy_options: dict, num_workers: int = 2) -> float:
     """Env steps/s of rollouts with the policy's forward pass (what PPO's phase 1 does)."""
     envs = make_vector_env(make_env=factory(scenes=scenes, max_steps=200, reward="smooth-coverage"),
-                           num_envs=num_envs, vectorization=vectorization, seed=0)
+                           num_envs=num_envs, vectorization=vectorization, seed=0, num_workers=num_workers)
     torch.set_num_threads(1)
     net = ExplorationPolicyNet(config=PolicyNetConfig.from_options(policy_options)).eval()
     obs, _ = envs.reset(seed=list(range(num_envs)))

@@ -160,6 +160,7 @@ class ImitationTrainer(Trainer):
         time_budget_minutes: float | None = None,
         num_envs: int = 2,
         vectorization: str = "async",
+        num_workers: int = 2,
         rollout_length: int = 50,
         chunk_length: int | None = None,
         num_mini_batch: int = 2,
@@ -179,7 +180,7 @@ class ImitationTrainer(Trainer):
         torch_threads: int = 1,
         update_threads: int | None = None,
     ) -> None:
-        check_positive(algorithm=self.id, total_steps=total_steps, num_envs=num_envs, rollout_length=rollout_length,
+        check_positive(algorithm=self.id, total_steps=total_steps, num_envs=num_envs, num_workers=num_workers, rollout_length=rollout_length,
                        num_mini_batch=num_mini_batch, epochs=epochs, eps_every=eps_every, lr=lr,
                        checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints)  # fmt: skip
         for key, value in {"eps_start": eps_start, "eps_end": eps_end}.items():
@@ -189,7 +190,7 @@ class ImitationTrainer(Trainer):
             raise ConfigError(f"imitation options.expert: expected a policy plugin id, got {expert!r}")
         self.loop_config = LoopConfig(
             total_steps=total_steps, time_budget_minutes=time_budget_minutes, num_envs=num_envs,
-            vectorization=vectorization, rollout_length=rollout_length, chunk_length=chunk_length,
+            vectorization=vectorization, num_workers=num_workers, rollout_length=rollout_length, chunk_length=chunk_length,
             num_mini_batch=num_mini_batch, lr=lr, adam_eps=adam_eps, max_grad_norm=max_grad_norm,
             checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints, torch_threads=torch_threads,
             update_threads=update_threads,

@@ -45,6 +45,7 @@ class LearnedPolicy(Policy):
         num_actions: int | None = None,
         freeze_encoders: bool | None = None,
         pretrained_path: str | None = None,
+        downsample: int | None = None,
     ) -> None:
         if checkpoint is None:
             raise ConfigError(
@@ -59,7 +60,7 @@ class LearnedPolicy(Policy):
         self._check_declared(
             {"encoder": encoder, "feature_dim": feature_dim, "fused_dim": fused_dim, "embed_dim": embed_dim,
              "hidden_dim": hidden_dim, "head_dim": head_dim, "num_actions": num_actions,
-             "freeze_encoders": freeze_encoders}  # fmt: skip
+             "freeze_encoders": freeze_encoders, "downsample": downsample}  # fmt: skip
         )
         del pretrained_path  # initial weights of training; the checkpoint holds the trained ones
         self._check_provenance(payload)

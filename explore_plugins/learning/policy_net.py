@@ -51,6 +51,9 @@ class PolicyNetConfig:
     """Freeze the ResNet-18 trunks (the paper froze its ImageNet encoders)."""
     pretrained_path: str | None = None
     """A local torchvision-format ResNet-18 state dict (``.pth``); nothing is ever downloaded."""
+    downsample: int = 1
+    """Average-pool factor applied to every image inside the network, before its encoder
+    (1 = none, the default; 2 turns 84x84 into 42x42 and makes the CNNs ~3-4x cheaper on a CPU)."""
 
     @classmethod
     def from_options(cls, options: dict[str, Any] | None, *, where: str = "policy_options") -> "PolicyNetConfig":
@@ -64,6 +67,8 @@ class PolicyNetConfig:
         config = cls(**options)
         if config.encoder not in ENCODERS:
             raise ConfigError(f"{where}.encoder: expected one of {list(ENCODERS)}, got {config.encoder!r}")
+        if not (isinstance(config.downsample, int) and config.downsample >= 1):
+            raise ConfigError(f"{where}.downsample: expected an integer >= 1, got {config.downsample!r}")
         if config.pretrained_path is not None and config.encoder != "resnet18":
             raise ConfigError(f"{where}.pretrained_path: only the resnet18 encoder takes ImageNet weights")
         return config
@@ -259,7 +264,11 @@ class ExplorationPolicyNet(nn.Module):
         """Everything before the GRU, for a flat batch (B, ...) of observations."""
 
         def image(x: torch.Tensor) -> torch.Tensor:  # (B,H,W,C) uint8 -> (B,C,H,W) float in [0,1]
-            return x.permute(0, 3, 1, 2).float().div_(255.0)
+            # contiguous: pooling/convolving the permuted (channels-last) view was ~10x slower on CPU
+            x = x.permute(0, 3, 1, 2).contiguous().float().div_(255.0)
+            if self.config.downsample > 1:
+                x = nn.functional.avg_pool2d(x, self.config.downsample, ceil_mode=True)
+            return x
 
         visual = torch.cat(
             [
@@ -327,8 +336,10 @@ def signature_mismatch(*, expected: dict[str, Any], found: dict[str, Any]) -> li
     """Human-readable differences between two architecture signatures (empty when equal)."""
     problems = []
     exp_cfg, found_cfg = expected.get("config", {}), found.get("config", {})
+    # Options added later are absent from older checkpoints; those were built with the default.
+    defaults = asdict(PolicyNetConfig())
     for key in sorted(set(exp_cfg) | set(found_cfg)):
-        if exp_cfg.get(key) != found_cfg.get(key):
+        if exp_cfg.get(key, defaults.get(key)) != found_cfg.get(key, defaults.get(key)):
             problems.append(f"{key}: checkpoint has {found_cfg.get(key)!r}, expected {exp_cfg.get(key)!r}")
     if not problems and expected.get("shapes_sha") != found.get("shapes_sha"):
         problems.append("parameter shapes differ (same config, other code version)")

@@ -119,6 +119,7 @@ class PPOTrainer(Trainer):
         time_budget_minutes: float | None = None,
         num_envs: int = 2,
         vectorization: str = "async",
+        num_workers: int = 2,
         rollout_length: int = 50,
         chunk_length: int | None = None,
         num_mini_batch: int = 2,
@@ -138,12 +139,12 @@ class PPOTrainer(Trainer):
         torch_threads: int = 1,
         update_threads: int | None = None,
     ) -> None:
-        check_positive(algorithm=self.id, total_steps=total_steps, num_envs=num_envs, rollout_length=rollout_length,
+        check_positive(algorithm=self.id, total_steps=total_steps, num_envs=num_envs, num_workers=num_workers, rollout_length=rollout_length,
                        num_mini_batch=num_mini_batch, ppo_epochs=ppo_epochs, clip=clip, lr=lr,
                        checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints)
         self.loop_config = LoopConfig(
             total_steps=total_steps, time_budget_minutes=time_budget_minutes, num_envs=num_envs,
-            vectorization=vectorization, rollout_length=rollout_length, chunk_length=chunk_length,
+            vectorization=vectorization, num_workers=num_workers, rollout_length=rollout_length, chunk_length=chunk_length,
             num_mini_batch=num_mini_batch, lr=lr, adam_eps=adam_eps, max_grad_norm=max_grad_norm,
             checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints, torch_threads=torch_threads,
             update_threads=update_threads,

@@ -54,7 +54,10 @@ class LoopConfig:
     num_envs: int = 2
     """Parallel environments (SPEC: 32 AVD / 8 MP3D on a GPU machine; 2 suits a 2-core CPU)."""
     vectorization: str = "async"
-    """``async`` (one process per env) or ``sync`` (all in this process)."""
+    """``batched`` (``num_workers`` processes, several envs each: the learner's forward runs at
+    batch ``num_envs``), ``async`` (one process per env) or ``sync`` (all in this process)."""
+    num_workers: int = 2
+    """Env processes of ``batched`` vectorization (each steps ``num_envs / num_workers`` envs)."""
     rollout_length: int = 50
     """Steps per env per rollout (SPEC: 50 AVD / 100 MP3D)."""
     chunk_length: int | None = None
@@ -210,6 +213,7 @@ class LearningLoop(ABC):
             make_env=make_env,
             num_envs=cfg.num_envs,
             vectorization=cfg.vectorization,
+            num_workers=cfg.num_workers,
             seed=seed + start_update,
             expert_factory=self.expert_factory(),
         )

@@ -99,19 +99,25 @@ def make_vector_env(
     vectorization: str,
     seed: int,
     expert_factory: Callable[[], Policy] | None = None,
-) -> gymnasium.vector.VectorEnv:
-    """``num_envs`` wrapped envs, ``async`` (one process each, shared memory) or ``sync``."""
+    num_workers: int = 2,
+) -> Any:
+    """``num_envs`` wrapped envs: ``batched`` (``num_workers`` processes stepping several envs
+    each, one shared-memory batch), ``async`` (one process each, shared memory) or ``sync``."""
     if num_envs < 1:
         raise ConfigError(f"trainer options: num_envs must be >= 1, got {num_envs}")
     fns = [
         _WorkerFactory(make_env=make_env, rank=i, expert_factory=expert_factory, seed=seed)
         for i in range(num_envs)
     ]
+    if vectorization == "batched":
+        from explore_plugins.learning.batched_vec_env import BatchedVectorEnv
+
+        return BatchedVectorEnv(fns, num_workers=min(num_workers, num_envs))
     if vectorization == "async":
         return AsyncVectorEnv(fns, shared_memory=True, autoreset_mode=AutoresetMode.SAME_STEP)
     if vectorization == "sync":
         return SyncVectorEnv(fns, autoreset_mode=AutoresetMode.SAME_STEP)
-    raise ConfigError(f"trainer options: vectorization must be 'async' or 'sync', got {vectorization!r}")
+    raise ConfigError(f"trainer options: vectorization must be 'batched', 'async' or 'sync', got {vectorization!r}")
 
 
 def episode_ends(*, info: dict[str, Any], done: np.ndarray) -> list[dict[str, float]]:
