@@ -12,6 +12,7 @@
 
 Usage: ``python benchmarks/bench_learning.py [--minutes 10] [--train-scenes 4] [--test-scenes 3]
 [--episodes 2] [--write docs/benchmarks.md]``; ``--write`` appends/replaces the "Learning" section.
+``--throughput-only`` measures just the rollout-throughput grid (old vs batched workers).
 On a shared 2-core machine numbers are pessimistic; the script says what it ran.
 """
 
@@ -84,6 +85,21 @@ def rollout_throughput(*, scenes: list[str], num_envs: int, vectorization: str, 
     return rate
 
 
+CPU_NET = {"downsample": 3, "fused_dim": 256, "hidden_dim": 256, "head_dim": 128}
+
+
+def throughput_grid(*, scenes: list[str], steps: int) -> None:
+    """Rollout steps/s (policy forward included) for each vectorization x envs x net, as Markdown rows."""
+    print("| vectorization | processes x envs each | net | steps/s |\n|---|---|---|---|")
+    for net_name, options in (("SPEC size, 84x84 inputs", {}), ("CPU net (pool 3x, 256-D)", CPU_NET)):
+        for vectorization, per_worker in (("async", 1), ("batched", 1), ("batched", 4), ("batched", 8),
+                                          ("batched", 16)):  # fmt: skip
+            num_envs = 2 * per_worker
+            rate = rollout_throughput(scenes=scenes, num_envs=num_envs, vectorization=vectorization,
+                                      steps=max(steps, 30 * num_envs), policy_options=options, num_workers=2)
+            print(f"| {vectorization} | 2 x {per_worker} | {net_name} | {rate:.0f} |", flush=True)
+
+
 def evaluate(*, policy_id: str, options: dict, scenes: list[str], episodes: int) -> list[float]:
     """Ground-truth seen area (m^2) after 200 steps, one value per (scene, episode)."""
     registry = get_registry()
@@ -113,6 +129,10 @@ def main() -> None:
     parser.add_argument("--num-envs", type=int, default=2)
     parser.add_argument("--throughput-steps", type=int, default=1000)
     parser.add_argument("--small-net", action="store_true", help="a narrower GRU/heads (faster updates on CPU)")
+    parser.add_argument("--throughput-only", action="store_true",
+                        help="only the rollout-throughput grid: old design (AsyncVectorEnv, 1 env per process) vs "
+                             "'batched' 2 workers x k envs, SPEC-size net and the CPU net of "
+                             "experiments/ppo_smooth_coverage_cpu.yaml")
     parser.add_argument("--output", default=None, help="training folder (default: a temp dir)")
     parser.add_argument("--write", default=None, help="append/replace the 'Learning' section of this Markdown file")
     args = parser.parse_args()
@@ -122,6 +142,9 @@ def main() -> None:
     policy_options = {"hidden_dim": 128, "fused_dim": 128, "head_dim": 64} if args.small_net else {}
     build_s = prebuild(train + test)
     print(f"caches ready in {build_s:.1f} s")
+    if args.throughput_only:
+        throughput_grid(scenes=train, steps=args.throughput_steps)
+        return
 
     rates = {v: rollout_throughput(scenes=train, num_envs=args.num_envs if v == "async" else 1, vectorization=v,
                                    steps=args.throughput_steps, policy_options=policy_options)
