@@ -196,8 +196,10 @@ def main() -> None:
         (f"one spawned process: steps/s (wall, median of {args.rounds})", f"{one:.1f}", ""),
         (f"two spawned processes: aggregate steps/s (wall, median of {args.rounds})", f"{two:.1f}", ""),
         ("two / one (wall, median of the per-round ratios)", f"{ratio:.2f}x",
-         ">= 1.7x" + (f" (not measurable here: load {load_start:.1f} leaves fewer than 2 idle CPUs of {os.cpu_count()})"
-                      if (os.cpu_count() or 1) - load_start < 2 else "")),
+         # The 1-min load includes this benchmark's own single-process runs (about 1), so only
+         # a shortfall is attributed to other jobs.
+         ">= 1.7x" + (f" (other jobs were running: load {load_start:.1f} on {os.cpu_count()} CPUs)"
+                      if ratio < 1.7 and (os.cpu_count() or 1) - load_start < 1.5 else "")),
         ("peak RSS per env process (MB)", f"{max(mems):.0f}", "< 300"),
     ]
     width = max(len(row[0]) for row in rows)
