@@ -68,7 +68,13 @@ def reachable_visible_area(*, context: EpisodeContext, start: Pose, wall_margin_
 
 
 def sweep_visible_area(*, context: EpisodeContext, start: Pose, spacing_m: float) -> float:
-    """Seen area (m^2) of an occupancy map fused from clean renders on a reachable lattice."""
+    """Seen area (m^2) of an occupancy map fused from clean renders on a reachable lattice.
+
+    The result depends only on the scene and the component reachable from ``start``, never on
+    ``start`` itself: the lattice is aligned to the NavGrid and the map is centred on the grid's
+    centre. (Normalisers are cached per component, so a start-dependent sweep would make an
+    episode's fraction depend on which episode a worker happened to run first.)
+    """
     from core.occupancy import MapProfile, OccupancyMap  # the env's mapping rules
 
     navgrid = context.navgrid
@@ -76,12 +82,16 @@ def sweep_visible_area(*, context: EpisodeContext, start: Pose, spacing_m: float
     step = max(1, int(round(spacing_m / navgrid.cell_size)))
     rows, cols = np.nonzero(mask)
     on_lattice = (rows % step == 0) & (cols % step == 0)
-    rows, cols = rows[on_lattice], cols[on_lattice]
-    occupancy = OccupancyMap(profile=MapProfile.named(context.map_profile), center=(start.x, start.y))
+    if on_lattice.any():
+        rows, cols = rows[on_lattice], cols[on_lattice]
+    else:  # a component narrower than the lattice: sweep from its first cell
+        rows, cols = rows[:1], cols[:1]
+    h, w = navgrid.shape
+    occupancy = OccupancyMap(profile=MapProfile.named(context.map_profile), center=navgrid.cell_to_world(h // 2, w // 2))
     n_headings = max(1, int(math.ceil(360.0 / context.camera.hfov_deg)))
     headings = np.arange(n_headings) * (2.0 * math.pi / n_headings)
-    positions = [(start.x, start.y)] + [navgrid.cell_to_world(int(r), int(c)) for r, c in zip(rows, cols)]
-    for x, y in positions:
+    for r, c in zip(rows, cols):
+        x, y = navgrid.cell_to_world(int(r), int(c))
         for heading in headings:
             pose = Pose(x=float(x), y=float(y), heading=float(heading))
             observation = context.backend.render(pose=pose)

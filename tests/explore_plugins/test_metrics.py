@@ -112,6 +112,20 @@ def test_sweep_normaliser_sees_the_whole_box_room_once_per_scene(monkeypatch):
     assert again.value()["area_visited_fraction"] == pytest.approx(6.0 / visible)
 
 
+def test_sweep_normaliser_does_not_depend_on_the_start_pose(monkeypatch):
+    # Normalisers are cached per scene component in each worker process: a start-dependent sweep
+    # made the same episode's fraction depend on which episode a worker had run first.
+    camera = CameraSpec(width=32, height=32)
+    motion = MotionSpec.mp3d_like()
+    backend = BoxRoomBackend(camera=camera, motion=motion, half_x=2.0, half_y=1.5)
+    backend.load(scene_id="box/test-000")
+    context = _context(navgrid=backend.navigability(), backend=backend, camera=camera, motion=motion,
+                       scene="box/test-000")
+    areas = {visitation.sweep_visible_area(context=context, start=start, spacing_m=0.5)
+             for start in (Pose(0.0, 0.0, 0.0), Pose(1.03, -0.71, 2.0), Pose(-1.52, 1.13, -1.0))}
+    assert len(areas) == 1
+
+
 def test_area_visited_in_a_real_episode_is_monotone_and_bounded():
     from core.env import ExplorationEnv
 
