@@ -17,6 +17,7 @@ metrics; they are deterministic under a seed.
 from __future__ import annotations
 
 import math
+from abc import abstractmethod
 from collections import Counter
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -104,9 +105,9 @@ class _NavGridOracle(Policy):
         self.visited_goals = 0
         self.drop_reasons: Counter[str] = Counter()  # why goals were given up (diagnostics)
 
+    @abstractmethod
     def _make_goals(self, *, start: tuple[float, float], reachable: np.ndarray) -> list[Goal]:
         """The oracle's own goals (subclasses); ``reachable`` is the mask reachable from start."""
-        raise NotImplementedError
 
     def _random_goals(self, *, reachable: np.ndarray) -> list[Goal]:
         """Up to ``num_random`` reachable points, pairwise at least ``min_separation_m`` apart."""

@@ -28,6 +28,7 @@ Metrics are updated after every step and read at the experiment's interval steps
 from __future__ import annotations
 
 import math
+from abc import abstractmethod
 from typing import Any, ClassVar
 
 import cv2
@@ -178,8 +179,9 @@ class _CountVisited(Metric):
         self._visited: frozenset = frozenset()
         self._total = 0
 
+    @abstractmethod
     def _total_of(self, context: EpisodeContext) -> int:
-        raise NotImplementedError
+        """How many objects / landmarks the scene has (the fraction's denominator)."""
 
     def reset(self, *, context: EpisodeContext) -> None:
         self._visited = frozenset()
