@@ -188,13 +188,7 @@ class ImitationTrainer(Trainer):
                 raise ConfigError(f"imitation options.{key}: expected a probability in [0, 1], got {value!r}")
         if not (isinstance(expert, str) or (isinstance(expert, type) and issubclass(expert, Policy))):
             raise ConfigError(f"imitation options.expert: expected a policy plugin id, got {expert!r}")
-        self.loop_config = LoopConfig(
-            total_steps=total_steps, time_budget_minutes=time_budget_minutes, num_envs=num_envs,
-            vectorization=vectorization, num_workers=num_workers, rollout_length=rollout_length, chunk_length=chunk_length,
-            num_mini_batch=num_mini_batch, lr=lr, adam_eps=adam_eps, max_grad_norm=max_grad_norm,
-            checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints, torch_threads=torch_threads,
-            update_threads=update_threads,
-        )  # fmt: skip
+        self.loop_config = LoopConfig.from_options(locals())
         self.options = dict(
             expert=ExpertFactory(expert=expert, options=expert_options or {}),
             eps={"start": eps_start, "end": eps_end, "increment": eps_increment, "every": eps_every},

@@ -142,13 +142,7 @@ class PPOTrainer(Trainer):
         check_positive(algorithm=self.id, total_steps=total_steps, num_envs=num_envs, num_workers=num_workers, rollout_length=rollout_length,
                        num_mini_batch=num_mini_batch, ppo_epochs=ppo_epochs, clip=clip, lr=lr,
                        checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints)
-        self.loop_config = LoopConfig(
-            total_steps=total_steps, time_budget_minutes=time_budget_minutes, num_envs=num_envs,
-            vectorization=vectorization, num_workers=num_workers, rollout_length=rollout_length, chunk_length=chunk_length,
-            num_mini_batch=num_mini_batch, lr=lr, adam_eps=adam_eps, max_grad_norm=max_grad_norm,
-            checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints, torch_threads=torch_threads,
-            update_threads=update_threads,
-        )
+        self.loop_config = LoopConfig.from_options(locals())
         self.ppo_options = dict(
             clip=clip, ppo_epochs=ppo_epochs, value_coef=value_coef, entropy_coef=entropy_coef, gamma=gamma,
             gae_lambda=gae_lambda, normalize_advantage=normalize_advantage, clip_value_loss=clip_value_loss,

@@ -13,7 +13,7 @@ import math
 import random
 import time
 from abc import ABC, abstractmethod
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, Callable
 
@@ -80,6 +80,12 @@ class LoopConfig:
     """Intra-op threads during updates (default ``torch_threads``). More can help on an idle
     many-core machine; on a shared one, OpenMP threads oversubscribed cores and slowed updates
     by 10-20x in our measurements, hence the conservative default."""
+
+    @classmethod
+    def from_options(cls, options: dict[str, Any]) -> "LoopConfig":
+        """The loop options out of a trainer's constructor arguments (``locals()``): trainers
+        spell every option in their signature, so option names are checked against it."""
+        return cls(**{f.name: options[f.name] for f in fields(cls)})
 
 
 class LearningLoop(ABC):
