@@ -33,7 +33,7 @@ from core.types import (
     Pose,
     Transition,
 )
-from core.visitation import landmarks_in_view, objects_in_view
+from core.visitation import ObjectsInView, landmarks_in_view
 
 NOVELTY_CELL_M = {"avd-like": 0.3, "mp3d-like": 0.5}
 
@@ -203,9 +203,11 @@ class ExplorationEnv(gymnasium.Env):
         # Without noise the agent's map *is* the ground-truth map: share it and skip a second fusion.
         self._gt_map = OccupancyMap(profile=self.map_profile, center=(true_pose.x, true_pose.y)) if self.noise else self.map
         self._navgrid = navgrid
-        self._object_centers = np.array([o.center for o in objects], np.float64).reshape(-1, 3)
-        self._object_sizes = np.array([o.size for o in objects], np.float64).reshape(-1, 3)
-        self._object_ids = np.array([o.instance_id for o in objects], np.int64)
+        self._object_ids = [int(o.instance_id) for o in objects]
+        self._objects_in_view = ObjectsInView(
+            centers=np.array([o.center for o in objects], np.float64).reshape(-1, 3),
+            sizes=np.array([o.size for o in objects], np.float64).reshape(-1, 3),
+            camera=self.camera, floor_z=navgrid.floor_z, reference=self.object_depth_reference)
         self._objects_visited: frozenset[int] = frozenset()
         self._landmarks: tuple[LandmarkView, ...] = ()
         if self.use_landmarks:
@@ -275,7 +277,7 @@ class ExplorationEnv(gymnasium.Env):
             estimated_pose=est, true_pose=true_pose, seen_area_before=seen_before,
             seen_area_after=self.map.seen_area, frame_cell_counts=frame.counts, novelty_cell=novelty_cell,
             objects_visited=len(self._objects_visited), landmarks_visited=len(self._landmarks_visited),
-            extras={"frame_cells": frame.cells},
+            extras={"frame": frame},
         )
         self._last_rgb = obs["rgb"]
         info = {
@@ -292,12 +294,11 @@ class ExplorationEnv(gymnasium.Env):
             seen = self._backend_visited_objects()
             if seen:
                 self._objects_visited = self._objects_visited | frozenset(int(i) for i in seen)
-        elif len(self._object_ids):
-            mask = objects_in_view(centers=self._object_centers, sizes=self._object_sizes, pose=true_pose,
-                                   depth=raw.depth, camera=self.camera, floor_z=self._navgrid.floor_z,
-                                   reference=self.object_depth_reference)
-            if mask.any():
-                self._objects_visited = self._objects_visited | frozenset(self._object_ids[mask].tolist())
+        elif self._object_ids:
+            seen = self._objects_in_view.indices(pose=true_pose, depth=raw.depth)
+            if seen:
+                ids = self._object_ids
+                self._objects_visited = self._objects_visited | frozenset(ids[i] for i in seen)
         if len(self._landmark_rows):
             d = raw.depth
             centre = float(d[d.shape[0] // 2, d.shape[1] // 2])

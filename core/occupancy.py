@@ -63,19 +63,41 @@ class MapProfile:
         raise ConfigError(f"unknown map profile {name!r}: expected 'avd-like' or 'mp3d-like'")
 
 
-@dataclass(frozen=True)
 class FrameUpdate:
-    """What one ``update`` saw: the cells of this frame and their counts n_i after the increment."""
+    """What one ``update`` saw: the cells of this frame and their counts n_i after the increment.
 
-    cells: np.ndarray  # (N, 2) int rows, cols
-    counts: np.ndarray  # (N,) int32
+    ``counts`` is computed with the update; ``cells`` ((N, 2) int rows, cols, in the same order)
+    on first access, since most consumers (the coverage rewards) read only the counts.
+    """
+
+    __slots__ = ("counts", "_rows", "_cols", "_origin", "_cells")
+
+    def __init__(self, *, counts: np.ndarray, rows: np.ndarray, cols: np.ndarray, origin: tuple[int, int] = (0, 0)):
+        self.counts = counts
+        self._rows, self._cols, self._origin = rows, cols, origin
+        self._cells: np.ndarray | None = None
+
+    @property
+    def cells(self) -> np.ndarray:
+        if self._cells is None:
+            self._cells = np.stack([self._rows + self._origin[0], self._cols + self._origin[1]], axis=1)
+        return self._cells
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, FrameUpdate):
+            return NotImplemented
+        return np.array_equal(self.counts, other.counts) and np.array_equal(self.cells, other.cells)
+
+    __hash__ = None  # holds arrays
+
+    def __repr__(self) -> str:
+        return f"FrameUpdate({len(self.counts)} cells)"
 
 
-# grid label -> channel value of the env's map observation (cv2.LUT wants 256 entries)
-_OCCUPIED_LUT = np.zeros(256, np.uint8)
-_OCCUPIED_LUT[OCCUPIED] = 255
-_EXPLORED_LUT = np.zeros(256, np.uint8)
-_EXPLORED_LUT[[FREE, OCCUPIED]] = 255
+# grid label -> the env's two map channels (occupied, explored), 0/255; one take() per crop
+_CHANNELS_LUT = np.zeros((256, 2), np.uint8)
+_CHANNELS_LUT[OCCUPIED, 0] = 255
+_CHANNELS_LUT[[FREE, OCCUPIED], 1] = 255
 
 
 @lru_cache(maxsize=16)
@@ -105,7 +127,26 @@ def _kernel(size: int) -> np.ndarray:
 
 
 def _empty_update() -> FrameUpdate:
-    return FrameUpdate(cells=np.zeros((0, 2), np.int64), counts=np.zeros(0, np.int32))
+    empty = np.zeros(0, np.intp)
+    return FrameUpdate(counts=np.zeros(0, np.int32), rows=empty, cols=empty)
+
+
+class _CameraTables:
+    """Per-pixel constants of one camera under one map profile, flattened (hot-path lookups)."""
+
+    def __init__(self, camera: CameraSpec, profile: MapProfile) -> None:
+        self.camera = camera
+        self.pixels = camera.width * camera.height
+        self.left, self.up = _camera_rays(camera)
+        self.limit = _depth_limits(camera, profile.max_depth, profile.eta_h)
+        # A point is an obstacle when its height above the camera, d * up, exceeds t (the band's
+        # lower edge relative to the camera). With the camera above the band (t < 0, both
+        # profiles) that is one comparison per pixel: d < t / up where the ray points down.
+        self.band = np.float32(profile.eta_l - camera.height_m)
+        self.obstacle_limit: np.ndarray | None = None
+        if self.band < 0:
+            with np.errstate(divide="ignore"):
+                self.obstacle_limit = np.where(self.up < 0, self.band / self.up, np.inf).astype(np.float32)
 
 
 class OccupancyMap:
@@ -120,6 +161,7 @@ class OccupancyMap:
         self.grid = np.zeros(self.shape, np.uint8)
         self.counts = np.zeros(self.shape, np.int32)
         self._known_cells = 0
+        self._camera_tables: _CameraTables | None = None
 
     def __eq__(self, other: object) -> bool:
         # By content, so two maps built from the same frames compare equal (gymnasium's env
@@ -147,17 +189,6 @@ class OccupancyMap:
 
     # ------------------------------------------------------------------ fusion
 
-    def _seen_points(self, *, depth: np.ndarray, camera: CameraSpec) -> tuple[np.ndarray, np.ndarray]:
-        """Flat indices of the pixels whose point is valid (0 < d <= max) and "seen" (h < eta_h),
-        and those points' depths."""
-        d = np.asarray(depth, dtype=np.float32).reshape(-1)
-        if d.size != camera.width * camera.height:
-            raise ConfigError(f"OccupancyMap.update: depth has {d.size} pixels but the camera is "
-                              f"{camera.width}x{camera.height}")
-        limit = _depth_limits(camera, self.profile.max_depth, self.profile.eta_h)
-        idx = np.flatnonzero((d > 0.0) & (d < limit))
-        return idx, d[idx]
-
     def points_from_depth(self, *, depth: np.ndarray, pose: Pose,
                           camera: CameraSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World x, y and height-above-the-agent's-floor of every valid depth pixel (0 < d <= max)."""
@@ -175,14 +206,26 @@ class OccupancyMap:
         y = d * (np.float32(s) + np.float32(c) * left_k)
         return x + np.float32(pose.x), y + np.float32(pose.y)
 
+    def _tables(self, camera: CameraSpec) -> _CameraTables:
+        tables = self._camera_tables
+        if tables is None or (tables.camera is not camera and tables.camera != camera):
+            tables = self._camera_tables = _CameraTables(camera, self.profile)
+        return tables
+
     def update(self, *, depth: np.ndarray, pose: Pose, camera: CameraSpec) -> FrameUpdate:
         """Fuse one depth frame seen from ``pose``; returns this frame's cells and their counts."""
         p = self.profile
-        idx, d = self._seen_points(depth=depth, camera=camera)
+        tables = self._tables(camera)
+        d = np.asarray(depth, dtype=np.float32).reshape(-1)
+        if d.size != tables.pixels:
+            raise ConfigError(f"OccupancyMap.update: depth has {d.size} pixels but the camera is "
+                              f"{camera.width}x{camera.height}")
+        # valid (0 < d <= max_depth) and "seen" (height < eta_h) in one per-pixel bound
+        idx = np.flatnonzero((d > 0.0) & (d < tables.limit))
         if idx.size == 0:
             return _empty_update()
-        left_k, up_k = _camera_rays(camera)
-        lk = left_k[idx]
+        d = d.take(idx)
+        lk = tables.left.take(idx)
         inv = 1.0 / self.cell_size
         c, s = math.cos(pose.heading), math.sin(pose.heading)
         # Map coordinates in cells, fused: col = d * (c - s*left_k) / cell + (x - origin_x) / cell.
@@ -194,35 +237,43 @@ class OccupancyMap:
         fr += np.float32(s * inv)
         fr *= d
         fr += np.float32((pose.y - self.origin[1]) * inv)
-        h = d * up_k[idx]  # height relative to the camera; the floor under the agent is at -height_m
+        if tables.obstacle_limit is not None:
+            obstacle = d < tables.obstacle_limit.take(idx)
+        else:  # camera inside or below the obstacle band
+            obstacle = d * tables.up.take(idx) > tables.band
         reach = (p.max_depth * math.sqrt(2.0) + 1.0) * inv  # no point lies further from the camera
         pc, pr = (pose.x - self.origin[0]) * inv, (pose.y - self.origin[1]) * inv
         if not (reach <= pc < self.shape[1] - reach and reach <= pr < self.shape[0] - reach):
             # Near the map's edge: drop points outside (floor() matters only for negatives).
             inside = (fc >= 0) & (fc < self.shape[1]) & (fr >= 0) & (fr < self.shape[0])
-            fc, fr, h = fc[inside], fr[inside], h[inside]
+            fc, fr, obstacle = fc[inside], fr[inside], obstacle[inside]
             if fc.size == 0:
                 return _empty_update()
-        cols = fc.astype(np.int32)
-        rows = fr.astype(np.int32)
-        obstacle = h > np.float32(p.eta_l - camera.height_m)
         # Rasterise on a window around this frame's points (padded for the closing kernels) so the
-        # per-frame cost does not depend on the map size.
+        # per-frame cost does not depend on the map size. All coordinates are >= 0 here, so the
+        # truncation of the float minimum is the minimum cell.
         pad = max(p.free_close_px, p.obstacle_close_px)
-        r0 = max(int(rows.min()) - pad, 0)
-        c0 = max(int(cols.min()) - pad, 0)
-        r1 = min(int(rows.max()) + pad + 1, self.shape[0])
-        c1 = min(int(cols.max()) + pad + 1, self.shape[1])
+        r0 = max(int(fr.min()) - pad, 0)
+        c0 = max(int(fc.min()) - pad, 0)
+        r1 = min(int(fr.max()) + pad + 1, self.shape[0])
+        c1 = min(int(fc.max()) + pad + 1, self.shape[1])
         wh, ww = r1 - r0, c1 - c0
-        flat = (rows - r0) * ww + (cols - c0)
-        seen_win = np.zeros(wh * ww, np.uint8)
-        seen_win[flat] = 1
-        # Obstacle cells are written as OCCUPIED (2) directly: closing (max then min filters)
-        # keeps the values 0/2, and the per-frame label is then max(free, obstacle).
-        obst_win = np.zeros(wh * ww, np.uint8)
-        obst_win[flat[obstacle]] = OCCUPIED
-        free_win = (seen_win * 2 > obst_win).view(np.uint8).reshape(wh, ww)
-        obst_win = obst_win.reshape(wh, ww)
+        # Window-flat index; int32 arithmetic, then one cast to intp (numpy's scatter is ~3x
+        # slower with int32 indices, which it converts on every call).
+        flat32 = fr.astype(np.int32)
+        flat32 *= ww
+        flat32 += fc.astype(np.int32)
+        flat32 -= r0 * ww + c0
+        flat = flat32.astype(np.intp)
+        # One label window: 1 seen, then OCCUPIED (2) over every cell an obstacle point falls in.
+        # Closing (max then min filters) keeps the values 0/1 and 0/2, and the per-frame label
+        # is max(closed free, closed obstacle).
+        lab = np.zeros(wh * ww, np.uint8)
+        lab[flat] = 1
+        lab[flat[obstacle]] = OCCUPIED
+        lab = lab.reshape(wh, ww)
+        free_win = (lab == 1).view(np.uint8)
+        obst_win = lab & np.uint8(OCCUPIED)
         if p.free_close_px > 1:
             free_win = cv2.morphologyEx(free_win, cv2.MORPH_CLOSE, _kernel(p.free_close_px))
         if p.obstacle_close_px > 1:
@@ -237,8 +288,7 @@ class OccupancyMap:
         cview = self.counts[r0:r1, c0:c1]
         np.add(cview, mask, out=cview, casting="unsafe")
         fr_i, fc_i = np.nonzero(mask)
-        cells = np.stack([fr_i + r0, fc_i + c0], axis=1)
-        return FrameUpdate(cells=cells, counts=cview[fr_i, fc_i])
+        return FrameUpdate(counts=cview[fr_i, fc_i], rows=fr_i, cols=fc_i, origin=(r0, c0))
 
     # ------------------------------------------------------------------ crops
 
@@ -265,4 +315,4 @@ class OccupancyMap:
     def egocentric_channels(self, *, pose: Pose, size_m: float, out_px: int) -> np.ndarray:
         """The crop as the env's (P, P, 2) uint8: channel 0 occupied, channel 1 explored (0/255)."""
         crop = self.egocentric_crop(pose=pose, size_m=size_m, out_px=out_px)
-        return cv2.merge([cv2.LUT(crop, _OCCUPIED_LUT), cv2.LUT(crop, _EXPLORED_LUT)])
+        return _CHANNELS_LUT.take(crop, axis=0)

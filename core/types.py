@@ -186,7 +186,9 @@ class Transition:
     ``frame_cell_counts`` are the observation counts n_i (after this frame's increment) of the map
     cells seen in this frame; ``seen_area_before``/``after`` the agent map's seen area in m^2.
     ``features``/``next_features`` carry the policy's state (e.g. the GRU hidden state) where
-    a learned policy provides it, for rewards such as curiosity.
+    a learned policy provides it, for rewards such as curiosity. The env puts this frame's
+    core.occupancy.FrameUpdate in ``extras['frame']`` (its ``cells`` are the (N, 2) map rows and
+    columns that ``frame_cell_counts`` belong to, computed on first access).
     """
 
     step: int

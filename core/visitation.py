@@ -21,6 +21,90 @@ LANDMARK_CRITERIA: dict[str, tuple[float, float, float | None]] = {
 }
 
 
+class ObjectsInView:
+    """The objects-visited test of :func:`objects_in_view` for one scene's fixed object list.
+
+    Built once per episode; each call checks one pose and depth frame. It runs on every env step,
+    so it is plain Python over the objects (a few dozen in a house): after the renderer has run,
+    one pass of scalar arithmetic costs a fraction of the ~25 numpy calls a vectorised version
+    makes, and the results are bit-identical (IEEE double arithmetic either way, ``round`` and
+    ``np.rint`` both round half to even).
+    """
+
+    def __init__(self, *, centers: np.ndarray, sizes: np.ndarray, camera: CameraSpec, floor_z: float = 0.0,
+                 max_distance: float = 3.0, max_angle_deg: float = 60.0, depth_tolerance: float = 0.3,
+                 reference: str = "centre") -> None:
+        if reference not in ("centre", "box-entry"):
+            raise ValueError(f"objects_in_view: reference must be 'centre' or 'box-entry', got {reference!r}")
+        centers = np.asarray(centers, np.float64).reshape(-1, 3)
+        self.n = len(centers)
+        self.sizes = np.asarray(sizes, np.float64).reshape(self.n, 3)
+        cam_z = floor_z + camera.height_m
+        self._objects = [(float(x), float(y), float(z - cam_z), float((z - cam_z) * (z - cam_z)))
+                         for x, y, z in centers.tolist()]
+        self.camera = camera
+        self.max_distance = float(max_distance)
+        self.cos_max = math.cos(math.radians(max_angle_deg))
+        self.depth_tolerance = float(depth_tolerance)
+        self.reference = reference
+        self._intrinsics = camera.intrinsics()
+
+    def indices(self, *, pose: Pose, depth: np.ndarray) -> list[int]:
+        """Indices (ascending) of the objects visited from ``pose`` with this ``depth`` frame."""
+        if self.n == 0:
+            return []
+        ch, sh = math.cos(pose.heading), math.sin(pose.heading)
+        px, py = pose.x, pose.y
+        max_d, cos_max = self.max_distance, self.cos_max
+        fx, fy, cx, cy = self._intrinsics
+        width, height = self.camera.width, self.camera.height
+        # (index, fwd, dist, pixel) of the objects that pass distance, angle and image bounds
+        candidates = []
+        for i, (ox, oy, dz, dz2) in enumerate(self._objects):
+            dx, dy = ox - px, oy - py
+            fwd = ch * dx + sh * dy
+            dist = math.sqrt(dx * dx + dy * dy + dz2)
+            if not (dist < max_d and fwd > 1e-6 and fwd >= dist * cos_max):
+                continue
+            left = -sh * dx + ch * dy
+            u = round(cx - left * fx / fwd)
+            v = round(cy - dz * fy / fwd)
+            if 0 <= u < width and 0 <= v < height:
+                candidates.append((i, fwd, dist, v * width + u))
+        if not candidates:
+            return []
+        flat = np.asarray(depth, np.float32).reshape(-1)
+        measured = [float(flat[pixel]) for _, _, _, pixel in candidates]
+        if self.reference == "centre":
+            expected = [fwd for _, fwd, _, _ in candidates]
+        else:
+            expected = self._box_entry_depths(pose, candidates)
+        tol = self.depth_tolerance
+        return [c[0] for c, m, e in zip(candidates, measured, expected) if m > 0 and abs(m - e) < tol]
+
+    def _box_entry_depths(self, pose: Pose, candidates: list) -> list[float]:
+        """Expected depth where each candidate's camera->centre ray enters its axis-aligned box."""
+        idx = np.array([c[0] for c in candidates])
+        fwd = np.array([c[1] for c in candidates])
+        dist = np.array([c[2] for c in candidates])
+        objects = np.array(self._objects)[idx]
+        rel = np.stack([objects[:, 0] - pose.x, objects[:, 1] - pose.y, objects[:, 2]], 1)
+        half = self.sizes[idx] / 2.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ray = rel / np.maximum(dist, 1e-9)[:, None]
+            t1 = np.nan_to_num((rel - half) / ray, nan=-np.inf)
+            t2 = np.nan_to_num((rel + half) / ray, nan=-np.inf)
+        t_near = np.clip(np.minimum(t1, t2).max(axis=1), 0.0, None)
+        cos_t = fwd / np.maximum(dist, 1e-9)
+        return np.minimum(fwd, t_near * cos_t).tolist()
+
+    def __call__(self, *, pose: Pose, depth: np.ndarray) -> np.ndarray:
+        """Boolean (N,) mask of the objects visited from ``pose``."""
+        mask = np.zeros(self.n, bool)
+        mask[self.indices(pose=pose, depth=depth)] = True
+        return mask
+
+
 def objects_in_view(*, centers: np.ndarray, sizes: np.ndarray, pose: Pose, depth: np.ndarray,
                     camera: CameraSpec, floor_z: float = 0.0, max_distance: float = 3.0,
                     max_angle_deg: float = 60.0, depth_tolerance: float = 0.3,
@@ -32,47 +116,11 @@ def objects_in_view(*, centers: np.ndarray, sizes: np.ndarray, pose: Pose, depth
     max_angle_deg``, the centre projects inside the image and ``|depth[pixel] - d cos(theta)| <
     depth_tolerance``. With ``reference='box-entry'`` the expected depth is where the central ray
     enters the object's box instead of the centre itself (large objects; not the paper default).
+    For many calls on one scene build an :class:`ObjectsInView` once.
     """
-    n = len(centers)
-    if n == 0:
-        return np.zeros(0, bool)
-    centers = np.asarray(centers, np.float64).reshape(n, 3)
-    ch, sh = math.cos(pose.heading), math.sin(pose.heading)
-    cam_z = floor_z + camera.height_m
-    dx, dy, dz = centers[:, 0] - pose.x, centers[:, 1] - pose.y, centers[:, 2] - cam_z
-    fwd = ch * dx + sh * dy
-    dist = np.sqrt(dx * dx + dy * dy + dz * dz)
-    # Distance and angle first: most steps no object passes, and the rest costs ~20 numpy calls.
-    ok = (dist < max_distance) & (fwd > 1e-6) & (fwd >= dist * math.cos(math.radians(max_angle_deg)))
-    if not ok.any():
-        return ok
-    fx, fy, cx, cy = camera.intrinsics()
-    left = -sh * dx + ch * dy
-    safe = np.where(ok, fwd, 1.0)
-    u = np.rint(cx - left * fx / safe)
-    v = np.rint(cy - dz * fy / safe)
-    ok &= (u >= 0) & (u < camera.width) & (v >= 0) & (v < camera.height)
-    if not ok.any():
-        return ok
-    cos_t = fwd / np.maximum(dist, 1e-9)
-    d = np.asarray(depth, np.float32).reshape(camera.height, camera.width)
-    ui = np.where(ok, u, 0).astype(np.int64)
-    vi = np.where(ok, v, 0).astype(np.int64)
-    measured = d[vi, ui].astype(np.float64)
-    expected = fwd
-    if reference == "box-entry":
-        # Slab test of the camera->centre ray against the object's axis-aligned box.
-        rel = np.stack([dx, dy, dz], 1)
-        half = np.asarray(sizes, np.float64).reshape(n, 3) / 2.0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ray = rel / np.maximum(dist, 1e-9)[:, None]
-            t1 = np.nan_to_num((rel - half) / ray, nan=-np.inf)
-            t2 = np.nan_to_num((rel + half) / ray, nan=-np.inf)
-        t_near = np.clip(np.minimum(t1, t2).max(axis=1), 0.0, None)
-        expected = np.minimum(fwd, t_near * cos_t)
-    elif reference != "centre":
-        raise ValueError(f"objects_in_view: reference must be 'centre' or 'box-entry', got {reference!r}")
-    return ok & (measured > 0) & (np.abs(measured - expected) < depth_tolerance)
+    return ObjectsInView(centers=centers, sizes=sizes, camera=camera, floor_z=floor_z, max_distance=max_distance,
+                         max_angle_deg=max_angle_deg, depth_tolerance=depth_tolerance,
+                         reference=reference)(pose=pose, depth=depth)
 
 
 def landmarks_in_view(*, landmarks: np.ndarray, pose: Pose, navgrid: NavGrid, center_depth: float,

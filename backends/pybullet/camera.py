@@ -108,10 +108,9 @@ class AgentCamera:
         depth = np.multiply(zbuf, -self._b, dtype=np.float32)
         depth += self.far
         np.divide(self._a, depth, out=depth)
-        invalid = depth > spec.max_depth
+        cv2.threshold(depth, spec.max_depth, 0.0, cv2.THRESH_TOZERO_INV, dst=depth)  # > max_depth -> 0
         if spec.min_depth > 0:
-            invalid |= depth < spec.min_depth
-        depth[invalid] = 0.0
+            depth[depth < spec.min_depth] = 0.0
         semantic = self.lut.take(seg + 1, mode="clip") if self.semantic else None
         return rgb, depth, semantic
 
