@@ -6,9 +6,10 @@ than ``eta_h`` are *seen*, points between ``eta_l`` and ``eta_h`` are *obstacles
 hold no obstacle are *free*. Small holes are closed per frame with OpenCV morphology, the newest
 frame wins per cell, and per-cell observation counts ``n_i`` are kept for smooth-coverage.
 Egocentric crops (agent at the centre, heading up) are produced with one ``cv2.warpAffine`` per
-crop; pixels that fall outside the map are UNKNOWN. Everything per frame is vectorised: the
-per-pixel camera rays are cached per :class:`~core.types.CameraSpec`, rasterisation works on a
-small window around the frame's points, and no Python loop runs over pixels.
+crop; pixels that fall outside the map are UNKNOWN. No Python loop runs over pixels: the
+per-pixel camera rays are cached per :class:`~core.types.CameraSpec`, the projection and the
+fusion run as two compiled passes (:mod:`core._mapkernels`, numba), and rasterisation works on
+a small window around the frame's points, so a frame's cost does not depend on the map size.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from core._mapkernels import fuse_window, project_frame
 from core.errors import ConfigError
 from core.types import CameraSpec, Pose
 
@@ -139,14 +141,8 @@ class _CameraTables:
         self.pixels = camera.width * camera.height
         self.left, self.up = _camera_rays(camera)
         self.limit = _depth_limits(camera, profile.max_depth, profile.eta_h)
-        # A point is an obstacle when its height above the camera, d * up, exceeds t (the band's
-        # lower edge relative to the camera). With the camera above the band (t < 0, both
-        # profiles) that is one comparison per pixel: d < t / up where the ray points down.
+        # a point is an obstacle when its height above the camera, d * up, exceeds this
         self.band = np.float32(profile.eta_l - camera.height_m)
-        self.obstacle_limit: np.ndarray | None = None
-        if self.band < 0:
-            with np.errstate(divide="ignore"):
-                self.obstacle_limit = np.where(self.up < 0, self.band / self.up, np.inf).astype(np.float32)
 
 
 class OccupancyMap:
@@ -220,75 +216,34 @@ class OccupancyMap:
         if d.size != tables.pixels:
             raise ConfigError(f"OccupancyMap.update: depth has {d.size} pixels but the camera is "
                               f"{camera.width}x{camera.height}")
-        # valid (0 < d <= max_depth) and "seen" (height < eta_h) in one per-pixel bound
-        idx = np.flatnonzero((d > 0.0) & (d < tables.limit))
-        if idx.size == 0:
-            return _empty_update()
-        d = d.take(idx)
-        lk = tables.left.take(idx)
         inv = 1.0 / self.cell_size
         c, s = math.cos(pose.heading), math.sin(pose.heading)
-        # Map coordinates in cells, fused: col = d * (c - s*left_k) / cell + (x - origin_x) / cell.
-        fc = lk * np.float32(-s * inv)
-        fc += np.float32(c * inv)
-        fc *= d
-        fc += np.float32((pose.x - self.origin[0]) * inv)
-        fr = lk * np.float32(c * inv)
-        fr += np.float32(s * inv)
-        fr *= d
-        fr += np.float32((pose.y - self.origin[1]) * inv)
-        if tables.obstacle_limit is not None:
-            obstacle = d < tables.obstacle_limit.take(idx)
-        else:  # camera inside or below the obstacle band
-            obstacle = d * tables.up.take(idx) > tables.band
         reach = (p.max_depth * math.sqrt(2.0) + 1.0) * inv  # no point lies further from the camera
         pc, pr = (pose.x - self.origin[0]) * inv, (pose.y - self.origin[1]) * inv
-        if not (reach <= pc < self.shape[1] - reach and reach <= pr < self.shape[0] - reach):
-            # Near the map's edge: drop points outside (floor() matters only for negatives).
-            inside = (fc >= 0) & (fc < self.shape[1]) & (fr >= 0) & (fr < self.shape[0])
-            fc, fr, obstacle = fc[inside], fr[inside], obstacle[inside]
-            if fc.size == 0:
-                return _empty_update()
-        # Rasterise on a window around this frame's points (padded for the closing kernels) so the
-        # per-frame cost does not depend on the map size. All coordinates are >= 0 here, so the
-        # truncation of the float minimum is the minimum cell.
-        pad = max(p.free_close_px, p.obstacle_close_px)
-        r0 = max(int(fr.min()) - pad, 0)
-        c0 = max(int(fc.min()) - pad, 0)
-        r1 = min(int(fr.max()) + pad + 1, self.shape[0])
-        c1 = min(int(fc.max()) + pad + 1, self.shape[1])
-        wh, ww = r1 - r0, c1 - c0
-        # Window-flat index; int32 arithmetic, then one cast to intp (numpy's scatter is ~3x
-        # slower with int32 indices, which it converts on every call).
-        flat32 = fr.astype(np.int32)
-        flat32 *= ww
-        flat32 += fc.astype(np.int32)
-        flat32 -= r0 * ww + c0
-        flat = flat32.astype(np.intp)
-        # One label window: 1 seen, then OCCUPIED (2) over every cell an obstacle point falls in.
-        # Closing (max then min filters) keeps the values 0/1 and 0/2, and the per-frame label
-        # is max(closed free, closed obstacle).
-        lab = np.zeros(wh * ww, np.uint8)
-        lab[flat] = 1
-        lab[flat[obstacle]] = OCCUPIED
-        lab = lab.reshape(wh, ww)
-        free_win = (lab == 1).view(np.uint8)
-        obst_win = lab & np.uint8(OCCUPIED)
+        near_edge = not (reach <= pc < self.shape[1] - reach and reach <= pr < self.shape[0] - reach)
+        # One pass over the pixels: "valid (0 < d <= max_depth) and seen (height < eta_h)" as one
+        # per-pixel bound, the cell col = d * (c - s*left_k) / cell + (x - origin_x) / cell (and
+        # the row likewise) in float32, the obstacle test, and the label window around the
+        # frame's cells (padded for the closing kernels, so the per-frame cost does not depend
+        # on the map size): 1 seen, 2 where any obstacle point falls.
+        f32 = np.float32
+        free_win, obst_win, r0, c0, n = project_frame(
+            d, tables.limit, tables.left, tables.up, tables.band, f32(-s * inv), f32(c * inv), f32(pc), f32(c * inv), f32(s * inv), f32(pr),
+            self.shape[0], self.shape[1], near_edge, max(p.free_close_px, p.obstacle_close_px))
+        if n == 0:
+            return _empty_update()
+        # Closing (max then min filters) keeps the values 0/1 and 0/2; the frame's label is
+        # max(closed free, closed obstacle).
         if p.free_close_px > 1:
             free_win = cv2.morphologyEx(free_win, cv2.MORPH_CLOSE, _kernel(p.free_close_px))
         if p.obstacle_close_px > 1:
             obst_win = cv2.morphologyEx(obst_win, cv2.MORPH_CLOSE, _kernel(p.obstacle_close_px))
-        labels = np.maximum(free_win, obst_win)
-        mask = labels > 0
-        view = self.grid[r0:r1, c0:c1]
-        known_before = np.count_nonzero(view)
+        wh, ww = free_win.shape
         # Newest frame wins: this frame's labels overwrite whatever the cells held before.
-        np.copyto(view, labels, where=mask)
-        self._known_cells += int(np.count_nonzero(view)) - int(known_before)
-        cview = self.counts[r0:r1, c0:c1]
-        np.add(cview, mask, out=cview, casting="unsafe")
-        fr_i, fc_i = np.nonzero(mask)
-        return FrameUpdate(counts=cview[fr_i, fc_i], rows=fr_i, cols=fc_i, origin=(r0, c0))
+        known, rows, cols, counts = fuse_window(free_win, obst_win, self.grid[r0:r0 + wh, c0:c0 + ww],
+                                                self.counts[r0:r0 + wh, c0:c0 + ww])
+        self._known_cells += int(known)
+        return FrameUpdate(counts=counts, rows=rows, cols=cols, origin=(r0, c0))
 
     # ------------------------------------------------------------------ crops
 

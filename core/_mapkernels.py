@@ -1,0 +1,112 @@
+"""Compiled (numba) kernels of the occupancy-map update: one pass over the depth pixels, one over
+the frame's window of cells.
+
+Why compiled: the update runs once per env step right after the renderer, whose ~3 ms of work
+leaves the CPU's caches cold for everything that follows. The same arithmetic written as ~45
+numpy calls paid that cold start per call (0.17-0.31 ms a step inside the env loop, against
+0.09 ms warm); two kernel calls pay it twice. The arithmetic is the vectorised version's, in
+the same float32 operation order, so maps are bit-identical to it (tests/core/test_mapkernels.py
+checks against a numpy reference). Kernels are cached on disk (``cache=True``): a process
+compiles them once, later processes load them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, nogil=True)
+def project_frame(depth, limit, left, up, band, a_c, b_c, t_c, a_r, b_r, t_r, n_rows, n_cols, check_bounds, pad):
+    """Label window of one depth frame.
+
+    A pixel is used when ``0 < depth < limit`` (valid and below eta_h); its map cell is
+    ``col = (left*a_c + b_c)*d + t_c``, ``row = (left*a_r + b_r)*d + t_r`` (float32, truncated);
+    it is an obstacle when its height above the camera ``d*up`` exceeds ``band``.
+    With ``check_bounds`` points outside the map are dropped. Returns ``(free, obstacle, r0,
+    c0, n)``: two uint8 windows (free 0/1: seen and no obstacle in the cell; obstacle 0/2)
+    spanning the points' cells padded by ``pad`` and clipped to the map, their origin cell,
+    and the number of points (0: empty windows).
+    """
+    p = depth.shape[0]
+    rows = np.empty(p, np.int32)
+    cols = np.empty(p, np.int32)
+    obst = np.empty(p, np.bool_)
+    n = 0
+    rmin = cmin = 2147483647
+    rmax = cmax = -1
+    for i in range(p):
+        d = depth[i]
+        if not (d > 0.0 and d < limit[i]):
+            continue
+        lk = left[i]
+        fc = (lk * a_c + b_c) * d + t_c
+        fr = (lk * a_r + b_r) * d + t_r
+        if check_bounds and not (fc >= 0 and fc < n_cols and fr >= 0 and fr < n_rows):
+            continue
+        c = np.int32(fc)
+        r = np.int32(fr)
+        rows[n] = r
+        cols[n] = c
+        obst[n] = d * up[i] > band
+        n += 1
+        if r < rmin:
+            rmin = r
+        if r > rmax:
+            rmax = r
+        if c < cmin:
+            cmin = c
+        if c > cmax:
+            cmax = c
+    if n == 0:
+        return np.zeros((0, 0), np.uint8), np.zeros((0, 0), np.uint8), 0, 0, 0
+    r0 = max(rmin - pad, 0)
+    c0 = max(cmin - pad, 0)
+    r1 = min(rmax + pad + 1, n_rows)
+    c1 = min(cmax + pad + 1, n_cols)
+    lab = np.zeros((r1 - r0, c1 - c0), np.uint8)
+    for k in range(n):
+        rr = rows[k] - r0
+        cc = cols[k] - c0
+        if obst[k]:
+            lab[rr, cc] = 2
+        elif lab[rr, cc] == 0:
+            lab[rr, cc] = 1
+    # split into the free window (label 1) and the obstacle window (label 2), closed separately
+    free = np.zeros_like(lab)
+    for rr in range(lab.shape[0]):
+        for cc in range(lab.shape[1]):
+            if lab[rr, cc] == 1:
+                free[rr, cc] = 1
+                lab[rr, cc] = 0
+    return free, lab, r0, c0, n
+
+
+@njit(cache=True, nogil=True)
+def fuse_window(free, obstacle, grid, counts):
+    """Write one frame's closed windows into the map (views ``grid``/``counts`` of the same
+    shape): label = max(free, obstacle), the newest frame wins, counts += 1 where labelled.
+
+    Returns ``(cells newly known, rows, cols, counts after the increment)`` of the labelled
+    cells in row-major order.
+    """
+    h, w = free.shape
+    rows = np.empty(h * w, np.int64)
+    cols = np.empty(h * w, np.int64)
+    out = np.empty(h * w, np.int32)
+    m = 0
+    known = 0
+    for r in range(h):
+        for c in range(w):
+            v = max(free[r, c], obstacle[r, c])
+            if v == 0:
+                continue
+            if grid[r, c] == 0:
+                known += 1
+            grid[r, c] = v
+            counts[r, c] += 1
+            rows[m] = r
+            cols[m] = c
+            out[m] = counts[r, c]
+            m += 1
+    return known, rows[:m].copy(), cols[:m].copy(), out[:m].copy()
