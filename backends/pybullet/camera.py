@@ -2,11 +2,11 @@
 
 The projection matrix is computed once (vertical FOV from the horizontal FOV and the aspect, so
 pixels are square and match ``CameraSpec.intrinsics``); each capture computes one view matrix and
-turns the buffers into the observation with a handful of vectorised numpy operations: the
+turns the buffers into the observation in one compiled pass (``_kernels.convert_buffers``): the
 OpenGL depth buffer is linearised to metres along the optical axis (z-depth, what the pinhole
 back-projection of the occupancy map expects), readings with no hit or beyond ``max_depth`` become
 0 (invalid), and the segmentation mask (body unique ids, -1 for no hit) becomes instance ids by
-one lookup-table take.
+a lookup table.
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ from __future__ import annotations
 import math
 import pkgutil
 
-import cv2
 import numpy as np
 import pybullet as p
 
+from backends.pybullet._kernels import convert_buffers
 from core.errors import BackendCheckError
 from core.types import CameraSpec
 
@@ -76,11 +76,21 @@ class AgentCamera:
             proj[9] += 1.0 / spec.height
         self.projection = proj
         self.flags = 0 if semantic else p.ER_NO_SEGMENTATION_MASK
-        # depth = far*near / (far - (far-near)*zbuf): precomputed constants for the hot path
-        self._a = self.far * self.near
-        self._b = self.far - self.near
-        self.lut = np.zeros(1, np.int32)
+        self.lut = np.zeros(1, np.int32)  # body unique id + 1 -> instance id; the backend sets it per scene
         self._numpy = bool(p.isNumpyEnabled())
+
+    @property
+    def lut(self) -> np.ndarray:
+        return self._lut
+
+    @lut.setter
+    def lut(self, value: np.ndarray) -> None:
+        self._lut = np.ascontiguousarray(value, np.int32)
+        # depth = far*near / (far - (far-near)*zbuf) in float32, then the range test: constants
+        # of the conversion kernel
+        f32 = np.float32
+        self._convert_args = (f32(-(self.far - self.near)), f32(self.far), f32(self.far * self.near),
+                              f32(self.spec.max_depth), f32(max(self.spec.min_depth, 0.0)), self._lut, self.semantic)
 
     def view_matrix(self, x: float, y: float, heading: float, z: float):
         c, s = math.cos(heading), math.sin(heading)
@@ -103,16 +113,8 @@ class AgentCamera:
             rgba = np.asarray(rgba, np.uint8).reshape(spec.height, spec.width, 4)
             zbuf = np.asarray(zbuf, np.float32).reshape(spec.height, spec.width)
             seg = np.asarray(seg, np.int32).reshape(spec.height, spec.width)
-        rgb = cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB)  # ~1.5 us; a numpy strided copy takes ~50
-        # in place, one temporary: depth = far*near / (far - (far-near)*zbuf)
-        depth = np.multiply(zbuf, -self._b, dtype=np.float32)
-        depth += self.far
-        np.divide(self._a, depth, out=depth)
-        cv2.threshold(depth, spec.max_depth, 0.0, cv2.THRESH_TOZERO_INV, dst=depth)  # > max_depth -> 0
-        if spec.min_depth > 0:
-            depth[depth < spec.min_depth] = 0.0
-        semantic = self.lut.take(seg + 1, mode="clip") if self.semantic else None
-        return rgb, depth, semantic
+        rgb, depth, semantic = convert_buffers(rgba, zbuf, seg, *self._convert_args)
+        return rgb, depth, (semantic if self.semantic else None)
 
     def close(self) -> None:
         if self.plugin is not None:
