@@ -8,9 +8,13 @@ Measures, each printed as a ratio against a named baseline:
   given in CPU time (robust on a shared machine) and wall-clock time;
 * the same ratio with the backend's instance masks off (``semantic: false``; the raw call then
   passes ``ER_NO_SEGMENTATION_MASK`` too), since an RGB-D agent does not need them;
-* the cost of the map update and of the two crops per step (CPU ms);
+* the same ratio on further scenes (``--also``; by default a procedural-large house, whose raw
+  render rate is close to the ~200 FPS the issue assumed);
+* the cost of the map update and of the two crops per step (CPU ms), warm, and the wall time of
+  each part of a step measured inside the env loop, right after the renderer;
 * two processes (one env each, ``multiprocessing`` spawn) against one (target >= 1.7x);
-* peak resident memory of one env process (``ru_maxrss``; target < 300 MB).
+* peak resident memory of one env process (``ru_maxrss``; target < 300 MB) and its private
+  anonymous part (``/proc/self/smaps_rollup``).
 
 Usage: ``python benchmarks/bench_env.py [--steps 400] [--scene procedural-small/test-003]
 [--write docs/benchmarks.md]``. ``--write`` replaces the "Environment" section of that file.
@@ -121,11 +125,72 @@ def _run_env(scene: str, steps: int, seed: int = 0, warmup: int = 20, blocks: in
     return out
 
 
+def _anonymous_mb() -> float:
+    """This process's private anonymous memory (MB; heap, arrays), from /proc/self/smaps_rollup:
+    RSS less the file-backed pages of shared libraries, which processes share."""
+    try:
+        for line in Path("/proc/self/smaps_rollup").read_text().splitlines():
+            if line.startswith("Anonymous:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("nan")
+
+
+def _in_loop_costs(scene: str, steps: int, seed: int = 0) -> dict:
+    """Wall ms per env step of each part, timed inside the env loop (right after the renderer,
+    where they run; the warm figures above repeat one part back to back)."""
+    import backends.pybullet.camera as camera_mod
+    import core.env as env_mod
+    import core.occupancy as occupancy_mod
+
+    acc: dict[str, float] = {}
+    saved = []
+
+    def wrap(owner, name, key):
+        fn = getattr(owner, name)
+        saved.append((owner, name, fn))
+
+        def timed(*a, **k):
+            t0 = time.perf_counter()
+            out = fn(*a, **k)
+            acc[key] = acc.get(key, 0.0) + time.perf_counter() - t0
+            return out
+
+        setattr(owner, name, timed)
+
+    env = _make_env(scene)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    actions = rng.choice(3, size=steps + 20, p=[0.6, 0.2, 0.2])
+    for a in actions[:20]:
+        env.step(int(a))
+    wrap(camera_mod.p, "getCameraImage", "render")
+    wrap(camera_mod.AgentCamera, "capture", "capture")
+    wrap(occupancy_mod.OccupancyMap, "update", "map update")
+    wrap(occupancy_mod.OccupancyMap, "egocentric_channels", "two crops")
+    wrap(env_mod.ExplorationEnv, "_update_visits", "objects tracker")
+    try:
+        t0 = time.perf_counter()
+        for a in actions[20:]:
+            env.step(int(a))
+        total = time.perf_counter() - t0
+    finally:
+        for owner, name, fn in reversed(saved):
+            setattr(owner, name, fn)
+        env.close()
+    ms = {k: v / steps * 1e3 for k, v in acc.items()}
+    ms["buffer conversion"] = ms.pop("capture") - ms["render"]
+    ms["rest (motion, glue, reward)"] = total / steps * 1e3 - sum(ms.values())
+    ms["step"] = total / steps * 1e3
+    return ms
+
+
 def _worker(args):
     scene, steps, seed = args
     sps = _run_env(scene, steps, seed=seed)["env_wall"]
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    return sps, peak_mb
+    return sps, peak_mb, _anonymous_mb()
 
 
 def _parallel(scene: str, steps: int, n: int) -> tuple[float, list[float]]:
@@ -133,7 +198,7 @@ def _parallel(scene: str, steps: int, n: int) -> tuple[float, list[float]]:
     ctx = mp.get_context("spawn")
     with ctx.Pool(n) as pool:
         results = pool.map(_worker, [(scene, steps, 100 + i) for i in range(n)])
-    return sum(r[0] for r in results), [r[1] for r in results]
+    return sum(r[0] for r in results), [(r[1], r[2]) for r in results]
 
 
 def _scaling(scene: str, steps: int, rounds: int) -> tuple[float, float, float, list[float]]:
@@ -166,6 +231,8 @@ def main() -> None:
     ap.add_argument("--scene", default="procedural-small/test-003")
     ap.add_argument("--repeats", type=int, default=3, help="single-process env/raw runs (median reported)")
     ap.add_argument("--rounds", type=int, default=3, help="alternating 1-/2-process rounds (median reported)")
+    ap.add_argument("--also", nargs="*", default=["procedural-large/test-000"],
+                    help="further scenes for the env/raw ratio (single-process runs only)")
     ap.add_argument("--write", type=Path, default=None, help="markdown file whose 'Environment' section to replace")
     args = ap.parse_args()
 
@@ -178,6 +245,13 @@ def main() -> None:
     r["ratio_wall"] = float(np.median([run["env_wall"] / run["raw_wall"] for run in runs]))
     r["ratio_render"] = float(np.median([run["render_cpu"] / run["raw_cpu"] for run in runs]))
     ratio_nosem = float(np.median([run["env_cpu"] / run["raw_cpu"] for run in runs_nosem]))
+    also = {}
+    for scene in args.also:
+        extra = [_run_env(scene, args.steps, raw=True, seed=k) for k in range(args.repeats)]
+        also[scene] = ([run["env_cpu"] / run["raw_cpu"] for run in extra],
+                       float(np.median([run["raw_cpu"] for run in extra])))
+    costs = [_in_loop_costs(args.scene, args.steps, seed=k) for k in range(args.repeats)]
+    cost = {key: float(np.median([c[key] for c in costs])) for key in costs[0]}
     load_start = os.getloadavg()[0]
     one, two, ratio, mems = _scaling(args.scene, args.steps, args.rounds)
     load = os.getloadavg()[0]
@@ -191,8 +265,12 @@ def main() -> None:
          f"{r['ratio_render']:.3f}", ""),
         ("same without instance masks (backend semantic: false, raw call without segmentation), CPU",
          f"{ratio_nosem:.3f}", ">= 0.85"),
-        ("map update per step (ms CPU)", f"{r['update_ms']:.3f}", "well under 1"),
-        ("fine + coarse crops per step (ms CPU)", f"{r['crops_ms']:.3f}", ""),
+        *[(f"env / raw camera on {scene} (raw {raw_fps:.0f} FPS; CPU time, median of {len(rs)}, range "
+           f"{min(rs):.3f}-{max(rs):.3f})", f"{float(np.median(rs)):.3f}", ">= 0.85") for scene, (rs, raw_fps) in also.items()],
+        ("map update per step, warm: one frame fused repeatedly (ms CPU)", f"{r['update_ms']:.3f}", "well under 1"),
+        ("fine + coarse crops per step, warm (ms CPU)", f"{r['crops_ms']:.3f}", ""),
+        *[(f"in the loop, ms wall per step (median of {args.repeats}): {key}", f"{value:.3f}", "")
+          for key, value in cost.items()],
         (f"one spawned process: steps/s (wall, median of {args.rounds})", f"{one:.1f}", ""),
         (f"two spawned processes: aggregate steps/s (wall, median of {args.rounds})", f"{two:.1f}", ""),
         ("two / one (wall, median of the per-round ratios)", f"{ratio:.2f}x",
@@ -200,7 +278,9 @@ def main() -> None:
          # a shortfall is attributed to other jobs.
          ">= 1.7x" + (f" (other jobs were running: load {load_start:.1f} on {os.cpu_count()} CPUs)"
                       if ratio < 1.7 and (os.cpu_count() or 1) - load_start < 1.5 else "")),
-        ("peak RSS per env process (MB)", f"{max(mems):.0f}", "< 300"),
+        ("peak RSS per env process (MB)", f"{max(m[0] for m in mems):.0f}", "< 300"),
+        ("of which private anonymous memory (MB; the rest is shared-library pages, shared between processes)",
+         f"{max(m[1] for m in mems):.0f}", ""),
     ]
     width = max(len(row[0]) for row in rows)
     for name, value, target in rows:
