@@ -67,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _cmd_plugins(args: argparse.Namespace) -> int:
     from core.plugins import get_registry
 
-    entries = get_registry().entries()
+    entries = get_registry().entries(resolve=True)
     if args.format == "json":
         rows = [{"id": e.id, "kind": e.kind, "distribution": e.distribution, "version": e.version,
                  "plugin": e.plugin, "status": e.status, "error": e.error} for e in entries]  # fmt: skip

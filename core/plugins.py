@@ -15,6 +15,12 @@ framework unusable. Environment switches in pytest's manner:
 ``register(cls)`` callback bound to that plugin's provenance. The callback checks the class
 (right interface, concrete, valid unused ``id``); a plugin that registers something invalid is
 marked broken as a whole, and asking for any of its components raises the recorded error.
+
+A plugin whose classes need a heavy import (torch, for the learning plugins) registers them
+lazily: ``register(lazy("pkg.module:Class", id="my-id"))``. The id is claimed at once; the
+module is imported, and the class checked as above, the first time the component is used
+(``get``/``instantiate``, or ``entries(resolve=True)``, which ``explore plugins`` calls). So a
+run of heuristic baselines never imports torch.
 """
 
 from __future__ import annotations
@@ -72,6 +78,27 @@ class BrokenPlugin:
 
 
 @dataclass(frozen=True)
+class LazyComponent:
+    """A component registered by import path (``"package.module:ClassName"``) under ``id``,
+    imported when first used; see :func:`lazy`."""
+
+    target: str
+    id: str
+
+    def load(self) -> type:
+        module, sep, name = self.target.partition(":")
+        if not sep or not module or not name:
+            raise ValueError(f"lazy component target should read 'package.module:ClassName', got {self.target!r}")
+        return getattr(importlib.import_module(module), name)
+
+
+def lazy(target: str, *, id: str) -> LazyComponent:
+    """Register ``target`` (``"package.module:ClassName"``) as ``id`` without importing it yet:
+    ``register(lazy("explore_plugins.learning.ppo:PPOTrainer", id="ppo"))``."""
+    return LazyComponent(target=target, id=id)
+
+
+@dataclass(frozen=True)
 class PluginEntry:
     """One row of ``explore plugins``: a registered component, or a broken plugin (id ``None``
     unless the broken plugin had registered that id before failing)."""
@@ -83,7 +110,8 @@ class PluginEntry:
     plugin: str
     status: str  # "ok" or "broken"
     error: str | None = None
-    cls: type | None = None
+    cls: type | None = None  # None while a lazily registered component is not yet imported
+    lazy: LazyComponent | None = None
 
 
 class ExplorePluginManager(pluggy.PluginManager):
@@ -204,23 +232,15 @@ class Registry:
 
     def _register_callback(
         self, kind: str, hook_name: str, provenance: Provenance, staged: list[PluginEntry]
-    ) -> Callable[[type], None]:
-        base = PLUGIN_KINDS[kind]
+    ) -> Callable[[Any], None]:
 
-        def register(cls: type) -> None:
+        def register(cls: type | LazyComponent) -> None:
             who = f"{provenance}, in {hook_name}"
-            if not inspect.isclass(cls):
-                raise PluginValidationError(f"{who}: register() expects a class, got {type(cls).__name__} {cls!r}")
-            qual = f"{cls.__module__}.{cls.__qualname__}"
-            if not issubclass(cls, base):
-                raise PluginValidationError(
-                    f"{who}: {qual} does not subclass core.interfaces.{base.__name__}; "
-                    f"a {kind} plugin must subclass it"
-                )
-            if inspect.isabstract(cls):
-                missing = ", ".join(sorted(cls.__abstractmethods__))
-                raise PluginValidationError(f"{who}: {qual} is abstract; implement {missing}")
-            cid = getattr(cls, "id", None)
+            if isinstance(cls, LazyComponent):
+                cid, qual, entry_cls, lazy_spec = cls.id, cls.target, None, cls
+            else:
+                _check_class(cls, kind=kind, who=who)
+                cid, qual, entry_cls, lazy_spec = getattr(cls, "id", None), f"{cls.__module__}.{cls.__qualname__}", cls, None
             if not isinstance(cid, str) or not ID_PATTERN.match(cid):
                 raise PluginValidationError(
                     f"{who}: {qual}.id should be a lower-case, dash-separated string like 'smooth-coverage', "
@@ -229,16 +249,18 @@ class Registry:
             key = (kind, cid)
             holder = self._ok.get(key) or next((e for e in staged if (e.kind, e.id) == key), None)
             if holder is not None:
+                held = (f"{holder.cls.__module__}.{holder.cls.__qualname__}" if holder.cls is not None
+                        else holder.lazy.target if holder.lazy is not None else "?")
                 raise PluginValidationError(
                     f"{who}: {kind} id '{cid}' ({qual}) is already registered by distribution "
                     f"{holder.distribution} {holder.version} (plugin '{holder.plugin}', "
-                    f"{holder.cls.__module__}.{holder.cls.__qualname__}); ids are never overridden: "
+                    f"{held}); ids are never overridden: "
                     f"give the class in {provenance.distribution} another id, or uninstall one of "
                     f"{holder.distribution} / {provenance.distribution}"
                 )
             staged.append(
                 PluginEntry(id=cid, kind=kind, distribution=provenance.distribution, version=provenance.version,
-                            plugin=provenance.name, status="ok", cls=cls)  # fmt: skip
+                            plugin=provenance.name, status="ok", cls=entry_cls, lazy=lazy_spec)  # fmt: skip
             )
 
         return register
@@ -253,7 +275,7 @@ class Registry:
         self._check_kind(kind)
         found = self._ok.get((kind, id))
         if found is not None:
-            return found
+            return found if found.cls is not None else self._resolve(found)
         broken = self._broken_ids.get((kind, id))
         if broken is not None:
             raise PluginValidationError(f"{kind} '{id}' belongs to a broken plugin: {broken.error}")
@@ -267,12 +289,49 @@ class Registry:
         message += " If it comes from another distribution, pip install that distribution."
         raise UnknownComponent(message)
 
+    def _resolve(self, entry: PluginEntry) -> PluginEntry:
+        """Import a lazily registered component and check it like an eagerly registered class;
+        a failure marks that component broken and raises PluginValidationError naming it."""
+        assert entry.lazy is not None
+        provenance = self.plugin_manager.provenance.get(entry.plugin) or Provenance(
+            name=entry.plugin, module="?", distribution=entry.distribution, version=entry.version)
+        who = f"{provenance}: {entry.kind} '{entry.id}' (registered lazily as {entry.lazy.target!r})"
+        try:
+            try:
+                cls = entry.lazy.load()
+            except Exception as exc:
+                tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+                raise PluginValidationError(f"{who} could not be imported: {type(exc).__name__}: {exc}\n{tb}") from exc
+            _check_class(cls, kind=entry.kind, who=who)
+            if getattr(cls, "id", None) != entry.id:
+                raise PluginValidationError(f"{who}: the class's id is {getattr(cls, 'id', None)!r}, not {entry.id!r}; "
+                                            "make lazy(..., id=) match the class attribute")
+        except PluginValidationError as exc:
+            key = (entry.kind, entry.id)
+            del self._ok[key]
+            self._broken_ids[key] = _replace_status(entry, exc)
+            raise
+        from dataclasses import replace
+
+        resolved = replace(entry, cls=cls)
+        self._ok[(entry.kind, entry.id)] = resolved
+        return resolved
+
     def ids(self, kind: str) -> list[str]:
         self._check_kind(kind)
         return sorted(cid for (k, cid) in self._ok if k == kind)
 
-    def entries(self) -> list[PluginEntry]:
-        """Every registered component, then one row per broken plugin (or per id it had staged)."""
+    def entries(self, *, resolve: bool = False) -> list[PluginEntry]:
+        """Every registered component, then one row per broken plugin (or per id it had staged).
+
+        ``resolve`` first imports the lazily registered components (those that fail to import
+        are listed as broken); without it they are listed with ``cls`` None."""
+        if resolve:
+            for entry in [e for e in self._ok.values() if e.cls is None]:
+                try:
+                    self._resolve(entry)
+                except PluginValidationError:
+                    pass
         rows = sorted(self._ok.values(), key=lambda e: (e.kind, e.id))
         staged_plugins = {e.plugin for e in self._broken_ids.values()}
         rows += sorted(self._broken_ids.values(), key=lambda e: (e.kind, e.id))
@@ -292,8 +351,8 @@ class Registry:
         return e.distribution, e.version
 
     def find(self, id: str) -> list[PluginEntry]:
-        """All entries (any kind) with this id, e.g. for ``explore check ID``."""
-        return [e for (k, cid), e in self._ok.items() if cid == id]
+        """All entries (any kind) with this id, e.g. for ``explore check ID`` (imported if lazy)."""
+        return [self.entry(k, cid) for (k, cid) in list(self._ok) if cid == id]
 
     # ------------------------------------------------------------------ construction
 
@@ -331,6 +390,21 @@ class Registry:
             close = difflib.get_close_matches(kind, list(PLUGIN_KINDS), n=1)
             hint = f"; did you mean '{close[0]}'?" if close else "."
             raise UnknownComponent(f"unknown plugin kind '{kind}'{hint} Kinds: {', '.join(PLUGIN_KINDS)}.")
+
+
+def _check_class(cls: Any, *, kind: str, who: str) -> None:
+    """A registered component must be a concrete subclass of its kind's interface."""
+    base = PLUGIN_KINDS[kind]
+    if not inspect.isclass(cls):
+        raise PluginValidationError(f"{who}: register() expects a class or core.lazy(...), got {type(cls).__name__} {cls!r}")
+    qual = f"{cls.__module__}.{cls.__qualname__}"
+    if not issubclass(cls, base):
+        raise PluginValidationError(
+            f"{who}: {qual} does not subclass core.interfaces.{base.__name__}; a {kind} plugin must subclass it"
+        )
+    if inspect.isabstract(cls):
+        missing = ", ".join(sorted(cls.__abstractmethods__))
+        raise PluginValidationError(f"{who}: {qual} is abstract; implement {missing}")
 
 
 def _replace_status(entry: PluginEntry, error: PluginValidationError) -> PluginEntry:

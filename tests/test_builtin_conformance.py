@@ -34,7 +34,7 @@ def _target(entry) -> CheckTarget:
     return CheckTarget(cls=entry.cls, options=options)
 
 
-BUILTINS = [e for e in get_registry().entries() if e.distribution == "explore-bench"]
+BUILTINS = [e for e in get_registry().entries(resolve=True) if e.distribution == "explore-bench"]
 
 
 def test_every_built_in_plugin_loaded():

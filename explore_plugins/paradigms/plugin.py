@@ -1,16 +1,17 @@
 """Registers the paradigm rewards: ``novelty``, ``area-coverage``, ``smooth-coverage``,
-``objects-coverage``, ``landmarks-coverage`` and ``curiosity``."""
+``objects-coverage``, ``landmarks-coverage`` and ``curiosity`` (lazily: its forward model needs
+torch, which runs that do not use it should not import)."""
 
 from __future__ import annotations
 
 from core import hookimpl
+from core.plugins import lazy
 from explore_plugins.paradigms.coverage import (
     AreaCoverageReward,
     LandmarksCoverageReward,
     ObjectsCoverageReward,
     SmoothCoverageReward,
 )
-from explore_plugins.paradigms.curiosity import CuriosityReward
 from explore_plugins.paradigms.novelty import NoveltyReward
 
 REWARDS = (
@@ -19,11 +20,13 @@ REWARDS = (
     SmoothCoverageReward,
     ObjectsCoverageReward,
     LandmarksCoverageReward,
-    CuriosityReward,
 )
+LAZY_REWARDS = {"curiosity": "explore_plugins.paradigms.curiosity:CuriosityReward"}
 
 
 @hookimpl
 def explore_register_rewards(register):
     for cls in REWARDS:
         register(cls)
+    for cid, target in LAZY_REWARDS.items():
+        register(lazy(target, id=cid))

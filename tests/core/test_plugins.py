@@ -137,7 +137,7 @@ def test_broken_plugin_components_raise_the_recorded_error(make_dist):
          "    def __call__(self, *, transition): return 0.0\nTARGET = R",
          "should be a lower-case, dash-separated string like 'smooth-coverage', got 'Bad_Id'"),
         ("class R(Reward):\n    id = 'half-done'\nTARGET = R", "is abstract; implement __call__, reset"),
-        ("TARGET = 'not-a-class'", "register() expects a class, got str"),
+        ("TARGET = 'not-a-class'", "register() expects a class or core.lazy(...), got str"),
     ],
     ids=["bad-id", "abstract", "not-a-class"],
 )
@@ -239,3 +239,97 @@ def test_plugin_without_constructor_has_no_options(make_dist):
     assert reg.instantiate("reward", "bare", {}, "w").id == "bare"
     with pytest.raises(ConfigError, match=r"^w.scale: unknown option for reward 'bare' \(its options: none\)$"):
         reg.validate_options("reward", "bare", {"scale": 1}, where="w")
+
+
+# --------------------------------------------------------------------------- lazy registration
+
+LAZY_PLUGIN = '''
+from core import hookimpl
+from core.plugins import lazy
+
+@hookimpl
+def explore_register_rewards(register):
+    register(lazy("{target}", id="{rid}"))
+'''
+
+
+def _lazy_target(tmp_path: Path, body: str) -> str:
+    """A module (on the fixture's sys.path) for a lazy registration to point at."""
+    module = f"fake_lazy_target_{next(_counter)}"
+    (tmp_path / f"{module}.py").write_text(textwrap.dedent(body))
+    return module
+
+
+def test_lazy_component_is_imported_on_first_use(make_dist, tmp_path):
+    module = _lazy_target(tmp_path, GOOD_REWARD.format(cls="HeavyReward", rid="heavy-bonus").split("@hookimpl")[0])
+    make_dist("fake-lazy", LAZY_PLUGIN.format(target=f"{module}:HeavyReward", rid="heavy-bonus"))
+    reg = _registry()
+    assert reg.ids("reward") == ["heavy-bonus"]
+    assert module not in sys.modules  # registering claimed the id without importing
+    (row,) = [e for e in reg.entries() if e.id == "heavy-bonus"]
+    assert row.status == "ok" and row.cls is None and row.lazy.target == f"{module}:HeavyReward"
+    cls = reg.get("reward", "heavy-bonus")
+    assert module in sys.modules and cls.__name__ == "HeavyReward" and cls.id == "heavy-bonus"
+    assert reg.instantiate("reward", "heavy-bonus", {"bonus": 2}).bonus == 2
+    sys.modules.pop(module, None)
+
+
+@pytest.mark.parametrize(
+    ("body", "target", "expected"),
+    [
+        ("import no_such_dependency_xyz\n", "{module}:R",
+         "could not be imported: ModuleNotFoundError: No module named 'no_such_dependency_xyz'"),
+        ("X = 1\n", "{module}:Missing", "could not be imported: AttributeError"),
+        ("from core.interfaces import Reward\nclass R(Reward):\n    id = 'other-id'\n"
+         "    def reset(self, *, context): pass\n    def __call__(self, *, transition): return 0.0\n",
+         "{module}:R", "the class's id is 'other-id', not 'heavy-bonus'"),
+        ("class R:\n    id = 'heavy-bonus'\n", "{module}:R", "does not subclass core.interfaces.Reward"),
+    ],
+    ids=["import-fails", "no-such-class", "id-mismatch", "wrong-interface"],
+)
+def test_broken_lazy_component_is_reported_when_used(make_dist, tmp_path, body, target, expected):
+    module = _lazy_target(tmp_path, body)
+    make_dist("fake-lazy", LAZY_PLUGIN.format(target=target.format(module=module), rid="heavy-bonus"))
+    reg = _registry()
+    assert reg.ids("reward") == ["heavy-bonus"]  # nothing is imported until the component is used
+    with pytest.raises(PluginValidationError) as err:
+        reg.get("reward", "heavy-bonus")
+    message = str(err.value)
+    assert "reward 'heavy-bonus' (registered lazily as" in message and expected in message
+    assert "from distribution fake-lazy 0.1" in message
+    # from then on it is listed as broken, and asking again gives the same error
+    (row,) = [e for e in reg.entries() if e.id == "heavy-bonus"]
+    assert row.status == "broken" and expected in row.error
+    with pytest.raises(PluginValidationError, match="belongs to a broken plugin"):
+        reg.get("reward", "heavy-bonus")
+    sys.modules.pop(module, None)
+
+
+def test_entries_resolve_lists_a_broken_lazy_component(make_dist, tmp_path):
+    module = _lazy_target(tmp_path, "raise RuntimeError('boom at import')\n")
+    make_dist("fake-lazy", LAZY_PLUGIN.format(target=f"{module}:R", rid="heavy-bonus"))
+    make_dist("fake-alpha", GOOD_REWARD.format(cls="AlphaReward", rid="alpha-bonus"))
+    reg = _registry()
+    rows = {e.id: e for e in reg.entries(resolve=True)}
+    assert rows["heavy-bonus"].status == "broken" and "RuntimeError: boom at import" in rows["heavy-bonus"].error
+    assert rows["alpha-bonus"].status == "ok" and reg.ids("reward") == ["alpha-bonus"]
+
+
+def test_lazy_id_clash_is_caught_at_registration(make_dist, tmp_path):
+    make_dist("fake-alpha", GOOD_REWARD.format(cls="AlphaReward", rid="alpha-bonus"))
+    make_dist("fake-lazy", LAZY_PLUGIN.format(target="anything:Whatever", rid="alpha-bonus"))
+    reg = _registry()
+    assert "reward id 'alpha-bonus' (anything:Whatever) is already registered by distribution fake-alpha" in \
+        _broken_errors(reg)["fake-lazy"]
+
+
+def test_building_the_builtin_registry_does_not_import_torch():
+    import subprocess
+
+    code = ("import sys\nfrom core.plugins import get_registry\nr = get_registry()\n"
+            "assert 'torch' not in sys.modules, 'torch imported'\n"
+            "assert {'ppo', 'imitation'} <= set(r.ids('trainer')) and 'curiosity' in r.ids('reward')\n"
+            "r.get('trainer', 'ppo')\nassert 'torch' in sys.modules\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=Path(__file__).resolve().parents[2])
+    assert done.returncode == 0, done.stderr
