@@ -11,6 +11,7 @@ experiment's specs; it is also the ``make_env`` the runner gives to trainers.
 from __future__ import annotations
 
 import json
+import sys
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -218,6 +219,7 @@ class EpisodeWorker:
     def _run(self, job: EpisodeJob, started: float) -> list[dict[str, Any]]:
         env = self._env(job)
         policy = self._policy(job)
+        limit_torch_threads()  # a learned policy or the curiosity reward may have just imported torch
         metrics = self._components("metric", job.metrics, self._metrics)
         tasks = self._components("task", job.tasks, self._tasks)
         options: dict[str, Any] = {"scene_id": job.episode.scene_id}
@@ -331,17 +333,27 @@ def _draw_trajectory(*, job: EpisodeJob, info: dict[str, Any], true_poses: list,
 _WORKER: EpisodeWorker | None = None
 
 
-def set_up_worker() -> None:
-    """Initializer of a worker process: one thread for torch and OpenCV (one simulator per core)."""
-    import cv2
-    import torch
-
-    torch.set_num_threads(1)
+def limit_torch_threads() -> None:
+    """One torch thread per simulator process, where torch is loaded at all: only learned
+    policies and the curiosity reward import it, and a worker never imports it just for this."""
+    torch = sys.modules.get("torch")
+    if torch is None:
+        return
+    if torch.get_num_threads() != 1:
+        torch.set_num_threads(1)
     try:
         torch.set_num_interop_threads(1)
-    except RuntimeError:  # already set in this process (ray reuses worker processes)
+    except RuntimeError:  # already set, or torch already ran parallel work in this process
         pass
+
+
+def set_up_worker() -> None:
+    """Initializer of a worker process: one thread for OpenCV (and torch, once loaded): one
+    simulator per core."""
+    import cv2
+
     cv2.setNumThreads(1)
+    limit_torch_threads()
 
 
 def run_job_in_worker(job: EpisodeJob) -> list[dict[str, Any]]:

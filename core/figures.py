@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 # The occupancy grid's cell values (core.occupancy: UNKNOWN=0, FREE=1, OCCUPIED=2) as colours.
-_MAP_COLOURS = np.array([[1.0, 1.0, 1.0], [0.80, 0.88, 0.95], [0.25, 0.25, 0.30]])
+_MAP_COLOURS = np.array([[255, 255, 255], [204, 224, 242], [64, 64, 77]], np.uint8)
 
 
 def _new_figure(*, size: tuple[float, float]) -> "Figure":
@@ -37,6 +37,9 @@ def _save(*, figure: "Figure", path: Path) -> None:
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", bbox_inches="tight")
     atomic_write_bytes(path=path, data=buffer.getvalue())
+    # Figure, axes and canvas reference each other: without this the image arrays would live
+    # until the next full garbage collection (workers draw several figures per run).
+    figure.clear()
 
 
 def save_trajectory_figure(
@@ -52,8 +55,21 @@ def save_trajectory_figure(
     ymax) and the estimated path coloured by time; the true path is drawn thin and dashed when
     it is given and differs (odometry noise)."""
     grid = np.asarray(grid)
-    rgb = _MAP_COLOURS[np.clip(grid, 0, 2).astype(np.intp)]
     est = np.asarray(estimated_xy, dtype=np.float64).reshape(-1, 2)
+    xmin, xmax, ymin, ymax = extent
+    cy = (ymax - ymin) / grid.shape[0]
+    cx = (xmax - xmin) / grid.shape[1]
+    known = np.argwhere(grid > 0)
+    margin = 0.5  # metres around the explored part and the path
+    if len(known):
+        # Draw only the explored part of the map (plus the margin; unknown is the white
+        # background anyway): a whole 80 m map would be a 15 MB image for a 5 m flat.
+        pad = int(np.ceil(margin / min(cx, cy))) + 1
+        lo = np.maximum(known.min(axis=0) - pad, 0)
+        hi = np.minimum(known.max(axis=0) + 1 + pad, grid.shape)
+        grid = grid[lo[0]:hi[0], lo[1]:hi[1]]
+        extent = (xmin + lo[1] * cx, xmin + hi[1] * cx, ymin + lo[0] * cy, ymin + hi[0] * cy)
+    rgb = _MAP_COLOURS[np.clip(grid, 0, 2).astype(np.intp)]
     figure = _new_figure(size=(5.0, 5.0))
     ax = figure.add_subplot(1, 1, 1)
     ax.imshow(rgb, origin="lower", extent=extent, interpolation="nearest")
@@ -72,17 +88,12 @@ def save_trajectory_figure(
         true = np.asarray(true_xy, dtype=np.float64).reshape(-1, 2)
         if true.shape == est.shape and not np.allclose(true, est, atol=1e-6):
             ax.plot(true[:, 0], true[:, 1], "k--", linewidth=0.8, label="true path")
-    # Zoom to the explored part of the map (plus a margin) rather than the whole map extent.
-    known = np.argwhere(grid > 0)
+    # Zoom to the explored part of the map and the path, plus the margin.
     if len(known):
-        xmin, xmax, ymin, ymax = extent
-        cy = (ymax - ymin) / grid.shape[0]
-        cx = (xmax - xmin) / grid.shape[1]
-        lo, hi = known.min(axis=0), known.max(axis=0) + 1
-        pts = np.concatenate([est, [[xmin + lo[1] * cx, ymin + lo[0] * cy], [xmin + hi[1] * cx, ymin + hi[0] * cy]]])
-        margin = 0.5
-        ax.set_xlim(pts[:, 0].min() - margin, pts[:, 0].max() + margin)
-        ax.set_ylim(pts[:, 1].min() - margin, pts[:, 1].max() + margin)
+        xs = np.concatenate([est[:, 0], [extent[0] + margin, extent[1] - margin]])
+        ys = np.concatenate([est[:, 1], [extent[2] + margin, extent[3] - margin]])
+        ax.set_xlim(xs.min() - margin, xs.max() + margin)
+        ax.set_ylim(ys.min() - margin, ys.max() + margin)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")

@@ -20,6 +20,7 @@ import json
 import multiprocessing
 import os
 import re
+import sys
 import uuid
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -253,17 +254,18 @@ def _worker_count(experiment: Experiment, n_jobs: int) -> int:
 
 
 def _run_serial(jobs: list[EpisodeJob], registry: "Registry", on_done: Callable[[EpisodeJob, list[dict]], None]) -> None:
-    import torch
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
+    # The worker runs torch (if a method loads it) on one thread; give this process its own
+    # setting back afterwards. torch is not imported here for that: most runs never need it.
+    torch = sys.modules.get("torch")
+    threads = torch.get_num_threads() if torch is not None else None
     worker = EpisodeWorker(registry=registry)
     try:
         for job in jobs:
             on_done(job, worker.run(job))
     finally:
         worker.close()
-        torch.set_num_threads(threads)
+        if threads is not None:
+            torch.set_num_threads(threads)
 
 
 def _mp_context() -> multiprocessing.context.BaseContext:
