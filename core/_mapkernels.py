@@ -6,17 +6,32 @@ leaves the CPU's caches cold for everything that follows. The same arithmetic wr
 numpy calls paid that cold start per call (0.17-0.31 ms a step inside the env loop, against
 0.09 ms warm); two kernel calls pay it twice. The arithmetic is the vectorised version's, in
 the same float32 operation order, so maps are bit-identical to it (tests/core/test_mapkernels.py
-checks against a numpy reference). Kernels are cached on disk (``cache=True``): a process
-compiles them once, later processes load them.
+checks against a numpy reference). Kernels are cached on disk (see :func:`compiled`): one
+process compiles them, later processes load them.
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 from numba import njit
 
 
-@njit(cache=True, nogil=True)
+def compiled(fn):
+    """``numba.njit`` with an on-disk cache where one can be written (next to the source, else
+    the user's cache folder); with neither (a read-only install and home) numba refuses
+    ``cache=True``, and the kernel is compiled in each process instead (~2.5 s once)."""
+    try:
+        return njit(cache=True, nogil=True)(fn)
+    except RuntimeError as exc:  # "cannot cache function ...: no locator available"
+        warnings.warn(f"{fn.__module__}.{fn.__qualname__}: no writable numba cache ({exc}); compiling "
+                      "per process (set NUMBA_CACHE_DIR to a writable folder to cache it)", RuntimeWarning,
+                      stacklevel=2)
+        return njit(nogil=True)(fn)
+
+
+@compiled
 def project_frame(depth, limit, left, up, band, a_c, b_c, t_c, a_r, b_r, t_r, n_rows, n_cols, check_bounds, pad):
     """Label window of one depth frame.
 
@@ -82,7 +97,7 @@ def project_frame(depth, limit, left, up, band, a_c, b_c, t_c, a_r, b_r, t_r, n_
     return free, lab, r0, c0, n
 
 
-@njit(cache=True, nogil=True)
+@compiled
 def fuse_window(free, obstacle, grid, counts):
     """Write one frame's closed windows into the map (views ``grid``/``counts`` of the same
     shape): label = max(free, obstacle), the newest frame wins, counts += 1 where labelled.

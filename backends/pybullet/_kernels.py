@@ -10,10 +10,11 @@ instance lookup) with one, with the same float32 arithmetic, so the output is bi
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from core._mapkernels import compiled
 
 
-@njit(cache=True, nogil=True)
+@compiled
 def convert_buffers(rgba, zbuf, seg, neg_b, far, a, max_depth, min_depth, lut, semantic):
     """(rgb HxWx3 uint8, depth HxW float32 metres, instance ids HxW int32 or an empty array).
 

@@ -99,3 +99,22 @@ def test_frames_with_nothing_to_map():
     # a frame entirely outside the map
     far = OccupancyMap(profile=MapProfile.mp3d_like(), center=(100.0, 100.0))
     assert far.update(depth=np.full((84, 84), 2.0, np.float32), pose=Pose(0.0, 0.0, 0.0), camera=CAM).counts.size == 0
+
+
+def test_kernels_compile_without_a_writable_cache(monkeypatch):
+    """With no cache location (numba's locators all refuse), ``compiled`` warns and compiles
+    in-process instead of failing at import."""
+    import numba.core.caching as caching
+
+    from core._mapkernels import compiled
+
+    # every cache implementation numba has (their names vary between releases) finds no locator
+    for impl in [getattr(caching, n) for n in dir(caching) if hasattr(getattr(caching, n), "_locator_classes")]:
+        monkeypatch.setattr(impl, "_locator_classes", [])
+
+    def add_one(x):
+        return x + 1
+
+    with pytest.warns(RuntimeWarning, match="no writable numba cache"):
+        kernel = compiled(add_one)
+    assert kernel(41) == 42
