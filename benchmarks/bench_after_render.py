@@ -44,9 +44,15 @@ def main() -> None:
     z = backend.navigability().floor_z + cam.spec.height_m
 
     def render(k: int = 0):
-        return p.getCameraImage(84, 84, viewMatrix=cam.view_matrix(pose.x, pose.y, pose.heading + 0.01 * k, z),
-                                projectionMatrix=cam.projection, shadow=0, renderer=p.ER_TINY_RENDERER,
-                                physicsClientId=cam.client_id)
+        return p.getCameraImage(
+            84,
+            84,
+            viewMatrix=cam.view_matrix(pose.x, pose.y, pose.heading + 0.01 * k, z),
+            projectionMatrix=cam.projection,
+            shadow=0,
+            renderer=p.ER_TINY_RENDERER,
+            physicsClientId=cam.client_id,
+        )
 
     _, _, rgba, zbuf, seg = render()
     far, near, lut = cam.far, cam.near, cam.lut
@@ -65,7 +71,8 @@ def main() -> None:
     probes = {
         "one numpy multiply (84x84 float32)": lambda: frame * np.float32(2.0),
         "one cv2.warpAffine crop (84x84 from 800x800)": lambda: cv2.warpAffine(
-            grid, m, (84, 84), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP),
+            grid, m, (84, 84), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP
+        ),
         "buffer conversion, 7 numpy/OpenCV calls": numpy_conversion,
         "buffer conversion, one compiled pass": lambda: convert_buffers(rgba, zbuf, seg, *cam._convert_args),
     }

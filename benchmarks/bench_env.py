@@ -38,20 +38,22 @@ import numpy as np
 def _make_env(scene: str, semantic: bool = True):
     # Direct imports (not the plugin registry) so the process does not import torch via other
     # plugins: this measures what one env process itself costs.
+    import cv2
+
     from backends.pybullet.backend import PyBulletBackend
     from core.env import ExplorationEnv
     from core.types import CameraSpec, MotionSpec
     from explore_plugins.paradigms.coverage import AreaCoverageReward
 
-    import cv2
-
     # The deployment model is one single-threaded simulator per core (the runner's workers do the
     # same): OpenCV's thread pool on 84x84 frames only adds wake-ups and contention.
     cv2.setNumThreads(1)
-    backend = PyBulletBackend(camera=CameraSpec(), motion=MotionSpec.mp3d_like(), scene_set=scene.split("/")[0],
-                              semantic=semantic)
-    return ExplorationEnv(backend=backend, scenes=[scene], profile="mp3d-like", max_steps=10**9,
-                          reward=AreaCoverageReward())
+    backend = PyBulletBackend(
+        camera=CameraSpec(), motion=MotionSpec.mp3d_like(), scene_set=scene.split("/")[0], semantic=semantic
+    )
+    return ExplorationEnv(
+        backend=backend, scenes=[scene], profile="mp3d-like", max_steps=10**9, reward=AreaCoverageReward()
+    )
 
 
 def _raw_capture_fn(backend, *, semantic: bool):
@@ -63,21 +65,31 @@ def _raw_capture_fn(backend, *, semantic: bool):
     cam = backend.camera_spec
     cid = backend.client_id
     flags = 0 if semantic else p.ER_NO_SEGMENTATION_MASK
-    proj = p.computeProjectionMatrixFOV(fov=cam.vfov_deg, aspect=cam.width / cam.height, nearVal=NEAR,
-                                        farVal=cam.max_depth + 1.0, physicsClientId=cid)
+    proj = p.computeProjectionMatrixFOV(
+        fov=cam.vfov_deg, aspect=cam.width / cam.height, nearVal=NEAR, farVal=cam.max_depth + 1.0, physicsClientId=cid
+    )
     z = backend.navigability().floor_z + cam.height_m
 
     def capture(pose):
         c, s = math.cos(pose.heading), math.sin(pose.heading)
         view = p.computeViewMatrix([pose.x, pose.y, z], [pose.x + c, pose.y + s, z], [0, 0, 1], physicsClientId=cid)
-        p.getCameraImage(cam.width, cam.height, viewMatrix=view, projectionMatrix=proj, shadow=0,
-                         flags=flags, renderer=p.ER_TINY_RENDERER, physicsClientId=cid)
+        p.getCameraImage(
+            cam.width,
+            cam.height,
+            viewMatrix=view,
+            projectionMatrix=proj,
+            shadow=0,
+            flags=flags,
+            renderer=p.ER_TINY_RENDERER,
+            physicsClientId=cid,
+        )
 
     return capture
 
 
-def _run_env(scene: str, steps: int, seed: int = 0, warmup: int = 20, blocks: int = 4, raw: bool = False,
-             semantic: bool = True) -> dict:
+def _run_env(
+    scene: str, steps: int, seed: int = 0, warmup: int = 20, blocks: int = 4, raw: bool = False, semantic: bool = True
+) -> dict:
     """Env steps/s (wall, CPU) over ``steps`` random-action steps; with ``raw`` also the raw
     camera's FPS at the same poses and the map's own costs."""
     env = _make_env(scene, semantic=semantic)
@@ -231,8 +243,12 @@ def main() -> None:
     ap.add_argument("--scene", default="procedural-small/test-003")
     ap.add_argument("--repeats", type=int, default=3, help="single-process env/raw runs (median reported)")
     ap.add_argument("--rounds", type=int, default=3, help="alternating 1-/2-process rounds (median reported)")
-    ap.add_argument("--also", nargs="*", default=["procedural-large/test-000"],
-                    help="further scenes for the env/raw ratio (single-process runs only)")
+    ap.add_argument(
+        "--also",
+        nargs="*",
+        default=["procedural-large/test-000"],
+        help="further scenes for the env/raw ratio (single-process runs only)",
+    )
     ap.add_argument("--write", type=Path, default=None, help="markdown file whose 'Environment' section to replace")
     args = ap.parse_args()
 
@@ -248,8 +264,10 @@ def main() -> None:
     also = {}
     for scene in args.also:
         extra = [_run_env(scene, args.steps, raw=True, seed=k) for k in range(args.repeats)]
-        also[scene] = ([run["env_cpu"] / run["raw_cpu"] for run in extra],
-                       float(np.median([run["raw_cpu"] for run in extra])))
+        also[scene] = (
+            [run["env_cpu"] / run["raw_cpu"] for run in extra],
+            float(np.median([run["raw_cpu"] for run in extra])),
+        )
     costs = [_in_loop_costs(args.scene, args.steps, seed=k) for k in range(args.repeats)]
     cost = {key: float(np.median([c[key] for c in costs])) for key in costs[0]}
     load_start = os.getloadavg()[0]
@@ -258,35 +276,65 @@ def main() -> None:
     rows = [
         ("env steps/s, CPU time (one process, 84x84, RGB-D + map + reward)", f"{r['env_cpu']:.1f}", ""),
         ("raw getCameraImage FPS, CPU time, same scene and poses (baseline)", f"{r['raw_cpu']:.1f}", ""),
-        (f"env / raw camera (CPU time; median of {args.repeats}, range {min(ratios):.3f}-{max(ratios):.3f})",
-         f"{r['ratio_cpu']:.3f}", ">= 0.85"),
+        (
+            f"env / raw camera (CPU time; median of {args.repeats}, range {min(ratios):.3f}-{max(ratios):.3f})",
+            f"{r['ratio_cpu']:.3f}",
+            ">= 0.85",
+        ),
         ("env / raw camera (wall clock, interleaved blocks)", f"{r['ratio_wall']:.3f}", ">= 0.85"),
-        ("backend.render alone / raw camera (CPU): the backend's own buffer conversions",
-         f"{r['ratio_render']:.3f}", ""),
-        ("same without instance masks (backend semantic: false, raw call without segmentation), CPU",
-         f"{ratio_nosem:.3f}", ">= 0.85"),
-        *[(f"env / raw camera on {scene} (raw {raw_fps:.0f} FPS; CPU time, median of {len(rs)}, range "
-           f"{min(rs):.3f}-{max(rs):.3f})", f"{float(np.median(rs)):.3f}", ">= 0.85") for scene, (rs, raw_fps) in also.items()],
+        (
+            "backend.render alone / raw camera (CPU): the backend's own buffer conversions",
+            f"{r['ratio_render']:.3f}",
+            "",
+        ),
+        (
+            "same without instance masks (backend semantic: false, raw call without segmentation), CPU",
+            f"{ratio_nosem:.3f}",
+            ">= 0.85",
+        ),
+        *[
+            (
+                f"env / raw camera on {scene} (raw {raw_fps:.0f} FPS; CPU time, median of {len(rs)}, range "
+                f"{min(rs):.3f}-{max(rs):.3f})",
+                f"{float(np.median(rs)):.3f}",
+                ">= 0.85",
+            )
+            for scene, (rs, raw_fps) in also.items()
+        ],
         ("map update per step, warm: one frame fused repeatedly (ms CPU)", f"{r['update_ms']:.3f}", "well under 1"),
         ("fine + coarse crops per step, warm (ms CPU)", f"{r['crops_ms']:.3f}", ""),
-        *[(f"in the loop, ms wall per step (median of {args.repeats}): {key}", f"{value:.3f}", "")
-          for key, value in cost.items()],
+        *[
+            (f"in the loop, ms wall per step (median of {args.repeats}): {key}", f"{value:.3f}", "")
+            for key, value in cost.items()
+        ],
         (f"one spawned process: steps/s (wall, median of {args.rounds})", f"{one:.1f}", ""),
         (f"two spawned processes: aggregate steps/s (wall, median of {args.rounds})", f"{two:.1f}", ""),
-        ("two / one (wall, median of the per-round ratios)", f"{ratio:.2f}x",
-         # The 1-min load includes this benchmark's own single-process runs (about 1), so only
-         # a shortfall is attributed to other jobs.
-         ">= 1.7x" + (f" (other jobs were running: load {load_start:.1f} on {os.cpu_count()} CPUs)"
-                      if ratio < 1.7 and (os.cpu_count() or 1) - load_start < 1.5 else "")),
+        (
+            "two / one (wall, median of the per-round ratios)",
+            f"{ratio:.2f}x",
+            # The 1-min load includes this benchmark's own single-process runs (about 1), so only
+            # a shortfall is attributed to other jobs.
+            ">= 1.7x"
+            + (
+                f" (other jobs were running: load {load_start:.1f} on {os.cpu_count()} CPUs)"
+                if ratio < 1.7 and (os.cpu_count() or 1) - load_start < 1.5
+                else ""
+            ),
+        ),
         ("peak RSS per env process (MB)", f"{max(m[0] for m in mems):.0f}", "< 300"),
-        ("of which private anonymous memory (MB; the rest is shared-library pages, shared between processes)",
-         f"{max(m[1] for m in mems):.0f}", ""),
+        (
+            "of which private anonymous memory (MB; the rest is shared-library pages, shared between processes)",
+            f"{max(m[1] for m in mems):.0f}",
+            "",
+        ),
     ]
     width = max(len(row[0]) for row in rows)
     for name, value, target in rows:
         print(f"{name:<{width}}  {value:>10}  {target}")
-    print(f"1-min load average: {load_start:.1f} before the multi-process runs, {load:.1f} at the end, "
-          f"on {os.cpu_count()} CPUs")
+    print(
+        f"1-min load average: {load_start:.1f} before the multi-process runs, {load:.1f} at the end, "
+        f"on {os.cpu_count()} CPUs"
+    )
     if args.write:
         table = "\n".join(f"| {n} | {v} | {t} |" for n, v, t in rows)
         body = (

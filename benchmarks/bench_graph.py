@@ -49,8 +49,12 @@ def _graph_backend(cache_dir: str):
     from backends.graph.backend import GraphBackend
     from core.types import CameraSpec, MotionSpec
 
-    return GraphBackend(camera=CameraSpec(), motion=MotionSpec.avd_like(), cache_dir=cache_dir,
-                        source_options={"scene_set": "procedural-small"})
+    return GraphBackend(
+        camera=CameraSpec(),
+        motion=MotionSpec.avd_like(),
+        cache_dir=cache_dir,
+        source_options={"scene_set": "procedural-small"},
+    )
 
 
 def _actions(n: int, seed: int) -> np.ndarray:
@@ -62,8 +66,14 @@ def _env_steps_per_s(backend, scene: str, steps: int, profile: str = "avd-like")
     from core.types import CameraSpec
     from explore_plugins.paradigms.coverage import SmoothCoverageReward
 
-    env = ExplorationEnv(backend=backend, scenes=[scene], profile=profile, camera=CameraSpec(),
-                         max_steps=10**9, reward=SmoothCoverageReward())
+    env = ExplorationEnv(
+        backend=backend,
+        scenes=[scene],
+        profile=profile,
+        camera=CameraSpec(),
+        max_steps=10**9,
+        reward=SmoothCoverageReward(),
+    )
     env.reset(seed=0)
     acts = _actions(steps + 20, 1)
     for a in acts[:20]:
@@ -80,8 +90,11 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=5000)
     parser.add_argument("--pybullet-steps", type=int, default=300)
     parser.add_argument("--cache-dir", default=None, help="default: a fresh temporary folder (the build is timed)")
-    parser.add_argument("--house", default="procedural-large/train-010",
-                        help="a >= 100 m^2 house whose full build is timed (train-010: 129 m^2, the smallest large one); '' skips")
+    parser.add_argument(
+        "--house",
+        default="procedural-large/train-010",
+        help="a >= 100 m^2 house whose full build is timed (train-010: 129 m^2, the smallest large one); '' skips",
+    )
     parser.add_argument("--write", default=None)
     args = parser.parse_args()
     warnings.simplefilter("ignore")
@@ -124,8 +137,13 @@ def main() -> None:
         hb.build(scene_id=f"graph:{args.house}", force=True)
         house_wall, house_cpu = time.perf_counter() - t0, time.process_time() - c0
         hb.load(scene_id=f"graph:{args.house}")
-        house = (hb.view_graph.num_nodes, hb.view_graph.num_views, house_wall, house_cpu,
-                 float(hb.navigability().traversable.sum()) * hb.navigability().cell_size ** 2)
+        house = (
+            hb.view_graph.num_nodes,
+            hb.view_graph.num_views,
+            house_wall,
+            house_cpu,
+            float(hb.navigability().traversable.sum()) * hb.navigability().cell_size ** 2,
+        )
         hb.close()
 
     # ---- the full env on the graph backend, then on PyBullet -----------------------------
@@ -153,8 +171,14 @@ def main() -> None:
         f"| graph backend's share of one env step | {100 * env_graph_sps / bare_sps:.0f}% | the rest is map update, crops, "
         f"object tracker, reward (core) |",
         f"| cache build (render every view once) | {build_s:.1f} s | {g.num_views / build_s:,.0f} views/s |",
-        *([f"| full build of `graph:{args.house}` ({house[4]:.0f} m^2 reachable floor, {house[0]} nodes, "
-            f"{house[1]} views) | {house[3]:.0f} s CPU, {house[2]:.0f} s wall | target < 120 s on one core |"] if house else []),
+        *(
+            [
+                f"| full build of `graph:{args.house}` ({house[4]:.0f} m^2 reachable floor, {house[0]} nodes, "
+                f"{house[1]} views) | {house[3]:.0f} s CPU, {house[2]:.0f} s wall | target < 120 s on one core |"
+            ]
+            if house
+            else []
+        ),
         f"| cache file | {size_mb:.1f} MB | {size_mb * 1e3 / g.num_views:.1f} kB per view (RGB + depth mm + instance ids) |",
         f"| RSS growth after `load` | {rss_loaded:.1f} MB | lazy: 0 views decoded |",
         f"| RSS growth after {args.steps} steps | {rss_episode:.1f} MB | {decoded} views decoded in the LRU, "

@@ -60,11 +60,17 @@ def prebuild(scenes: list[str]) -> float:
     return time.perf_counter() - started
 
 
-def rollout_throughput(*, scenes: list[str], num_envs: int, vectorization: str, steps: int,
-                       policy_options: dict, num_workers: int = 2) -> float:
+def rollout_throughput(
+    *, scenes: list[str], num_envs: int, vectorization: str, steps: int, policy_options: dict, num_workers: int = 2
+) -> float:
     """Env steps/s of rollouts with the policy's forward pass (what PPO's phase 1 does)."""
-    envs = make_vector_env(make_env=factory(scenes=scenes, max_steps=200, reward="smooth-coverage"),
-                           num_envs=num_envs, vectorization=vectorization, seed=0, num_workers=num_workers)
+    envs = make_vector_env(
+        make_env=factory(scenes=scenes, max_steps=200, reward="smooth-coverage"),
+        num_envs=num_envs,
+        vectorization=vectorization,
+        seed=0,
+        num_workers=num_workers,
+    )
     torch.set_num_threads(1)
     net = ExplorationPolicyNet(config=PolicyNetConfig.from_options(policy_options)).eval()
     obs, _ = envs.reset(seed=list(range(num_envs)))
@@ -95,8 +101,14 @@ def throughput_grid(*, scenes: list[str], steps: int) -> None:
         for vectorization, per_worker in (("async", 1), ("batched", 1), ("batched", 4), ("batched", 8),
                                           ("batched", 16)):  # fmt: skip
             num_envs = 2 * per_worker
-            rate = rollout_throughput(scenes=scenes, num_envs=num_envs, vectorization=vectorization,
-                                      steps=max(steps, 30 * num_envs), policy_options=options, num_workers=2)
+            rate = rollout_throughput(
+                scenes=scenes,
+                num_envs=num_envs,
+                vectorization=vectorization,
+                steps=max(steps, 30 * num_envs),
+                policy_options=options,
+                num_workers=2,
+            )
             print(f"| {vectorization} | 2 x {per_worker} | {net_name} | {rate:.0f} |", flush=True)
 
 
@@ -129,10 +141,13 @@ def main() -> None:
     parser.add_argument("--num-envs", type=int, default=2)
     parser.add_argument("--throughput-steps", type=int, default=1000)
     parser.add_argument("--small-net", action="store_true", help="a narrower GRU/heads (faster updates on CPU)")
-    parser.add_argument("--throughput-only", action="store_true",
-                        help="only the rollout-throughput grid: old design (AsyncVectorEnv, 1 env per process) vs "
-                             "'batched' 2 workers x k envs, SPEC-size net and the CPU net of "
-                             "experiments/ppo_smooth_coverage_cpu.yaml")
+    parser.add_argument(
+        "--throughput-only",
+        action="store_true",
+        help="only the rollout-throughput grid: old design (AsyncVectorEnv, 1 env per process) vs "
+        "'batched' 2 workers x k envs, SPEC-size net and the CPU net of "
+        "experiments/ppo_smooth_coverage_cpu.yaml",
+    )
     parser.add_argument("--output", default=None, help="training folder (default: a temp dir)")
     parser.add_argument("--write", default=None, help="append/replace the 'Learning' section of this Markdown file")
     args = parser.parse_args()
@@ -161,7 +176,9 @@ def main() -> None:
     wall = time.perf_counter() - started
     payload = read_checkpoint(path=checkpoint)
     train_rate = trainer.last_loop.last_logs["perf/steps_per_s"]
-    print(f"trained {payload['env_steps']} steps, {payload['update']} updates in {wall:.0f} s ({train_rate:.0f} steps/s)")
+    print(
+        f"trained {payload['env_steps']} steps, {payload['update']} updates in {wall:.0f} s ({train_rate:.0f} steps/s)"
+    )
 
     results = {
         "ppo smooth-coverage (learned)": evaluate(policy_id="learned", options={"checkpoint": str(checkpoint)},

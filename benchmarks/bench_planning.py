@@ -58,16 +58,16 @@ def indoor_like_map(rng: np.random.Generator, size: int = 400) -> np.ndarray:
     """A traversability map with walls on a room grid, doorways and box furniture."""
     free = np.ones((size, size), bool)
     for k in range(0, size, 80):
-        free[k:k + 3, :] = False
-        free[:, k:k + 3] = False
+        free[k : k + 3, :] = False
+        free[:, k : k + 3] = False
     for k in range(0, size, 80):  # doorways in every wall segment
         for j in range(40, size, 80):
-            free[k:k + 3, j - 8:j + 8] = True
-            free[j - 8:j + 8, k:k + 3] = True
+            free[k : k + 3, j - 8 : j + 8] = True
+            free[j - 8 : j + 8, k : k + 3] = True
     for _ in range(60):
         r, c = rng.integers(0, size - 30, size=2)
         hh, ww = rng.integers(5, 25, size=2)
-        free[r:r + hh, c:c + ww] = False
+        free[r : r + hh, c : c + ww] = False
     return free
 
 
@@ -104,8 +104,7 @@ def bench_frontier_episode(steps: int, seed: int = 0) -> dict[str, float]:
     from core.env import ExplorationEnv
     from explore_plugins.baselines.frontier import FrontierPolicy
 
-    env = ExplorationEnv(backend="pybullet", scenes=["procedural-small/test-000"], profile="mp3d-like",
-                         max_steps=steps)
+    env = ExplorationEnv(backend="pybullet", scenes=["procedural-small/test-000"], profile="mp3d-like", max_steps=steps)
     obs, info = env.reset(seed=seed)
     policy = FrontierPolicy()
     policy.reset(context=env.context, seed=seed)
@@ -133,9 +132,11 @@ def main() -> None:
         print(f"  {name:13s} {value:8.2f} ms/plan   (python-heapq / this = {ms['python-heapq'] / value:6.1f}x)")
     if not args.skip_episode:
         res = bench_frontier_episode(args.steps)
-        print(f"frontier episode, procedural-small/test-000, 84x84, mp3d-like, T={args.steps}: "
-              f"{res['episode_s']:.2f} s wall, {res['cpu_s']:.2f} s CPU ({res['policy_s']:.2f} s wall in the policy), "
-              f"{args.steps / res['episode_s']:.0f} steps/s, area seen {res['area_m2']:.1f} m^2; target < 5 s")
+        print(
+            f"frontier episode, procedural-small/test-000, 84x84, mp3d-like, T={args.steps}: "
+            f"{res['episode_s']:.2f} s wall, {res['cpu_s']:.2f} s CPU ({res['policy_s']:.2f} s wall in the policy), "
+            f"{args.steps / res['episode_s']:.0f} steps/s, area seen {res['area_m2']:.1f} m^2; target < 5 s"
+        )
 
 
 if __name__ == "__main__":

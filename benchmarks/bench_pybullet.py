@@ -52,8 +52,22 @@ def bench_scene(*, scene_id: str, frames: int, camera: CameraSpec, renderer: str
     def raw() -> None:
         for pose in poses:
             c, s = math.cos(pose.heading), math.sin(pose.heading)
-            view = p.computeViewMatrix([pose.x, pose.y, camera.height_m], [pose.x + c, pose.y + s, camera.height_m], [0, 0, 1], physicsClientId=cid)
-            p.getCameraImage(camera.width, camera.height, view, cam.projection, shadow=0, flags=cam.flags, renderer=cam.renderer, physicsClientId=cid)
+            view = p.computeViewMatrix(
+                [pose.x, pose.y, camera.height_m],
+                [pose.x + c, pose.y + s, camera.height_m],
+                [0, 0, 1],
+                physicsClientId=cid,
+            )
+            p.getCameraImage(
+                camera.width,
+                camera.height,
+                view,
+                cam.projection,
+                shadow=0,
+                flags=cam.flags,
+                renderer=cam.renderer,
+                physicsClientId=cid,
+            )
 
     def step() -> None:
         for a in actions:
@@ -87,13 +101,24 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args(argv)
     camera = CameraSpec(width=args.width, height=args.height)
-    print("| scene | bodies | build s CPU (wall) | raw getCameraImage FPS (baseline) | step FPS, x raw | render FPS, x raw |")
+    print(
+        "| scene | bodies | build s CPU (wall) | raw getCameraImage FPS (baseline) | step FPS, x raw | render FPS, x raw |"
+    )
     print("|---|---|---|---|---|---|")
     for sid in args.scenes:
-        r = bench_scene(scene_id=sid, frames=args.frames, camera=camera, renderer=args.renderer, seed=args.seed, repeats=args.repeats)
+        r = bench_scene(
+            scene_id=sid,
+            frames=args.frames,
+            camera=camera,
+            renderer=args.renderer,
+            seed=args.seed,
+            repeats=args.repeats,
+        )
         raw_cpu, raw_wall = r["raw"]
         cells = [f"{r[k][0]:.0f} ({r[k][1]:.0f}), {r[k][0] / raw_cpu:.2f}x" for k in ("step", "render")]
-        print(f"| {sid} | {r['bodies']} | {r['build_cpu']:.2f} ({r['build_s']:.2f}) | {raw_cpu:.0f} ({raw_wall:.0f}) | {cells[0]} | {cells[1]} |")
+        print(
+            f"| {sid} | {r['bodies']} | {r['build_cpu']:.2f} ({r['build_s']:.2f}) | {raw_cpu:.0f} ({raw_wall:.0f}) | {cells[0]} | {cells[1]} |"
+        )
     print(f"\npeak RSS of this process: {_peak_rss_mb():.0f} MB ({args.width}x{args.height}, renderer {args.renderer})")
 
 

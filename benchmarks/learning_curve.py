@@ -61,8 +61,11 @@ def main() -> None:
         # The envs' episodes all last T steps, so they end in waves: average each wave first.
         waves, inverse = np.unique(steps, return_inverse=True)
         means = np.bincount(inverse, weights=values) / np.bincount(inverse)
-        line = ax.plot(waves, smooth(means, window=args.window),
-                       label=f"{seed_dir.name} (train episodes, mean of {args.window} waves)")[0]
+        line = ax.plot(
+            waves,
+            smooth(means, window=args.window),
+            label=f"{seed_dir.name} (train episodes, mean of {args.window} waves)",
+        )[0]
         ax.scatter(steps, values, s=2, alpha=0.08, color=line.get_color())
         tenth = max(1, len(values) // 10)
         print(f"{seed_dir.name}: {len(values)} episodes, first/last tenth: "

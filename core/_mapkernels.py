@@ -25,9 +25,12 @@ def compiled(fn):
     try:
         return njit(cache=True, nogil=True)(fn)
     except RuntimeError as exc:  # "cannot cache function ...: no locator available"
-        warnings.warn(f"{fn.__module__}.{fn.__qualname__}: no writable numba cache ({exc}); compiling "
-                      "per process (set NUMBA_CACHE_DIR to a writable folder to cache it)", RuntimeWarning,
-                      stacklevel=2)
+        warnings.warn(
+            f"{fn.__module__}.{fn.__qualname__}: no writable numba cache ({exc}); compiling "
+            "per process (set NUMBA_CACHE_DIR to a writable folder to cache it)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
         return njit(nogil=True)(fn)
 
 

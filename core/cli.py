@@ -15,8 +15,9 @@ import inspect
 import json
 import sys
 import traceback
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from core import __version__
 from core.errors import ConfigError, ExploreError, UnknownComponent
@@ -37,8 +38,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="run the conformance checks on one plugin")
     p.add_argument("plugin_id", metavar="PLUGIN_ID")
     p.add_argument("--kind", default=None, help="plugin kind, when the id is used by several kinds")
-    p.add_argument("--options", default="{}", metavar="JSON",
-                   help='constructor options, e.g. \'{"checkpoint": "ckpt.pt"}\' (default: none)')
+    p.add_argument(
+        "--options",
+        default="{}",
+        metavar="JSON",
+        help='constructor options, e.g. \'{"checkpoint": "ckpt.pt"}\' (default: none)',
+    )
 
     p = sub.add_parser("validate", help="check an experiment file and every plugin it names")
     p.add_argument("file", metavar="FILE", type=Path)

@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import difflib
 import importlib.metadata
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
@@ -218,9 +219,7 @@ class _Reader:
         if not isinstance(value, str) or not value:
             raise self.error(key, f"expected a non-empty string, got {_type_name(value)} {value!r}")
         if choices is not None and value not in choices:
-            raise self.error(
-                key, f"expected one of {', '.join(choices)}, got {value!r}{did_you_mean(value, choices)}"
-            )
+            raise self.error(key, f"expected one of {', '.join(choices)}, got {value!r}{did_you_mean(value, choices)}")
         return value
 
     def integer(self, value: Any, key: str, *, minimum: int | None = None) -> int:
@@ -300,7 +299,9 @@ def load_experiment(path: str | Path) -> Experiment:
     scenes = _scenes(r, raw["scenes"])
     env = _env(r, raw.get("env", {}))
     methods = _methods(r, raw["methods"])
-    metrics = tuple(r.component(m, f"metrics[{i}]") for i, m in enumerate(r.sequence(raw.get("metrics", []), "metrics")))
+    metrics = tuple(
+        r.component(m, f"metrics[{i}]") for i, m in enumerate(r.sequence(raw.get("metrics", []), "metrics"))
+    )
     tasks = tuple(r.component(t, f"tasks[{i}]") for i, t in enumerate(r.sequence(raw.get("tasks", []), "tasks")))
 
     seeds_raw = r.sequence(raw.get("seeds", [0]), "seeds", non_empty=True)
@@ -445,7 +446,7 @@ def iter_components(experiment: Experiment) -> list[tuple[str, str, ComponentSpe
     return refs
 
 
-def resolve(experiment: Experiment, registry: "Registry") -> Experiment:
+def resolve(experiment: Experiment, registry: Registry) -> Experiment:
     """Check every plugin id and its options against ``registry``; return the experiment.
 
     Errors name the file and key path (``methods[1].policy.id``), suggest close ids and list the

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import fnmatch
 import math
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -38,17 +39,25 @@ from core.visitation import ObjectsInView, landmarks_in_view
 NOVELTY_CELL_M = {"avd-like": 0.3, "mp3d-like": 0.5}
 
 
-def resolve_backend(*, backend: str | SceneBackend, options: dict | None, camera: CameraSpec,
-                    motion: MotionSpec) -> SceneBackend:
+def resolve_backend(
+    *, backend: str | SceneBackend, options: dict | None, camera: CameraSpec, motion: MotionSpec
+) -> SceneBackend:
     """An instance as is; a registry id through the plugin registry (camera/motion injected)."""
     if isinstance(backend, SceneBackend):
         return backend
     if not isinstance(backend, str):
-        raise ConfigError(f"ExplorationEnv backend: expected a backend id or a SceneBackend, got {type(backend).__name__}")
+        raise ConfigError(
+            f"ExplorationEnv backend: expected a backend id or a SceneBackend, got {type(backend).__name__}"
+        )
     from core.plugins import get_registry
 
-    return get_registry().instantiate("backend", backend, options or {}, where=f"backend '{backend}' options",
-                                      injected={"camera": camera, "motion": motion})  # type: ignore[return-value]
+    return get_registry().instantiate(
+        "backend",
+        backend,
+        options or {},
+        where=f"backend '{backend}' options",
+        injected={"camera": camera, "motion": motion},
+    )  # type: ignore[return-value]
 
 
 def _expand_scenes(backend: SceneBackend, scenes: Sequence[str] | None) -> list[str]:
@@ -61,8 +70,10 @@ def _expand_scenes(backend: SceneBackend, scenes: Sequence[str] | None) -> list[
             known = [x for split in ("train", "val", "test") for x in backend.scenes(split=split)]
             hits = [x for x in known if fnmatch.fnmatchcase(x, s)]
             if not hits:
-                raise ConfigError(f"ExplorationEnv scenes: pattern {s!r} matches no scene of backend "
-                                  f"'{getattr(backend, 'id', type(backend).__name__)}'")
+                raise ConfigError(
+                    f"ExplorationEnv scenes: pattern {s!r} matches no scene of backend "
+                    f"'{getattr(backend, 'id', type(backend).__name__)}'"
+                )
             out.extend(hits)
         else:
             out.append(s)
@@ -76,17 +87,25 @@ def _as_action(action: Any) -> int:
     value = action
     if isinstance(action, np.ndarray):
         if action.size != 1:
-            raise InvalidAction(f"step() expects one action in Discrete({NUM_ACTIONS}), got an array of shape {action.shape}")
+            raise InvalidAction(
+                f"step() expects one action in Discrete({NUM_ACTIONS}), got an array of shape {action.shape}"
+            )
         value = action.reshape(-1)[0]
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         if isinstance(value, (float, np.floating)) and math.isnan(float(value)):
-            raise InvalidAction(f"step() got NaN as the action; expected an int in 0..{NUM_ACTIONS - 1} "
-                                "(0 move-forward, 1 turn-left, 2 turn-right)")
-        raise InvalidAction(f"step() expects an int action in 0..{NUM_ACTIONS - 1} (0 move-forward, 1 turn-left, "
-                            f"2 turn-right), got {value!r} of type {type(value).__name__}")
+            raise InvalidAction(
+                f"step() got NaN as the action; expected an int in 0..{NUM_ACTIONS - 1} "
+                "(0 move-forward, 1 turn-left, 2 turn-right)"
+            )
+        raise InvalidAction(
+            f"step() expects an int action in 0..{NUM_ACTIONS - 1} (0 move-forward, 1 turn-left, "
+            f"2 turn-right), got {value!r} of type {type(value).__name__}"
+        )
     if not 0 <= int(value) < NUM_ACTIONS:
-        raise InvalidAction(f"step() action {int(value)} is outside Discrete({NUM_ACTIONS}): expected 0 move-forward, "
-                            "1 turn-left or 2 turn-right")
+        raise InvalidAction(
+            f"step() action {int(value)} is outside Discrete({NUM_ACTIONS}): expected 0 move-forward, "
+            "1 turn-left or 2 turn-right"
+        )
     return int(value)
 
 
@@ -101,20 +120,34 @@ class ExplorationEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"]}
 
-    def __init__(self, *, backend: str | SceneBackend, backend_options: dict | None = None,
-                 scenes: list[str] | None = None, profile: str = "mp3d-like", max_steps: int = 500,
-                 camera: CameraSpec = CameraSpec(), motion: MotionSpec | None = None,
-                 noise: Sequence[NoiseModel] = (), reward: Reward | None = None,
-                 collision_penalty: float = 1e-6, map_px: int = 84, landmarks: bool = False,
-                 object_depth_reference: str = "centre", render_mode: str | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        backend: str | SceneBackend,
+        backend_options: dict | None = None,
+        scenes: list[str] | None = None,
+        profile: str = "mp3d-like",
+        max_steps: int = 500,
+        camera: CameraSpec = CameraSpec(),
+        motion: MotionSpec | None = None,
+        noise: Sequence[NoiseModel] = (),
+        reward: Reward | None = None,
+        collision_penalty: float = 1e-6,
+        map_px: int = 84,
+        landmarks: bool = False,
+        object_depth_reference: str = "centre",
+        render_mode: str | None = None,
+    ) -> None:
         self.map_profile = MapProfile.named(profile)
         if not isinstance(max_steps, int) or max_steps < 1:
             raise ConfigError(f"ExplorationEnv max_steps: expected a positive int, got {max_steps!r}")
         if not isinstance(map_px, int) or map_px < 8:
             raise ConfigError(f"ExplorationEnv map_px: expected an int >= 8, got {map_px!r}")
         if object_depth_reference not in ("centre", "box-entry"):
-            raise ConfigError("ExplorationEnv object_depth_reference: expected 'centre' or 'box-entry', "
-                              f"got {object_depth_reference!r}")
+            raise ConfigError(
+                "ExplorationEnv object_depth_reference: expected 'centre' or 'box-entry', "
+                f"got {object_depth_reference!r}"
+            )
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"ExplorationEnv render_mode: expected None or 'rgb_array', got {render_mode!r}")
         for model in noise:
@@ -135,15 +168,17 @@ class ExplorationEnv(gymnasium.Env):
         self.use_landmarks = bool(landmarks or getattr(reward, "needs_landmarks", False))
         h, w = camera.height, camera.width
         self.action_space = spaces.Discrete(NUM_ACTIONS)
-        self.observation_space = spaces.Dict({
-            "rgb": spaces.Box(0, 255, (h, w, 3), np.uint8),
-            "depth": spaces.Box(0.0, camera.max_depth, (h, w, 1), np.float32),
-            "fine_map": spaces.Box(0, 255, (self.map_px, self.map_px, 2), np.uint8),
-            "coarse_map": spaces.Box(0, 255, (self.map_px, self.map_px, 2), np.uint8),
-            # One step moves well under 10 m / 10 rad even with noise; finite bounds for checkers.
-            "delta": spaces.Box(-10.0, 10.0, (3,), np.float32),
-            "collision": spaces.Discrete(2),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                "rgb": spaces.Box(0, 255, (h, w, 3), np.uint8),
+                "depth": spaces.Box(0.0, camera.max_depth, (h, w, 1), np.float32),
+                "fine_map": spaces.Box(0, 255, (self.map_px, self.map_px, 2), np.uint8),
+                "coarse_map": spaces.Box(0, 255, (self.map_px, self.map_px, 2), np.uint8),
+                # One step moves well under 10 m / 10 rad even with noise; finite bounds for checkers.
+                "delta": spaces.Box(-10.0, 10.0, (3,), np.float32),
+                "collision": spaces.Discrete(2),
+            }
+        )
         # Optional backend capabilities beyond the SceneBackend ABC (the graph backend has both):
         # ``visited_objects()`` -> instance ids visited in the current view by the backend's own
         # annotation rule, and ``current_view()`` -> (node, heading index) for novelty states.
@@ -171,13 +206,21 @@ class ExplorationEnv(gymnasium.Env):
         if isinstance(pose, (tuple, list, np.ndarray)) and len(pose) == 3:
             pose = Pose(float(pose[0]), float(pose[1]), float(pose[2]))
         if not isinstance(pose, Pose):
-            raise ConfigError(f"reset options['start_pose']: expected a core.types.Pose or (x, y, heading), got {pose!r}")
+            raise ConfigError(
+                f"reset options['start_pose']: expected a core.types.Pose or (x, y, heading), got {pose!r}"
+            )
         if not navgrid.is_traversable(pose.x, pose.y):
             r, c = navgrid.world_to_cell(pose.x, pose.y)
-            where = "outside the scene's grid" if not navgrid.in_bounds(r, c) else "not navigable (inside a wall or obstacle)"
-            raise ConfigError(f"reset options['start_pose']: ({pose.x:.2f}, {pose.y:.2f}) in scene {scene_id!r} is "
-                              f"{where}: grid cell ({r}, {c}); pick a pose where "
-                              "backend.navigability().is_traversable(x, y) is True, or omit start_pose for a random one")
+            where = (
+                "outside the scene's grid"
+                if not navgrid.in_bounds(r, c)
+                else "not navigable (inside a wall or obstacle)"
+            )
+            raise ConfigError(
+                f"reset options['start_pose']: ({pose.x:.2f}, {pose.y:.2f}) in scene {scene_id!r} is "
+                f"{where}: grid cell ({r}, {c}); pick a pose where "
+                "backend.navigability().is_traversable(x, y) is True, or omit start_pose for a random one"
+            )
         return pose
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -201,13 +244,18 @@ class ExplorationEnv(gymnasium.Env):
         self._est = true_pose
         self.map = OccupancyMap(profile=self.map_profile, center=(true_pose.x, true_pose.y))
         # Without noise the agent's map *is* the ground-truth map: share it and skip a second fusion.
-        self._gt_map = OccupancyMap(profile=self.map_profile, center=(true_pose.x, true_pose.y)) if self.noise else self.map
+        self._gt_map = (
+            OccupancyMap(profile=self.map_profile, center=(true_pose.x, true_pose.y)) if self.noise else self.map
+        )
         self._navgrid = navgrid
         self._object_ids = [int(o.instance_id) for o in objects]
         self._objects_in_view = ObjectsInView(
             centers=np.array([o.center for o in objects], np.float64).reshape(-1, 3),
             sizes=np.array([o.size for o in objects], np.float64).reshape(-1, 3),
-            camera=self.camera, floor_z=navgrid.floor_z, reference=self.object_depth_reference)
+            camera=self.camera,
+            floor_z=navgrid.floor_z,
+            reference=self.object_depth_reference,
+        )
         self._objects_visited: frozenset[int] = frozenset()
         self._landmarks: tuple[LandmarkView, ...] = ()
         if self.use_landmarks:
@@ -215,11 +263,18 @@ class ExplorationEnv(gymnasium.Env):
         self._landmark_rows = np.array([lm.as_row() for lm in self._landmarks], np.float64).reshape(-1, 4)
         self._landmarks_visited: frozenset[int] = frozenset()
         self.context = EpisodeContext(
-            episode=EpisodeSpec(scene_id=scene_id, seed=episode_seed, episode_index=self._episode_index,
-                                start_pose=true_pose),
-            camera=self.camera, motion=self.motion, map_profile=self.profile, max_steps=self.max_steps,
-            navgrid=navgrid, objects=objects, landmarks=tuple(lm.pose for lm in self._landmarks),
-            backend=self.backend, extras={"landmark_views": self._landmarks, "map_profile": self.map_profile},
+            episode=EpisodeSpec(
+                scene_id=scene_id, seed=episode_seed, episode_index=self._episode_index, start_pose=true_pose
+            ),
+            camera=self.camera,
+            motion=self.motion,
+            map_profile=self.profile,
+            max_steps=self.max_steps,
+            navgrid=navgrid,
+            objects=objects,
+            landmarks=tuple(lm.pose for lm in self._landmarks),
+            backend=self.backend,
+            extras={"landmark_views": self._landmarks, "map_profile": self.map_profile},
         )
         if self.reward_fn is not None:
             self.reward_fn.reset(context=self.context)
@@ -273,18 +328,32 @@ class ExplorationEnv(gymnasium.Env):
             "collision": int(bool(raw.collided)),
         }
         transition = Transition(
-            step=self._step, action=-1 if action is None else action, collided=bool(raw.collided),
-            estimated_pose=est, true_pose=true_pose, seen_area_before=seen_before,
-            seen_area_after=self.map.seen_area, frame_cell_counts=frame.counts, novelty_cell=novelty_cell,
-            objects_visited=len(self._objects_visited), landmarks_visited=len(self._landmarks_visited),
+            step=self._step,
+            action=-1 if action is None else action,
+            collided=bool(raw.collided),
+            estimated_pose=est,
+            true_pose=true_pose,
+            seen_area_before=seen_before,
+            seen_area_after=self.map.seen_area,
+            frame_cell_counts=frame.counts,
+            novelty_cell=novelty_cell,
+            objects_visited=len(self._objects_visited),
+            landmarks_visited=len(self._landmarks_visited),
             extras={"frame": frame},
         )
         self._last_rgb = obs["rgb"]
         info = {
-            "step": self._step, "true_pose": true_pose, "estimated_pose": est, "collided": bool(raw.collided),
-            "map": self.map, "seen_area": self.map.seen_area, "gt_seen_area": self._gt_map.seen_area,
-            "objects_visited": self._objects_visited, "landmarks_visited": self._landmarks_visited,
-            "transition": transition, "reward_terms": {"paradigm": 0.0, "collision": 0.0},
+            "step": self._step,
+            "true_pose": true_pose,
+            "estimated_pose": est,
+            "collided": bool(raw.collided),
+            "map": self.map,
+            "seen_area": self.map.seen_area,
+            "gt_seen_area": self._gt_map.seen_area,
+            "objects_visited": self._objects_visited,
+            "landmarks_visited": self._landmarks_visited,
+            "transition": transition,
+            "reward_terms": {"paradigm": 0.0, "collision": 0.0},
         }
         return obs, info, transition
 
@@ -302,8 +371,13 @@ class ExplorationEnv(gymnasium.Env):
         if len(self._landmark_rows):
             d = raw.depth
             centre = float(d[d.shape[0] // 2, d.shape[1] // 2])
-            mask = landmarks_in_view(landmarks=self._landmark_rows, pose=true_pose, navgrid=self._navgrid,
-                                     center_depth=centre, profile=self.profile)
+            mask = landmarks_in_view(
+                landmarks=self._landmark_rows,
+                pose=true_pose,
+                navgrid=self._navgrid,
+                center_depth=centre,
+                profile=self.profile,
+            )
             if mask.any():
                 self._landmarks_visited = self._landmarks_visited | frozenset(np.nonzero(mask)[0].tolist())
 

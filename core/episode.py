@@ -33,7 +33,7 @@ if TYPE_CHECKING:
 _MAX_CACHED_ENVS = 4
 
 
-def provenance_of(*, registry: "Registry", kind: str, id: str) -> dict[str, str]:
+def provenance_of(*, registry: Registry, kind: str, id: str) -> dict[str, str]:
     """``{"id", "distribution", "version"}`` of a registered plugin, as stored in result rows."""
     distribution, version = registry.provenance(kind, id)
     return {"id": id, "distribution": distribution, "version": version}
@@ -76,11 +76,11 @@ class EnvFactory:
     def motion(self) -> MotionSpec:
         return MotionSpec.avd_like() if self.env.profile == "avd-like" else MotionSpec.mp3d_like()
 
-    def build_backend(self, *, registry: "Registry") -> "SceneBackend":
+    def build_backend(self, *, registry: Registry) -> SceneBackend:
         return registry.instantiate("backend", self.backend.id, dict(self.backend.options), "backend.options",
                                     injected={"camera": self.camera, "motion": self.motion})  # fmt: skip
 
-    def build(self, *, registry: "Registry | None" = None) -> "ExplorationEnv":
+    def build(self, *, registry: Registry | None = None) -> ExplorationEnv:
         from core.env import ExplorationEnv
         from core.plugins import get_registry
 
@@ -103,7 +103,7 @@ class EnvFactory:
             landmarks=self.landmarks,
         )
 
-    def __call__(self, *, rank: int = 0) -> "ExplorationEnv":
+    def __call__(self, *, rank: int = 0) -> ExplorationEnv:
         return self.build()
 
 
@@ -167,16 +167,16 @@ def _pose_row(pose: Any) -> list[float]:
 class EpisodeWorker:
     """Runs jobs in one process, reusing envs, policies and metric objects across episodes."""
 
-    def __init__(self, *, registry: "Registry") -> None:
+    def __init__(self, *, registry: Registry) -> None:
         self.registry = registry
-        self._envs: dict[str, "ExplorationEnv"] = {}
+        self._envs: dict[str, ExplorationEnv] = {}
         self._policies: dict[str, Any] = {}
         self._metrics: dict[str, list[Any]] = {}
         self._tasks: dict[str, list[Any]] = {}
 
     # ------------------------------------------------------------------ cached components
 
-    def _env(self, job: EpisodeJob) -> "ExplorationEnv":
+    def _env(self, job: EpisodeJob) -> ExplorationEnv:
         key = _spec_key(job.backend, job.env, job.method.reward, job.landmarks)
         env = self._envs.pop(key, None)
         if env is None:

@@ -8,8 +8,9 @@ draws one curve per metric with mean +- std bands over seeds. Every PNG is writt
 from __future__ import annotations
 
 import io
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,7 +23,7 @@ if TYPE_CHECKING:
 _MAP_COLOURS = np.array([[255, 255, 255], [204, 224, 242], [64, 64, 77]], np.uint8)
 
 
-def _new_figure(*, size: tuple[float, float]) -> "Figure":
+def _new_figure(*, size: tuple[float, float]) -> Figure:
     # The object-oriented API with an explicit Agg canvas: no pyplot global state, safe in
     # worker processes and without a display.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -33,7 +34,7 @@ def _new_figure(*, size: tuple[float, float]) -> "Figure":
     return figure
 
 
-def _save(*, figure: "Figure", path: Path) -> None:
+def _save(*, figure: Figure, path: Path) -> None:
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", bbox_inches="tight")
     atomic_write_bytes(path=path, data=buffer.getvalue())
@@ -67,7 +68,7 @@ def save_trajectory_figure(
         pad = int(np.ceil(margin / min(cx, cy))) + 1
         lo = np.maximum(known.min(axis=0) - pad, 0)
         hi = np.minimum(known.max(axis=0) + 1 + pad, grid.shape)
-        grid = grid[lo[0]:hi[0], lo[1]:hi[1]]
+        grid = grid[lo[0] : hi[0], lo[1] : hi[1]]
         extent = (xmin + lo[1] * cx, xmin + hi[1] * cx, ymin + lo[0] * cy, ymin + hi[0] * cy)
     rgb = _MAP_COLOURS[np.clip(grid, 0, 2).astype(np.intp)]
     figure = _new_figure(size=(5.0, 5.0))

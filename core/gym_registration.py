@@ -11,11 +11,20 @@ from gymnasium.envs.registration import register, registry
 
 ENV_IDS: dict[str, dict] = {
     # Small AVD-like flats with the avd-like map/motion profile; large MP3D-like houses with mp3d-like.
-    "explore/ProceduralHouse-v0": {"backend": "pybullet", "backend_options": {"scene_set": "procedural-small"},
-                                   "scenes": ["procedural-small/train-*"], "profile": "avd-like", "max_steps": 200},
-    "explore/ProceduralHouseLarge-v0": {"backend": "pybullet", "backend_options": {"scene_set": "procedural-large"},
-                                        "scenes": ["procedural-large/train-*"], "profile": "mp3d-like",
-                                        "max_steps": 500},
+    "explore/ProceduralHouse-v0": {
+        "backend": "pybullet",
+        "backend_options": {"scene_set": "procedural-small"},
+        "scenes": ["procedural-small/train-*"],
+        "profile": "avd-like",
+        "max_steps": 200,
+    },
+    "explore/ProceduralHouseLarge-v0": {
+        "backend": "pybullet",
+        "backend_options": {"scene_set": "procedural-large"},
+        "scenes": ["procedural-large/train-*"],
+        "profile": "mp3d-like",
+        "max_steps": 500,
+    },
 }
 
 
@@ -23,5 +32,10 @@ def register_envs() -> None:
     """Register every id of :data:`ENV_IDS` once (re-importing is harmless)."""
     for env_id, kwargs in ENV_IDS.items():
         if env_id not in registry:
-            register(id=env_id, entry_point="core.env:ExplorationEnv", kwargs=dict(kwargs),
-                     max_episode_steps=None, disable_env_checker=False)
+            register(
+                id=env_id,
+                entry_point="core.env:ExplorationEnv",
+                kwargs=dict(kwargs),
+                max_episode_steps=None,
+                disable_env_checker=False,
+            )

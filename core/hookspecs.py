@@ -9,7 +9,8 @@ supplied it. Implementations take only the arguments they need (pluggy's opt-in 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import pluggy
 

@@ -26,8 +26,6 @@ from core.types import (
 )
 
 if TYPE_CHECKING:
-    import gymnasium
-
     from core.navgrid import NavGrid
 
 
@@ -76,7 +74,7 @@ class SceneBackend(Plugin):
         """
 
     @abstractmethod
-    def navigability(self) -> "NavGrid":
+    def navigability(self) -> NavGrid:
         """Top-down traversable grid of the loaded scene, with geodesic distance queries."""
 
     @abstractmethod
@@ -134,7 +132,7 @@ class Trainer(Plugin):
     def train(
         self,
         *,
-        make_env: "Any",
+        make_env: Any,
         policy_options: dict[str, Any],
         reward: Reward | None,
         output_dir: Path,

@@ -36,11 +36,19 @@ class LandmarkView:
 
 # Per backend instance (a scene id names one scene only within its backend's configuration), then
 # per scene id, seed and miner settings.
-_CACHE: "weakref.WeakKeyDictionary[SceneBackend, dict[tuple, tuple[LandmarkView, ...]]]" = weakref.WeakKeyDictionary()
+_CACHE: weakref.WeakKeyDictionary[SceneBackend, dict[tuple, tuple[LandmarkView, ...]]] = weakref.WeakKeyDictionary()
 
 
-def mine_landmarks(*, backend: SceneBackend, navgrid: NavGrid, scene_id: str, seed: int, n_samples: int = 150,
-                   min_fraction: float = 0.03, max_landmarks: int = 25) -> tuple[LandmarkView, ...]:
+def mine_landmarks(
+    *,
+    backend: SceneBackend,
+    navgrid: NavGrid,
+    scene_id: str,
+    seed: int,
+    n_samples: int = 150,
+    min_fraction: float = 0.03,
+    max_landmarks: int = 25,
+) -> tuple[LandmarkView, ...]:
     """Sample ``n_samples`` views, keep those whose instance signature is unique (see module doc)."""
     cache = _CACHE.setdefault(backend, {})
     key = (scene_id, seed, n_samples, min_fraction, max_landmarks)
@@ -69,8 +77,9 @@ def mine_landmarks(*, backend: SceneBackend, navgrid: NavGrid, scene_id: str, se
     signatures: dict[frozenset[int], int] = {}
     for _, _, sig in views:
         signatures[sig] = signatures.get(sig, 0) + 1
-    unique = [LandmarkView(pose=p, focus_depth=f, signature=s) for p, f, s in views
-              if s and signatures[s] == 1 and f > 0]
+    unique = [
+        LandmarkView(pose=p, focus_depth=f, signature=s) for p, f, s in views if s and signatures[s] == 1 and f > 0
+    ]
     if len(unique) > max_landmarks:
         order = rng.permutation(len(unique))[:max_landmarks]
         unique = [unique[i] for i in sorted(order)]

@@ -46,17 +46,33 @@ class MapProfile:
     obstacle_close_px: int = 3  # closing kernel on the per-frame obstacle mask
 
     @classmethod
-    def avd_like(cls) -> "MapProfile":
-        return cls(name="avd-like", cell_size=0.05, eta_l=0.3, eta_h=1.8, s_fine=3.0, s_coarse=10.0,
-                   extent_m=40.0, obstacle_close_px=3)
+    def avd_like(cls) -> MapProfile:
+        return cls(
+            name="avd-like",
+            cell_size=0.05,
+            eta_l=0.3,
+            eta_h=1.8,
+            s_fine=3.0,
+            s_coarse=10.0,
+            extent_m=40.0,
+            obstacle_close_px=3,
+        )
 
     @classmethod
-    def mp3d_like(cls) -> "MapProfile":
-        return cls(name="mp3d-like", cell_size=0.1, eta_l=0.5, eta_h=2.0, s_fine=4.0, s_coarse=20.0,
-                   extent_m=80.0, obstacle_close_px=5)
+    def mp3d_like(cls) -> MapProfile:
+        return cls(
+            name="mp3d-like",
+            cell_size=0.1,
+            eta_l=0.5,
+            eta_h=2.0,
+            s_fine=4.0,
+            s_coarse=20.0,
+            extent_m=80.0,
+            obstacle_close_px=5,
+        )
 
     @classmethod
-    def named(cls, name: str) -> "MapProfile":
+    def named(cls, name: str) -> MapProfile:
         """The profile called ``avd-like`` or ``mp3d-like``."""
         if name == "avd-like":
             return cls.avd_like()
@@ -164,16 +180,22 @@ class OccupancyMap:
         # checker compares info dicts of identically seeded runs).
         if not isinstance(other, OccupancyMap):
             return NotImplemented
-        return (self.profile == other.profile and self.origin == other.origin
-                and np.array_equal(self.grid, other.grid) and np.array_equal(self.counts, other.counts))
+        return (
+            self.profile == other.profile
+            and self.origin == other.origin
+            and np.array_equal(self.grid, other.grid)
+            and np.array_equal(self.counts, other.counts)
+        )
 
     __hash__ = None  # mutable
 
     # ------------------------------------------------------------------ coordinates
 
     def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
-        return (int(math.floor((y - self.origin[1]) / self.cell_size)),
-                int(math.floor((x - self.origin[0]) / self.cell_size)))
+        return (
+            int(math.floor((y - self.origin[1]) / self.cell_size)),
+            int(math.floor((x - self.origin[0]) / self.cell_size)),
+        )
 
     def cell_to_world(self, row: int, col: int) -> tuple[float, float]:
         return (self.origin[0] + (col + 0.5) * self.cell_size, self.origin[1] + (row + 0.5) * self.cell_size)
@@ -185,8 +207,9 @@ class OccupancyMap:
 
     # ------------------------------------------------------------------ fusion
 
-    def points_from_depth(self, *, depth: np.ndarray, pose: Pose,
-                          camera: CameraSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def points_from_depth(
+        self, *, depth: np.ndarray, pose: Pose, camera: CameraSpec
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World x, y and height-above-the-agent's-floor of every valid depth pixel (0 < d <= max)."""
         d = np.asarray(depth, dtype=np.float32).reshape(-1)
         left_k, up_k = _camera_rays(camera)
@@ -214,8 +237,9 @@ class OccupancyMap:
         tables = self._tables(camera)
         d = np.asarray(depth, dtype=np.float32).reshape(-1)
         if d.size != tables.pixels:
-            raise ConfigError(f"OccupancyMap.update: depth has {d.size} pixels but the camera is "
-                              f"{camera.width}x{camera.height}")
+            raise ConfigError(
+                f"OccupancyMap.update: depth has {d.size} pixels but the camera is {camera.width}x{camera.height}"
+            )
         inv = 1.0 / self.cell_size
         c, s = math.cos(pose.heading), math.sin(pose.heading)
         reach = (p.max_depth * math.sqrt(2.0) + 1.0) * inv  # no point lies further from the camera
@@ -228,8 +252,22 @@ class OccupancyMap:
         # on the map size): 1 seen, 2 where any obstacle point falls.
         f32 = np.float32
         free_win, obst_win, r0, c0, n = project_frame(
-            d, tables.limit, tables.left, tables.up, tables.band, f32(-s * inv), f32(c * inv), f32(pc), f32(c * inv), f32(s * inv), f32(pr),
-            self.shape[0], self.shape[1], near_edge, max(p.free_close_px, p.obstacle_close_px))
+            d,
+            tables.limit,
+            tables.left,
+            tables.up,
+            tables.band,
+            f32(-s * inv),
+            f32(c * inv),
+            f32(pc),
+            f32(c * inv),
+            f32(s * inv),
+            f32(pr),
+            self.shape[0],
+            self.shape[1],
+            near_edge,
+            max(p.free_close_px, p.obstacle_close_px),
+        )
         if n == 0:
             return _empty_update()
         # Closing (max then min filters) keeps the values 0/1 and 0/2; the frame's label is
@@ -240,8 +278,9 @@ class OccupancyMap:
             obst_win = cv2.morphologyEx(obst_win, cv2.MORPH_CLOSE, _kernel(p.obstacle_close_px))
         wh, ww = free_win.shape
         # Newest frame wins: this frame's labels overwrite whatever the cells held before.
-        known, rows, cols, counts = fuse_window(free_win, obst_win, self.grid[r0:r0 + wh, c0:c0 + ww],
-                                                self.counts[r0:r0 + wh, c0:c0 + ww])
+        known, rows, cols, counts = fuse_window(
+            free_win, obst_win, self.grid[r0 : r0 + wh, c0 : c0 + ww], self.counts[r0 : r0 + wh, c0 : c0 + ww]
+        )
         self._known_cells += int(known)
         return FrameUpdate(counts=counts, rows=rows, cols=cols, origin=(r0, c0))
 
@@ -264,8 +303,14 @@ class OccupancyMap:
         e = (pose.x - self.origin[0]) / s - 0.5 - a * c - b * c
         t = (pose.y - self.origin[1]) / s - 0.5 - f * c - g * c
         m = np.array([[a, b, e], [f, g, t]], dtype=np.float64)
-        return cv2.warpAffine(self.grid, m, (out_px, out_px), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
-                              borderMode=cv2.BORDER_CONSTANT, borderValue=UNKNOWN)
+        return cv2.warpAffine(
+            self.grid,
+            m,
+            (out_px, out_px),
+            flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=UNKNOWN,
+        )
 
     def egocentric_channels(self, *, pose: Pose, size_m: float, out_px: int) -> np.ndarray:
         """The crop as the env's (P, P, 2) uint8: channel 0 occupied, channel 1 explored (0/255)."""

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import inspect
 import typing
-from typing import Any, Iterable, Mapping
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 from core.errors import ConfigError
 
@@ -55,8 +56,10 @@ def _check_type(annotation: Any, value: Any, where: str) -> Any:
         detail = exc.errors()[0].get("msg", "invalid value")
         raise ConfigError(f"{where}: expected {_describe(annotation)}, got {got} {value!r} ({detail})") from None
     # Lax mode would turn "3" into 3 and true into 1: in a YAML file those are mistakes, not data.
-    if isinstance(value, str) and isinstance(result, (bool, int, float)) or (
-        isinstance(value, bool) and not isinstance(result, bool)
+    if (
+        isinstance(value, str)
+        and isinstance(result, (bool, int, float))
+        or (isinstance(value, bool) and not isinstance(result, bool))
     ):
         raise ConfigError(f"{where}: expected {_describe(annotation)}, got {got} {value!r}")
     return result
@@ -81,9 +84,7 @@ def validate_options(
     # constructor has no options.
     params = [] if cls.__init__ is object.__init__ else list(inspect.signature(cls.__init__).parameters.values())[1:]
     named = {
-        p.name: p
-        for p in params
-        if p.kind in (inspect.Parameter.KEYWORD_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+        p.name: p for p in params if p.kind in (inspect.Parameter.KEYWORD_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
     }
     takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
     settable = [n for n in named if n not in hidden]

@@ -69,14 +69,19 @@ class GridFrame:
     shape: tuple[int, int]
 
     @classmethod
-    def of(cls, grid_owner: Any) -> "GridFrame":
+    def of(cls, grid_owner: Any) -> GridFrame:
         """The frame of an ``OccupancyMap`` or ``NavGrid`` (anything with origin/cell_size/shape)."""
-        return cls(origin=(float(grid_owner.origin[0]), float(grid_owner.origin[1])),
-                   cell_size=float(grid_owner.cell_size), shape=tuple(grid_owner.shape))
+        return cls(
+            origin=(float(grid_owner.origin[0]), float(grid_owner.origin[1])),
+            cell_size=float(grid_owner.cell_size),
+            shape=tuple(grid_owner.shape),
+        )
 
     def to_cell(self, x: float, y: float) -> tuple[int, int]:
-        return (int(math.floor((y - self.origin[1]) / self.cell_size)),
-                int(math.floor((x - self.origin[0]) / self.cell_size)))
+        return (
+            int(math.floor((y - self.origin[1]) / self.cell_size)),
+            int(math.floor((x - self.origin[0]) / self.cell_size)),
+        )
 
     def to_world(self, cells: np.ndarray) -> np.ndarray:
         """(N, 2) rows/cols -> (N, 2) world x/y of the cell centres."""
@@ -129,8 +134,9 @@ def nearest_true(mask: np.ndarray, *, cell: tuple[int, int], max_radius_cells: i
 # --------------------------------------------------------------------------- map processing
 
 
-def process_map(*, grid: np.ndarray, cell_size: float, agent_radius: float, close_px: int = 3,
-                overlay: np.ndarray | None = None) -> np.ndarray:
+def process_map(
+    *, grid: np.ndarray, cell_size: float, agent_radius: float, close_px: int = 3, overlay: np.ndarray | None = None
+) -> np.ndarray:
     """ProcessMap of the paper: an occupancy grid -> boolean traversability (True = free).
 
     UNKNOWN and FREE both count as free; OCCUPIED cells (plus ``overlay``, e.g. collision
@@ -152,8 +158,9 @@ def process_map(*, grid: np.ndarray, cell_size: float, agent_radius: float, clos
 # --------------------------------------------------------------------------- A*
 
 
-def astar(*, traversable: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
-          allow_diagonal: bool = True) -> np.ndarray | None:
+def astar(
+    *, traversable: np.ndarray, start: tuple[int, int], goal: tuple[int, int], allow_diagonal: bool = True
+) -> np.ndarray | None:
     """A shortest path (pyastar2d, unit cost per move) from ``start`` to ``goal`` cells.
 
     Returns an (N, 2) int array of rows/cols including both ends, or None when the goal is
@@ -168,8 +175,7 @@ def astar(*, traversable: np.ndarray, start: tuple[int, int], goal: tuple[int, i
         return None
     weights = np.where(traversable, np.float32(1.0), np.float32(np.inf)).astype(np.float32)
     weights[start] = 1.0  # pyastar2d requires min weight >= 1 only; keep the start enterable
-    path = pyastar2d.astar_path(weights, tuple(map(int, start)), tuple(map(int, goal)),
-                                allow_diagonal=allow_diagonal)
+    path = pyastar2d.astar_path(weights, tuple(map(int, start)), tuple(map(int, goal)), allow_diagonal=allow_diagonal)
     return None if path is None else np.asarray(path, dtype=np.int64)
 
 
@@ -178,8 +184,9 @@ def path_cost(path: np.ndarray) -> float:
     return float(max(len(path) - 1, 0))
 
 
-def collision_cells(*, frame: GridFrame, pose: Pose, agent_radius: float,
-                    forward_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+def collision_cells(
+    *, frame: GridFrame, pose: Pose, agent_radius: float, forward_m: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Cells to mark blocked after a collision: where the obstacle may be.
 
     A blocked forward move means something lay in the region the agent's body would have swept:
@@ -272,8 +279,15 @@ def visible_from(*, free: np.ndarray, origin: tuple[float, float], cells: np.nda
     return ok.all(axis=1)
 
 
-def smooth_waypoint(*, free: np.ndarray, path: np.ndarray, start: tuple[float, float], min_cells: float,
-                    max_cells: float, margin_cells: int = 1) -> tuple[int, int]:
+def smooth_waypoint(
+    *,
+    free: np.ndarray,
+    path: np.ndarray,
+    start: tuple[float, float],
+    min_cells: float,
+    max_cells: float,
+    margin_cells: int = 1,
+) -> tuple[int, int]:
     """String-pulling: the farthest cell of ``path`` (within ``max_cells``) seen in a straight
     line from ``start``, so the unit-cost A* zig-zags (many equal-cost 8-connected paths) do
     not steer the agent. Sight is first tested with ``margin_cells`` of clearance (``free``
@@ -289,8 +303,13 @@ def smooth_waypoint(*, free: np.ndarray, path: np.ndarray, start: tuple[float, f
     if prefix_end > 1:
         masks = [free]
         if margin_cells > 0:
-            masks.insert(0, cv2.erode(free.astype(np.uint8), disk_kernel(margin_cells), borderType=cv2.BORDER_CONSTANT,
-                                      borderValue=1) > 0)
+            masks.insert(
+                0,
+                cv2.erode(
+                    free.astype(np.uint8), disk_kernel(margin_cells), borderType=cv2.BORDER_CONSTANT, borderValue=1
+                )
+                > 0,
+            )
         for mask in masks:
             seen = visible_from(free=mask, origin=start, cells=path[1:prefix_end])
             if seen.any():
@@ -378,8 +397,9 @@ class MapNavigator:
 
     def notify_collision(self, *, frame: GridFrame, pose: Pose) -> None:
         """Mark the cells just ahead of the agent occupied (the forward motion was blocked)."""
-        rows, cols = collision_cells(frame=frame, pose=pose, agent_radius=self.motion.agent_radius,
-                                     forward_m=self.motion.forward_m)
+        rows, cols = collision_cells(
+            frame=frame, pose=pose, agent_radius=self.motion.agent_radius, forward_m=self.motion.forward_m
+        )
         self._overlay_for(frame.shape)[rows, cols] = True
 
     @property
@@ -388,8 +408,9 @@ class MapNavigator:
             return self.goal_snap_m
         return self.motion.agent_radius + 2 * self.motion.forward_m
 
-    def _processed_window(self, *, grid: np.ndarray, frame: GridFrame, start: tuple[int, int],
-                          extra: tuple[int, int] | None) -> tuple[int, int, np.ndarray]:
+    def _processed_window(
+        self, *, grid: np.ndarray, frame: GridFrame, start: tuple[int, int], extra: tuple[int, int] | None
+    ) -> tuple[int, int, np.ndarray]:
         """(r0, c0, free): the processed map on the planning window, the agent's disc cleared.
 
         The window is the known cells' bounding box + ``window_margin_m``, always holding
@@ -406,8 +427,13 @@ class MapNavigator:
         r0, r1 = max(min(rows) - margin, 0), min(max(rows) + margin + 1, grid.shape[0])
         c0, c1 = max(min(cols) - margin, 0), min(max(cols) + margin + 1, grid.shape[1])
         overlay = self.overlay[r0:r1, c0:c1] if self.overlay is not None else None
-        free = process_map(grid=grid[r0:r1, c0:c1], cell_size=s, agent_radius=self.motion.agent_radius,
-                           close_px=self.close_px, overlay=overlay)
+        free = process_map(
+            grid=grid[r0:r1, c0:c1],
+            cell_size=s,
+            agent_radius=self.motion.agent_radius,
+            close_px=self.close_px,
+            overlay=overlay,
+        )
         # Own cell: when closing/inflation swallowed the agent (the paper's main cause of "no
         # path"), drop the inflation around it (raw obstacles stay) and free its cell. Only then:
         # clearing always would let plans graze obstacles right in front of the agent.
@@ -436,11 +462,10 @@ class MapNavigator:
         _, labels = cv2.connectedComponents(free.astype(np.uint8), connectivity=8)
         component = (labels == labels[start[0] - r0, start[1] - c0]).astype(np.uint8)
         grown = cv2.dilate(component, disk_kernel(int(math.ceil(self._snap_m / frame.cell_size))))
-        out[r0:r0 + free.shape[0], c0:c0 + free.shape[1]] = grown > 0
+        out[r0 : r0 + free.shape[0], c0 : c0 + free.shape[1]] = grown > 0
         return out
 
-    def step(self, *, grid: np.ndarray, frame: GridFrame, pose: Pose,
-             goal: tuple[float, float]) -> NavStep:
+    def step(self, *, grid: np.ndarray, frame: GridFrame, pose: Pose, goal: tuple[float, float]) -> NavStep:
         """Plan from ``pose`` to world point ``goal`` on ``grid`` and pick the next action."""
         start = frame.to_cell(pose.x, pose.y)
         goal_cell = frame.to_cell(*goal)
@@ -468,8 +493,9 @@ class MapNavigator:
         path_xy = frame.to_world(path + np.array([r0, c0]))
         lookahead = self.lookahead_m if self.lookahead_m is not None else 2 * self.motion.forward_m
         here = ((pose.y - frame.origin[1]) / s - r0, (pose.x - frame.origin[0]) / s - c0)
-        wp = smooth_waypoint(free=free, path=path, start=here, min_cells=lookahead / s,
-                             max_cells=max(4 * lookahead, 1.0) / s)
+        wp = smooth_waypoint(
+            free=free, path=path, start=here, min_cells=lookahead / s, max_cells=max(4 * lookahead, 1.0) / s
+        )
         waypoint = tuple(frame.to_world(np.array([[wp[0] + r0, wp[1] + c0]]))[0])
         if self._controller is None:
             self._controller = WaypointController(turn_rad=math.radians(self.motion.turn_deg))
@@ -507,13 +533,16 @@ class PathFollower:
         if self.free is not None and self.frame is not None:
             s = self.frame.cell_size
             rest = self.path_xy[nearest:]
-            cells = np.stack([np.floor((rest[:, 1] - self.frame.origin[1]) / s),
-                              np.floor((rest[:, 0] - self.frame.origin[0]) / s)], axis=1).astype(np.int64)
+            cells = np.stack(
+                [np.floor((rest[:, 1] - self.frame.origin[1]) / s), np.floor((rest[:, 0] - self.frame.origin[0]) / s)],
+                axis=1,
+            ).astype(np.int64)
             start = self.frame.to_cell(pose.x, pose.y)
             here = ((pose.y - self.frame.origin[1]) / s, (pose.x - self.frame.origin[0]) / s)
             path = np.concatenate([np.array([start]), cells])
-            wp = smooth_waypoint(free=self.free, path=path, start=here, min_cells=lookahead / s,
-                                 max_cells=max(4 * lookahead, 1.0) / s)
+            wp = smooth_waypoint(
+                free=self.free, path=path, start=here, min_cells=lookahead / s, max_cells=max(4 * lookahead, 1.0) / s
+            )
             waypoint = tuple(self.frame.to_world(np.array([wp]))[0])
         else:
             waypoint = pick_waypoint(path_xy=self.path_xy, position=(pose.x, pose.y), lookahead_m=lookahead)

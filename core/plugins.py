@@ -31,8 +31,9 @@ import inspect
 import os
 import re
 import traceback
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Mapping
+from typing import Any
 
 import pluggy
 
@@ -240,7 +241,12 @@ class Registry:
                 cid, qual, entry_cls, lazy_spec = cls.id, cls.target, None, cls
             else:
                 _check_class(cls, kind=kind, who=who)
-                cid, qual, entry_cls, lazy_spec = getattr(cls, "id", None), f"{cls.__module__}.{cls.__qualname__}", cls, None
+                cid, qual, entry_cls, lazy_spec = (
+                    getattr(cls, "id", None),
+                    f"{cls.__module__}.{cls.__qualname__}",
+                    cls,
+                    None,
+                )
             if not isinstance(cid, str) or not ID_PATTERN.match(cid):
                 raise PluginValidationError(
                     f"{who}: {qual}.id should be a lower-case, dash-separated string like 'smooth-coverage', "
@@ -249,8 +255,13 @@ class Registry:
             key = (kind, cid)
             holder = self._ok.get(key) or next((e for e in staged if (e.kind, e.id) == key), None)
             if holder is not None:
-                held = (f"{holder.cls.__module__}.{holder.cls.__qualname__}" if holder.cls is not None
-                        else holder.lazy.target if holder.lazy is not None else "?")
+                held = (
+                    f"{holder.cls.__module__}.{holder.cls.__qualname__}"
+                    if holder.cls is not None
+                    else holder.lazy.target
+                    if holder.lazy is not None
+                    else "?"
+                )
                 raise PluginValidationError(
                     f"{who}: {kind} id '{cid}' ({qual}) is already registered by distribution "
                     f"{holder.distribution} {holder.version} (plugin '{holder.plugin}', "
@@ -259,8 +270,16 @@ class Registry:
                     f"{holder.distribution} / {provenance.distribution}"
                 )
             staged.append(
-                PluginEntry(id=cid, kind=kind, distribution=provenance.distribution, version=provenance.version,
-                            plugin=provenance.name, status="ok", cls=entry_cls, lazy=lazy_spec)  # fmt: skip
+                PluginEntry(
+                    id=cid,
+                    kind=kind,
+                    distribution=provenance.distribution,
+                    version=provenance.version,
+                    plugin=provenance.name,
+                    status="ok",
+                    cls=entry_cls,
+                    lazy=lazy_spec,
+                )  # fmt: skip
             )
 
         return register
@@ -294,7 +313,8 @@ class Registry:
         a failure marks that component broken and raises PluginValidationError naming it."""
         assert entry.lazy is not None
         provenance = self.plugin_manager.provenance.get(entry.plugin) or Provenance(
-            name=entry.plugin, module="?", distribution=entry.distribution, version=entry.version)
+            name=entry.plugin, module="?", distribution=entry.distribution, version=entry.version
+        )
         who = f"{provenance}: {entry.kind} '{entry.id}' (registered lazily as {entry.lazy.target!r})"
         try:
             try:
@@ -304,8 +324,10 @@ class Registry:
                 raise PluginValidationError(f"{who} could not be imported: {type(exc).__name__}: {exc}\n{tb}") from exc
             _check_class(cls, kind=entry.kind, who=who)
             if getattr(cls, "id", None) != entry.id:
-                raise PluginValidationError(f"{who}: the class's id is {getattr(cls, 'id', None)!r}, not {entry.id!r}; "
-                                            "make lazy(..., id=) match the class attribute")
+                raise PluginValidationError(
+                    f"{who}: the class's id is {getattr(cls, 'id', None)!r}, not {entry.id!r}; "
+                    "make lazy(..., id=) match the class attribute"
+                )
         except PluginValidationError as exc:
             key = (entry.kind, entry.id)
             del self._ok[key]
@@ -396,7 +418,9 @@ def _check_class(cls: Any, *, kind: str, who: str) -> None:
     """A registered component must be a concrete subclass of its kind's interface."""
     base = PLUGIN_KINDS[kind]
     if not inspect.isclass(cls):
-        raise PluginValidationError(f"{who}: register() expects a class or core.lazy(...), got {type(cls).__name__} {cls!r}")
+        raise PluginValidationError(
+            f"{who}: register() expects a class or core.lazy(...), got {type(cls).__name__} {cls!r}"
+        )
     qual = f"{cls.__module__}.{cls.__qualname__}"
     if not issubclass(cls, base):
         raise PluginValidationError(

@@ -41,5 +41,6 @@ def render_report(run_dir: Path) -> None:
     summary, _ = summarise(rows=rows)
     for metric in dict.fromkeys(r.metric for r in summary):
         name = re.sub(r"[^A-Za-z0-9_.-]+", "_", metric)
-        save_metric_curves(path=run_dir / FIGURES_DIR / f"curve-{name}.png", summary=summary, metric=metric,
-                           method_order=order)
+        save_metric_curves(
+            path=run_dir / FIGURES_DIR / f"curve-{name}.png", summary=summary, metric=metric, method_order=order
+        )

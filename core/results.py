@@ -18,9 +18,10 @@ import math
 import os
 import tempfile
 from collections import defaultdict
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -154,9 +155,7 @@ def latest_attempts(rows: Iterable[dict[str, Any]]) -> dict[EpisodeKey, list[dic
 def finished_episodes(rows: Iterable[dict[str, Any]]) -> set[EpisodeKey]:
     """Episodes whose latest attempt completed without an error (a resume skips these)."""
     return {
-        key
-        for key, attempt in latest_attempts(rows).items()
-        if attempt and not any(r.get("error") for r in attempt)
+        key for key, attempt in latest_attempts(rows).items() if attempt and not any(r.get("error") for r in attempt)
     }
 
 

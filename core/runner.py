@@ -22,10 +22,11 @@ import os
 import re
 import sys
 import uuid
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Iterator
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
@@ -76,7 +77,7 @@ def episode_spec(*, scene_id: str, seed: int, episode_index: int) -> EpisodeSpec
                        episode_index=episode_index)  # fmt: skip
 
 
-def resolve_scenes(*, experiment: Experiment, registry: "Registry", split: str | None = None) -> list[str]:
+def resolve_scenes(*, experiment: Experiment, registry: Registry, split: str | None = None) -> list[str]:
     """The scene ids an experiment names: its explicit ``ids``, or the first ``count`` scenes of
     ``set`` in ``split`` as the backend lists them."""
     spec = experiment.scenes
@@ -109,7 +110,7 @@ def _safe_name(text: str) -> str:
 
 
 def plan_jobs(
-    *, experiment: Experiment, scenes: list[str], run_dir: Path, registry: "Registry",
+    *, experiment: Experiment, scenes: list[str], run_dir: Path, registry: Registry,
     checkpoints: dict[str, dict[str, str]] | None = None,
 ) -> list[EpisodeJob]:  # fmt: skip
     """Every job of the experiment in a seed-major order (each seed's episodes finish together,
@@ -154,7 +155,7 @@ def plan_jobs(
     return jobs
 
 
-def needs_landmarks(*, experiment: Experiment, method: MethodSpec, registry: "Registry") -> bool:
+def needs_landmarks(*, experiment: Experiment, method: MethodSpec, registry: Registry) -> bool:
     """Whether any plugin of this method's episodes declares ``needs_landmarks`` (mining landmark
     views costs renders, so the env only does it when asked)."""
     refs = [("policy", method.policy.id)] + ([("reward", method.reward.id)] if method.reward else [])
@@ -176,7 +177,7 @@ def _checkpoint_for(*, method: MethodSpec, seed: int, checkpoints: dict[str, dic
     return trained
 
 
-def _method_provenance(*, experiment: Experiment, method: MethodSpec, registry: "Registry") -> dict[str, Any]:
+def _method_provenance(*, experiment: Experiment, method: MethodSpec, registry: Registry) -> dict[str, Any]:
     """Plugin ids and the distribution versions that supplied them, recorded in every row."""
     return {
         "backend": provenance_of(registry=registry, kind="backend", id=experiment.backend.id),
@@ -253,7 +254,7 @@ def _worker_count(experiment: Experiment, n_jobs: int) -> int:
     return max(1, min(wanted, n_jobs))
 
 
-def _run_serial(jobs: list[EpisodeJob], registry: "Registry", on_done: Callable[[EpisodeJob, list[dict]], None]) -> None:
+def _run_serial(jobs: list[EpisodeJob], registry: Registry, on_done: Callable[[EpisodeJob, list[dict]], None]) -> None:
     # The worker runs torch (if a method loads it) on one thread; give this process its own
     # setting back afterwards. torch is not imported here for that: most runs never need it.
     torch = sys.modules.get("torch")
@@ -275,12 +276,11 @@ def _mp_context() -> multiprocessing.context.BaseContext:
     return multiprocessing.get_context("spawn")
 
 
-def _run_processes(
-    jobs: list[EpisodeJob], workers: int, on_done: Callable[[EpisodeJob, list[dict]], None]
-) -> None:
-    with _single_threaded_children(), ProcessPoolExecutor(
-        max_workers=workers, mp_context=_mp_context(), initializer=set_up_worker
-    ) as pool:
+def _run_processes(jobs: list[EpisodeJob], workers: int, on_done: Callable[[EpisodeJob, list[dict]], None]) -> None:
+    with (
+        _single_threaded_children(),
+        ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(), initializer=set_up_worker) as pool,
+    ):
         # Keep at most 2 jobs per worker in flight so a crash loses little and results stream in.
         pending: dict[Future, EpisodeJob] = {}
         queue = list(jobs)
@@ -335,7 +335,7 @@ def _progress(enabled: bool) -> Any:
 # --------------------------------------------------------------------------- entry points
 
 
-def run_experiment(experiment: Experiment, *, registry: "Registry | None" = None, progress: bool = True) -> Path:
+def run_experiment(experiment: Experiment, *, registry: Registry | None = None, progress: bool = True) -> Path:
     """Evaluate every method of ``experiment``; resume a partial run; return the run folder."""
     from core.plugins import get_registry
 
@@ -362,8 +362,12 @@ def run_experiment(experiment: Experiment, *, registry: "Registry | None" = None
     failures = 0
 
     with _progress(progress) as bar:
-        task = bar.add_task(experiment.name, total=len(jobs), completed=len(jobs) - len(todo),
-                            status=f"resumed, {len(jobs) - len(todo)} done" if len(todo) < len(jobs) else "")
+        task = bar.add_task(
+            experiment.name,
+            total=len(jobs),
+            completed=len(jobs) - len(todo),
+            status=f"resumed, {len(jobs) - len(todo)} done" if len(todo) < len(jobs) else "",
+        )
 
         def on_done(job: EpisodeJob, rows: list[dict]) -> None:
             nonlocal failures
@@ -389,7 +393,7 @@ def run_experiment(experiment: Experiment, *, registry: "Registry | None" = None
 
 
 def train_experiment(
-    experiment: Experiment, *, registry: "Registry | None" = None, progress: bool = True
+    experiment: Experiment, *, registry: Registry | None = None, progress: bool = True
 ) -> dict[str, dict[int, Path]]:
     """Train every method that names a trainer, once per seed, on the ``train`` split of the
     experiment's scene set (explicit scene ids are used as given). Checkpoints live in

@@ -39,7 +39,7 @@ class Pose:
     y: float
     heading: float
 
-    def compose(self, delta: "OdometryDelta") -> "Pose":
+    def compose(self, delta: OdometryDelta) -> Pose:
         """Apply an odometry delta measured in this pose's frame."""
         c, s = math.cos(self.heading), math.sin(self.heading)
         heading = math.atan2(math.sin(self.heading + delta.turn), math.cos(self.heading + delta.turn))
@@ -49,7 +49,7 @@ class Pose:
             heading=heading,
         )
 
-    def delta_to(self, other: "Pose") -> "OdometryDelta":
+    def delta_to(self, other: Pose) -> OdometryDelta:
         """The odometry delta that takes this pose to ``other`` (inverse of :meth:`compose`)."""
         dx, dy = other.x - self.x, other.y - self.y
         c, s = math.cos(self.heading), math.sin(self.heading)
@@ -104,11 +104,11 @@ class MotionSpec:
     step_height: float = 0.2
 
     @classmethod
-    def mp3d_like(cls) -> "MotionSpec":
+    def mp3d_like(cls) -> MotionSpec:
         return cls(forward_m=0.25, turn_deg=10.0)
 
     @classmethod
-    def avd_like(cls) -> "MotionSpec":
+    def avd_like(cls) -> MotionSpec:
         return cls(forward_m=0.3, turn_deg=30.0)
 
 

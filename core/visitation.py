@@ -31,17 +31,27 @@ class ObjectsInView:
     ``np.rint`` both round half to even).
     """
 
-    def __init__(self, *, centers: np.ndarray, sizes: np.ndarray, camera: CameraSpec, floor_z: float = 0.0,
-                 max_distance: float = 3.0, max_angle_deg: float = 60.0, depth_tolerance: float = 0.3,
-                 reference: str = "centre") -> None:
+    def __init__(
+        self,
+        *,
+        centers: np.ndarray,
+        sizes: np.ndarray,
+        camera: CameraSpec,
+        floor_z: float = 0.0,
+        max_distance: float = 3.0,
+        max_angle_deg: float = 60.0,
+        depth_tolerance: float = 0.3,
+        reference: str = "centre",
+    ) -> None:
         if reference not in ("centre", "box-entry"):
             raise ValueError(f"objects_in_view: reference must be 'centre' or 'box-entry', got {reference!r}")
         centers = np.asarray(centers, np.float64).reshape(-1, 3)
         self.n = len(centers)
         self.sizes = np.asarray(sizes, np.float64).reshape(self.n, 3)
         cam_z = floor_z + camera.height_m
-        self._objects = [(float(x), float(y), float(z - cam_z), float((z - cam_z) * (z - cam_z)))
-                         for x, y, z in centers.tolist()]
+        self._objects = [
+            (float(x), float(y), float(z - cam_z), float((z - cam_z) * (z - cam_z))) for x, y, z in centers.tolist()
+        ]
         self.camera = camera
         self.max_distance = float(max_distance)
         self.cos_max = math.cos(math.radians(max_angle_deg))
@@ -105,10 +115,19 @@ class ObjectsInView:
         return mask
 
 
-def objects_in_view(*, centers: np.ndarray, sizes: np.ndarray, pose: Pose, depth: np.ndarray,
-                    camera: CameraSpec, floor_z: float = 0.0, max_distance: float = 3.0,
-                    max_angle_deg: float = 60.0, depth_tolerance: float = 0.3,
-                    reference: str = "centre") -> np.ndarray:
+def objects_in_view(
+    *,
+    centers: np.ndarray,
+    sizes: np.ndarray,
+    pose: Pose,
+    depth: np.ndarray,
+    camera: CameraSpec,
+    floor_z: float = 0.0,
+    max_distance: float = 3.0,
+    max_angle_deg: float = 60.0,
+    depth_tolerance: float = 0.3,
+    reference: str = "centre",
+) -> np.ndarray:
     """Boolean (N,) mask of objects visited from ``pose`` under the paper's four criteria.
 
     ``d`` is the Euclidean distance camera -> object centre and ``theta`` the angle between the
@@ -118,13 +137,21 @@ def objects_in_view(*, centers: np.ndarray, sizes: np.ndarray, pose: Pose, depth
     enters the object's box instead of the centre itself (large objects; not the paper default).
     For many calls on one scene build an :class:`ObjectsInView` once.
     """
-    return ObjectsInView(centers=centers, sizes=sizes, camera=camera, floor_z=floor_z, max_distance=max_distance,
-                         max_angle_deg=max_angle_deg, depth_tolerance=depth_tolerance,
-                         reference=reference)(pose=pose, depth=depth)
+    return ObjectsInView(
+        centers=centers,
+        sizes=sizes,
+        camera=camera,
+        floor_z=floor_z,
+        max_distance=max_distance,
+        max_angle_deg=max_angle_deg,
+        depth_tolerance=depth_tolerance,
+        reference=reference,
+    )(pose=pose, depth=depth)
 
 
-def landmarks_in_view(*, landmarks: np.ndarray, pose: Pose, navgrid: NavGrid, center_depth: float,
-                      profile: str) -> np.ndarray:
+def landmarks_in_view(
+    *, landmarks: np.ndarray, pose: Pose, navgrid: NavGrid, center_depth: float, profile: str
+) -> np.ndarray:
     """Boolean (L,) mask of landmark views matched by ``pose``.
 
     ``landmarks`` is (L, 4): x, y, heading of the view and the depth along its central ray (so

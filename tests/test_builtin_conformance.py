@@ -20,8 +20,12 @@ def _untrained_checkpoint(*, policy_id: str) -> str:
     torch.manual_seed(0)
     net = ExplorationPolicyNet(config=PolicyNetConfig(feature_dim=16, fused_dim=32, hidden_dim=32, head_dim=16))
     expert = policy_id.replace("imitation-", "oracle-") if policy_id.startswith("imitation-") else None
-    payload = {"algorithm": "imitation" if expert else "ppo", "model": net.state_dict(),
-               "architecture": architecture_signature(net), "trainer_state": {"expert": expert}}
+    payload = {
+        "algorithm": "imitation" if expert else "ppo",
+        "model": net.state_dict(),
+        "architecture": architecture_signature(net),
+        "trainer_state": {"expert": expert},
+    }
     return str(save_checkpoint(path=_TMP / policy_id / "ckpt-000001.pt", payload=payload))
 
 

@@ -84,7 +84,10 @@ def test_installed_template_is_listed_and_usable(installed, tmp_path):
     assert listing.returncode == 0, listing.stderr
     (row,) = [r for r in json.loads(listing.stdout) if r["id"] == "example-first-sight"]
     assert (row["kind"], row["distribution"], row["version"], row["status"]) == (
-        "reward", "explore-plugin-example", "0.1.0", "ok"
+        "reward",
+        "explore-plugin-example",
+        "0.1.0",
+        "ok",
     )
     experiment = tmp_path / "exp.yaml"
     experiment.write_text(EXPERIMENT)

@@ -41,16 +41,40 @@ from core.navgrid import NavGrid
 from core.types import CameraSpec, SceneObject
 
 AVD_SCENES = (
-    "Home_001_1", "Home_001_2", "Home_002_1", "Home_003_1", "Home_003_2", "Home_004_1", "Home_004_2",
-    "Home_005_1", "Home_005_2", "Home_006_1", "Home_008_1", "Home_014_1", "Home_014_2", "Office_001_1",
-    "Home_007_1", "Home_010_1", "Home_011_1", "Home_013_1", "Home_015_1", "Home_016_1",
+    "Home_001_1",
+    "Home_001_2",
+    "Home_002_1",
+    "Home_003_1",
+    "Home_003_2",
+    "Home_004_1",
+    "Home_004_2",
+    "Home_005_1",
+    "Home_005_2",
+    "Home_006_1",
+    "Home_008_1",
+    "Home_014_1",
+    "Home_014_2",
+    "Office_001_1",
+    "Home_007_1",
+    "Home_010_1",
+    "Home_011_1",
+    "Home_013_1",
+    "Home_015_1",
+    "Home_016_1",
 )
 # Indices into AVD_SCENES used by the exploring-exploration codebase (gym-avd _define_environment_splits).
 _SPLIT_INDICES = {"train": (2, 3, 4, 5, 6, 7, 8, 9, 12, 13, 18, 19), "val": (11, 16, 17), "test": (0, 1, 10, 14, 15)}
 AVD_SPLITS = {split: tuple(AVD_SCENES[i] for i in idx) for split, idx in _SPLIT_INDICES.items()}
 
-REQUIRED_FIELDS = ("image_name", "world_pos", "direction", "rotate_ccw", "rotate_cw",
-                   "translate_forward", "translate_backward")
+REQUIRED_FIELDS = (
+    "image_name",
+    "world_pos",
+    "direction",
+    "rotate_ccw",
+    "rotate_cw",
+    "translate_forward",
+    "translate_backward",
+)
 TRANSLATE_LINKS = ("translate_forward", "translate_backward", "translate_left", "translate_right")
 VIEWS_PER_NODE = 12
 NAV_RADIUS_M = 0.15  # half the node spacing: the floor the robot's stops stand for
@@ -74,7 +98,9 @@ def _text(value: Any) -> str:
 def _vector(value: Any, *, field: str, name: str) -> np.ndarray:
     a = np.asarray(value, dtype=np.float64).ravel()
     if a.shape != (3,) or not np.isfinite(a).all():
-        raise SceneLoadError(f"AVD image_structs.mat: field {field} of image {name} must hold 3 finite numbers, got {a}")
+        raise SceneLoadError(
+            f"AVD image_structs.mat: field {field} of image {name} must hold 3 finite numbers, got {a}"
+        )
     return a
 
 
@@ -88,7 +114,9 @@ def read_image_structs(path: Path) -> tuple[dict[str, dict[str, Any]], float]:
         raise SceneLoadError(f"AVD {path}: cannot read ({type(err).__name__}: {err})") from err
     for key in ("image_structs", "scale"):
         if key not in mat:
-            raise SceneLoadError(f"AVD {path}: missing variable {key!r} (found {sorted(k for k in mat if not k.startswith('__'))})")
+            raise SceneLoadError(
+                f"AVD {path}: missing variable {key!r} (found {sorted(k for k in mat if not k.startswith('__'))})"
+            )
     structs = mat["image_structs"]
     names = structs.dtype.names or ()
     missing = [f for f in REQUIRED_FIELDS if f not in names]
@@ -139,7 +167,9 @@ def group_rings(records: dict[str, dict[str, Any]], *, scene: str) -> list[list[
         cur = records[start]["rotate_ccw"]
         while cur != start:
             if cur not in records:
-                raise SceneLoadError(f"AVD {scene}: rotate_ccw of image {ring[-1]} names {cur!r}, which is not in image_structs")
+                raise SceneLoadError(
+                    f"AVD {scene}: rotate_ccw of image {ring[-1]} names {cur!r}, which is not in image_structs"
+                )
             if cur in ring or cur in assigned or len(ring) > VIEWS_PER_NODE:
                 raise SceneLoadError(
                     f"AVD {scene}: the rotate_ccw chain from image {start} does not close into a ring of {VIEWS_PER_NODE} views"
@@ -147,7 +177,9 @@ def group_rings(records: dict[str, dict[str, Any]], *, scene: str) -> list[list[
             ring.append(cur)
             cur = records[cur]["rotate_ccw"]
         if len(ring) != VIEWS_PER_NODE:
-            raise SceneLoadError(f"AVD {scene}: the viewpoint ring of image {start} has {len(ring)} views, expected {VIEWS_PER_NODE}")
+            raise SceneLoadError(
+                f"AVD {scene}: the viewpoint ring of image {start} has {len(ring)} views, expected {VIEWS_PER_NODE}"
+            )
         assigned.update(ring)
         rings.append(ring)
     return rings
@@ -202,8 +234,9 @@ def _instance_names(folder: Path) -> dict[int, str]:
     return names
 
 
-def build_avd_cache(*, folder: Path, scene_id: str, path: Path, params: dict[str, Any], camera: CameraSpec,
-                    progress: bool = True) -> Path:
+def build_avd_cache(
+    *, folder: Path, scene_id: str, path: Path, params: dict[str, Any], camera: CameraSpec, progress: bool = True
+) -> Path:
     """Read an AVD scene folder and write it as a graph cache; SceneLoadError on bad input."""
     from backends.graph.build import make_progress
 
@@ -217,8 +250,12 @@ def build_avd_cache(*, folder: Path, scene_id: str, path: Path, params: dict[str
     rings = group_rings(records, scene=str(folder))
     xy, heads = _frame(records, rings, scale)
     node_of = {name: i for i, ring in enumerate(rings) for name in ring}
-    pairs = {(min(node_of[n], node_of[t]), max(node_of[n], node_of[t]))
-             for n in records for t in records[n]["links"] if t in node_of and node_of[t] != node_of[n]}
+    pairs = {
+        (min(node_of[n], node_of[t]), max(node_of[n], node_of[t]))
+        for n in records
+        for t in records[n]["links"]
+        if t in node_of and node_of[t] != node_of[n]
+    }
     graph = ViewGraph(xy, heads, np.array(sorted(pairs), dtype=np.int64).reshape(-1, 2))
     graph, kept = keep_largest_component(graph=graph, scene_id=scene_id)
     rings = [rings[i] for i in kept]
@@ -230,9 +267,12 @@ def build_avd_cache(*, folder: Path, scene_id: str, path: Path, params: dict[str
     x0, y0, cw, ch = _crop_window(native_w, native_h, camera)
     crop_hfov = math.degrees(2 * math.atan(cw / 2.0 / fx))
     if abs(crop_hfov - camera.hfov_deg) > 2.0:
-        warnings.warn(f"AVD scene {folder}: images cropped to {camera.width}x{camera.height} span {crop_hfov:.1f} deg, "
-                      f"the camera says {camera.hfov_deg} deg; set camera hfov_deg to match for a faithful map",
-                      AVDFieldOfViewWarning, stacklevel=2)
+        warnings.warn(
+            f"AVD scene {folder}: images cropped to {camera.width}x{camera.height} span {crop_hfov:.1f} deg, "
+            f"the camera says {camera.hfov_deg} deg; set camera hfov_deg to match for a faithful map",
+            AVDFieldOfViewWarning,
+            stacklevel=2,
+        )
     sx, sy = camera.width / cw, camera.height / ch
     names = _instance_names(folder)
     writer = None
@@ -241,26 +281,48 @@ def build_avd_cache(*, folder: Path, scene_id: str, path: Path, params: dict[str
     cam_fx = cam_fy = fx * sx
     cam_cx, cam_cy = (camera.width - 1) / 2.0, (camera.height - 1) / 2.0
     try:
-        writer = CacheWriter(path=path, scene_id=scene_id, params=params, graph=graph, navgrid=_navgrid(graph),
-                             objects=[], camera=camera, with_semantic=False)
+        writer = CacheWriter(
+            path=path,
+            scene_id=scene_id,
+            params=params,
+            graph=graph,
+            navgrid=_navgrid(graph),
+            objects=[],
+            camera=camera,
+            with_semantic=False,
+        )
         with make_progress(enabled=progress) as bar:
             task = bar.add_task(f"AVD {folder.name}", total=graph.num_views)
             for n, ring in enumerate(rings):
                 frames = [_read_view(folder, name, (x0, y0, cw, ch), camera) for name in ring]
                 depth = np.stack([d for _, d in frames])
-                boxes = [_boxes(annotations, name, folder, (x0, y0), (sx, sy), camera, depth[k])
-                         for k, name in enumerate(ring)]
-                writer.write_views(start=graph.view_index(n, 0), rgb=np.stack([r for r, _ in frames]), depth_m=depth,
-                                   semantic=None, boxes=boxes)
+                boxes = [
+                    _boxes(annotations, name, folder, (x0, y0), (sx, sy), camera, depth[k])
+                    for k, name in enumerate(ring)
+                ]
+                writer.write_views(
+                    start=graph.view_index(n, 0),
+                    rgb=np.stack([r for r, _ in frames]),
+                    depth_m=depth,
+                    semantic=None,
+                    boxes=boxes,
+                )
                 for k in range(len(ring)):
-                    _record_sightings(sightings, boxes[k], graph.view_pose(n, k), camera, (cam_fx, cam_fy, cam_cx, cam_cy))
+                    _record_sightings(
+                        sightings, boxes[k], graph.view_pose(n, k), camera, (cam_fx, cam_fy, cam_cx, cam_cy)
+                    )
                 bar.advance(task, len(ring))
         objects = []
         for inst in sorted(sightings):
             m = np.median(np.stack(sightings[inst]), axis=0)
-            objects.append(SceneObject(instance_id=inst, category=names.get(inst, f"instance-{inst}"),
-                                       center=(float(m[0]), float(m[1]), float(m[2])),
-                                       size=(float(m[3]), float(m[3]), float(m[4]))))
+            objects.append(
+                SceneObject(
+                    instance_id=inst,
+                    category=names.get(inst, f"instance-{inst}"),
+                    center=(float(m[0]), float(m[1]), float(m[2])),
+                    size=(float(m[3]), float(m[3]), float(m[4])),
+                )
+            )
         writer.set_objects(objects)
         return writer.finish()
     except BaseException:
@@ -269,8 +331,13 @@ def build_avd_cache(*, folder: Path, scene_id: str, path: Path, params: dict[str
         raise
 
 
-def _record_sightings(sightings: dict[int, list[np.ndarray]], boxes: np.ndarray, pose, camera: CameraSpec,
-                      intrinsics: tuple[float, float, float, float]) -> None:
+def _record_sightings(
+    sightings: dict[int, list[np.ndarray]],
+    boxes: np.ndarray,
+    pose,
+    camera: CameraSpec,
+    intrinsics: tuple[float, float, float, float],
+) -> None:
     """World estimates (x, y, z, width, height) of each boxed object from its box centre and depth."""
     fx, fy, cx, cy = intrinsics
     c, s = math.cos(pose.heading), math.sin(pose.heading)
@@ -278,15 +345,27 @@ def _record_sightings(sightings: dict[int, list[np.ndarray]], boxes: np.ndarray,
         if math.isfinite(dist):
             left = -((x1 + x2) / 2.0 - cx) / fx * dist
             up = -((y1 + y2) / 2.0 - cy) / fy * dist
-            sightings.setdefault(int(inst), []).append(np.array(
-                [pose.x + c * dist - s * left, pose.y + s * dist + c * left, camera.height_m + up,
-                 (x2 - x1) / fx * dist, (y2 - y1) / fy * dist]))
+            sightings.setdefault(int(inst), []).append(
+                np.array(
+                    [
+                        pose.x + c * dist - s * left,
+                        pose.y + s * dist + c * left,
+                        camera.height_m + up,
+                        (x2 - x1) / fx * dist,
+                        (y2 - y1) / fy * dist,
+                    ]
+                )
+            )
 
 
-def _read_view(folder: Path, name: str, window: tuple[int, int, int, int], camera: CameraSpec) -> tuple[np.ndarray, np.ndarray]:
+def _read_view(
+    folder: Path, name: str, window: tuple[int, int, int, int], camera: CameraSpec
+) -> tuple[np.ndarray, np.ndarray]:
     x0, y0, cw, ch = window
     rgb_path = folder / "jpg_rgb" / name
-    depth_path = folder / "high_res_depth" / (name[:-6] + "03.png" if name.endswith("01.jpg") else Path(name).stem + ".png")
+    depth_path = (
+        folder / "high_res_depth" / (name[:-6] + "03.png" if name.endswith("01.jpg") else Path(name).stem + ".png")
+    )
     bgr = cv2.imread(str(rgb_path), cv2.IMREAD_COLOR)
     if bgr is None:
         raise SceneLoadError(f"AVD scene {folder}: cannot read RGB image {rgb_path}")
@@ -294,20 +373,33 @@ def _read_view(folder: Path, name: str, window: tuple[int, int, int, int], camer
     if raw is None:
         raise SceneLoadError(f"AVD scene {folder}: cannot read depth image {depth_path}")
     if raw.dtype != np.uint16 or raw.ndim != 2:
-        raise SceneLoadError(f"AVD scene {folder}: depth {depth_path} must be a uint16 single-channel PNG (mm), got {raw.dtype} {raw.shape}")
+        raise SceneLoadError(
+            f"AVD scene {folder}: depth {depth_path} must be a uint16 single-channel PNG (mm), got {raw.dtype} {raw.shape}"
+        )
     if bgr.shape[:2] != raw.shape or bgr.shape[1] < x0 + cw or bgr.shape[0] < y0 + ch:
-        raise SceneLoadError(f"AVD scene {folder}: image {name} is {bgr.shape[1]}x{bgr.shape[0]}, depth "
-                             f"{raw.shape[1]}x{raw.shape[0]}; both must match cameras.txt")
+        raise SceneLoadError(
+            f"AVD scene {folder}: image {name} is {bgr.shape[1]}x{bgr.shape[0]}, depth "
+            f"{raw.shape[1]}x{raw.shape[0]}; both must match cameras.txt"
+        )
     size = (camera.width, camera.height)
-    rgb = cv2.resize(bgr[y0:y0 + ch, x0:x0 + cw, ::-1], size, interpolation=cv2.INTER_AREA)
+    rgb = cv2.resize(bgr[y0 : y0 + ch, x0 : x0 + cw, ::-1], size, interpolation=cv2.INTER_AREA)
     # Nearest keeps 0 (= no reading) from bleeding into valid depth.
-    depth = cv2.resize(raw[y0:y0 + ch, x0:x0 + cw], size, interpolation=cv2.INTER_NEAREST).astype(np.float32) / 1000.0
+    depth = (
+        cv2.resize(raw[y0 : y0 + ch, x0 : x0 + cw], size, interpolation=cv2.INTER_NEAREST).astype(np.float32) / 1000.0
+    )
     depth[(depth < camera.min_depth) | (depth > camera.max_depth)] = 0.0
     return np.ascontiguousarray(rgb), depth
 
 
-def _boxes(annotations: dict, name: str, folder: Path, origin: tuple[int, int], scale: tuple[float, float],
-           camera: CameraSpec, depth: np.ndarray) -> np.ndarray:
+def _boxes(
+    annotations: dict,
+    name: str,
+    folder: Path,
+    origin: tuple[int, int],
+    scale: tuple[float, float],
+    camera: CameraSpec,
+    depth: np.ndarray,
+) -> np.ndarray:
     entry = annotations.get(name)
     if not isinstance(entry, dict) or "bounding_boxes" not in entry:
         raise SceneLoadError(f"AVD scene {folder}: annotations.json has no bounding_boxes for image {name}")
@@ -315,15 +407,19 @@ def _boxes(annotations: dict, name: str, folder: Path, origin: tuple[int, int], 
     if raw.size == 0:
         return np.zeros((0, 6))
     if raw.ndim != 2 or raw.shape[1] < 5:
-        raise SceneLoadError(f"AVD scene {folder}: bounding_boxes of {name} must be rows [x1, y1, x2, y2, id, difficulty]")
+        raise SceneLoadError(
+            f"AVD scene {folder}: bounding_boxes of {name} must be rows [x1, y1, x2, y2, id, difficulty]"
+        )
     x1 = np.clip((raw[:, 0] - origin[0]) * scale[0], 0, camera.width)
     x2 = np.clip((raw[:, 2] + 1 - origin[0]) * scale[0], 0, camera.width)  # AVD corners are inclusive
     y1 = np.clip((raw[:, 1] - origin[1]) * scale[1], 0, camera.height)
     y2 = np.clip((raw[:, 3] + 1 - origin[1]) * scale[1], 0, camera.height)
-    rows = np.stack([raw[:, 4], np.floor(x1), np.floor(y1), np.ceil(x2), np.ceil(y2), np.full(raw.shape[0], np.inf)], axis=1)
+    rows = np.stack(
+        [raw[:, 4], np.floor(x1), np.floor(y1), np.ceil(x2), np.ceil(y2), np.full(raw.shape[0], np.inf)], axis=1
+    )
     rows = rows[(rows[:, 3] > rows[:, 1]) & (rows[:, 4] > rows[:, 2])]
     for row in rows:  # per box (a handful per view), not per pixel
-        patch = depth[int(row[2]):int(row[4]), int(row[1]):int(row[3])]
+        patch = depth[int(row[2]) : int(row[4]), int(row[1]) : int(row[3])]
         valid = patch[patch > 0]
         if valid.size:
             row[5] = float(np.median(valid))

@@ -18,9 +18,24 @@ import cv2
 import numpy as np
 import scipy.io
 
-FIELDS = ("image_name", "t", "R", "world_pos", "direction", "quat", "scaled_world_pos", "image_id",
-          "camera_id", "cluster_id", "rotate_cw", "rotate_ccw", "translate_forward", "translate_backward",
-          "translate_right", "translate_left")
+FIELDS = (
+    "image_name",
+    "t",
+    "R",
+    "world_pos",
+    "direction",
+    "quat",
+    "scaled_world_pos",
+    "image_id",
+    "camera_id",
+    "cluster_id",
+    "rotate_cw",
+    "rotate_ccw",
+    "translate_forward",
+    "translate_backward",
+    "translate_right",
+    "translate_left",
+)
 
 
 def image_name(node: int, view: int, *, home: int = 1, scan: int = 1) -> str:
@@ -75,13 +90,21 @@ def write_synthetic_avd_scene(
                 if hit.size:
                     links[key] = image_name(int(hit[0]), v)
             rec = {
-                "image_name": name, "t": np.zeros((3, 1)), "R": np.eye(3),
+                "image_name": name,
+                "t": np.zeros((3, 1)),
+                "R": np.eye(3),
                 "world_pos": np.array([[x * units], [-1.25 * units], [z * units]]),
                 "direction": np.array([[math.cos(theta)], [0.0], [math.sin(theta)]]),
-                "quat": np.zeros((4, 1)), "scaled_world_pos": np.array([[x * 1000], [-1250.0], [z * 1000]]),
-                "image_id": float(n * views_per_node + v), "camera_id": 1.0, "cluster_id": float(n),
-                "rotate_ccw": image_name(n, (v + 1) % views_per_node), "rotate_cw": image_name(n, (v - 1) % views_per_node),
-                "translate_right": "", "translate_left": "", **links,
+                "quat": np.zeros((4, 1)),
+                "scaled_world_pos": np.array([[x * 1000], [-1250.0], [z * 1000]]),
+                "image_id": float(n * views_per_node + v),
+                "camera_id": 1.0,
+                "cluster_id": float(n),
+                "rotate_ccw": image_name(n, (v + 1) % views_per_node),
+                "rotate_cw": image_name(n, (v - 1) % views_per_node),
+                "translate_right": "",
+                "translate_left": "",
+                **links,
             }
             records.append(rec)
             bgr = np.zeros((h, w, 3), np.uint8)

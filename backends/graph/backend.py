@@ -69,7 +69,9 @@ class GraphBackend(SceneBackend):
                 f"backend 'graph': turn_deg must divide 360 into >= 3 views (30 for avd-like), got {motion.turn_deg}"
             )
         if not 0 < forward_cone_deg < 90:
-            raise ConfigError(f"backend 'graph' option forward_cone_deg: expected (0, 90) degrees, got {forward_cone_deg}")
+            raise ConfigError(
+                f"backend 'graph' option forward_cone_deg: expected (0, 90) degrees, got {forward_cone_deg}"
+            )
         if isinstance(source_backend, str) and source_backend == self.id:
             raise ConfigError("backend 'graph' option source_backend: a graph scene cannot wrap another graph backend")
         if rebuild not in ("auto", "never"):
@@ -100,7 +102,9 @@ class GraphBackend(SceneBackend):
             from core.plugins import get_registry
 
             self._source = get_registry().instantiate(  # type: ignore[assignment]
-                "backend", self.source_backend, self.source_options,
+                "backend",
+                self.source_backend,
+                self.source_options,
                 where="backend 'graph' option source_options",
                 injected={"camera": self.camera, "motion": self.motion},
             )
@@ -129,9 +133,16 @@ class GraphBackend(SceneBackend):
         # scene_set only chooses what the source *lists* (the runner's convention), not what a scene
         # renders: leave it out of the cache key so one scene never gets two caches.
         render_options = {k: v for k, v in self.source_options.items() if k != "scene_set"}
-        params = {"kind": "source", "source_backend": self.source_backend, "source_options": render_options,
-                  "spacing": self.motion.forward_m, "num_headings": self.num_headings, "jitter": self.jitter,
-                  "camera": camera, "compression": "lzf"}
+        params = {
+            "kind": "source",
+            "source_backend": self.source_backend,
+            "source_options": render_options,
+            "spacing": self.motion.forward_m,
+            "num_headings": self.num_headings,
+            "jitter": self.jitter,
+            "camera": camera,
+            "compression": "lzf",
+        }
         return "source", ref, f"graph:{ref}", params
 
     def cache_path(self, *, scene_id: str) -> Path:
@@ -148,14 +159,31 @@ class GraphBackend(SceneBackend):
                 return path
             except CacheInvalid as err:
                 if self.rebuild == "never":
-                    raise SceneLoadError(f"{err}; backend 'graph' has rebuild='never', so scene {canonical!r} is refused") from err
+                    raise SceneLoadError(
+                        f"{err}; backend 'graph' has rebuild='never', so scene {canonical!r} is refused"
+                    ) from err
         if kind == "avd":
             if self.num_headings != 12:
-                raise SceneLoadError(f"AVD scene {canonical!r} has 12 views per node; use turn_deg 30 (avd-like), got {self.motion.turn_deg}")
-            return build_avd_cache(folder=Path(ref), scene_id=canonical, path=path, params=params,
-                                   camera=self.camera, progress=self.progress)
-        return build_from_source(source=self._make_source(), source_scene_id=ref, scene_id=canonical, path=path,
-                                 params=params, camera=self.camera, progress=self.progress)
+                raise SceneLoadError(
+                    f"AVD scene {canonical!r} has 12 views per node; use turn_deg 30 (avd-like), got {self.motion.turn_deg}"
+                )
+            return build_avd_cache(
+                folder=Path(ref),
+                scene_id=canonical,
+                path=path,
+                params=params,
+                camera=self.camera,
+                progress=self.progress,
+            )
+        return build_from_source(
+            source=self._make_source(),
+            source_scene_id=ref,
+            scene_id=canonical,
+            path=path,
+            params=params,
+            camera=self.camera,
+            progress=self.progress,
+        )
 
     def load(self, *, scene_id: str) -> None:
         if self._cache is not None and self.scene_id == self._resolve(scene_id)[2]:
@@ -164,8 +192,10 @@ class GraphBackend(SceneBackend):
         cache = SceneCache(path=path, max_cached_views=self.max_cached_views)
         if (cache.camera.width, cache.camera.height) != (self.camera.width, self.camera.height):
             cache.close()
-            raise SceneLoadError(f"graph cache {path} holds {cache.camera.width}x{cache.camera.height} views, "
-                                 f"the camera is {self.camera.width}x{self.camera.height}")
+            raise SceneLoadError(
+                f"graph cache {path} holds {cache.camera.width}x{cache.camera.height} views, "
+                f"the camera is {self.camera.width}x{self.camera.height}"
+            )
         if self._cache is not None:
             self._cache.close()
         self._cache = cache
@@ -186,15 +216,22 @@ class GraphBackend(SceneBackend):
     def view_graph(self) -> ViewGraph:
         return self._loaded().graph
 
-    def _observe(self, delta: OdometryDelta, collided: bool, node: int | None = None, k: int | None = None) -> Observation:
+    def _observe(
+        self, delta: OdometryDelta, collided: bool, node: int | None = None, k: int | None = None
+    ) -> Observation:
         cache = self._loaded()
         node = self._node if node is None else node
         k = self._k if k is None else k
         rgb, depth, sem = cache.view(cache.graph.view_index(node, k))
         # Fresh arrays per call (gymnasium's rule: callers keep and may modify what they get);
         # the cached, read-only originals stay intact.
-        return Observation(rgb=rgb.copy(), depth=depth.copy(), semantic=None if sem is None else sem.copy(),
-                           delta=delta, collided=collided)
+        return Observation(
+            rgb=rgb.copy(),
+            depth=depth.copy(),
+            semantic=None if sem is None else sem.copy(),
+            delta=delta,
+            collided=collided,
+        )
 
     def reset(self, *, pose: Pose | None = None, seed: int | None = None) -> Observation:
         graph = self._loaded().graph

@@ -33,8 +33,12 @@ def scene_seed(scene_id: str) -> int:
 
 def make_progress(*, enabled: bool) -> Progress:
     return Progress(
-        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-        disable=not enabled, transient=True,
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        disable=not enabled,
+        transient=True,
     )
 
 
@@ -52,28 +56,53 @@ def build_from_source(
     source.load(scene_id=source_scene_id)
     navgrid = source.navigability()
     graph = build_lattice_graph(
-        navgrid=navgrid, spacing=float(params["spacing"]), num_headings=int(params["num_headings"]),
-        jitter=float(params["jitter"]), seed=scene_seed(scene_id), scene_id=scene_id,
+        navgrid=navgrid,
+        spacing=float(params["spacing"]),
+        num_headings=int(params["num_headings"]),
+        jitter=float(params["jitter"]),
+        seed=scene_seed(scene_id),
+        scene_id=scene_id,
     )
     reach = navgrid.reachable_from(*graph.positions[0])
-    nav = NavGrid(traversable=navgrid.traversable & reach, origin=navgrid.origin,
-                  cell_size=navgrid.cell_size, floor_z=navgrid.floor_z)
+    nav = NavGrid(
+        traversable=navgrid.traversable & reach,
+        origin=navgrid.origin,
+        cell_size=navgrid.cell_size,
+        floor_z=navgrid.floor_z,
+    )
     first = source.render(pose=graph.view_pose(0, 0))
-    writer = CacheWriter(path=path, scene_id=scene_id, params=params, graph=graph, navgrid=nav,
-                         objects=list(source.objects()), camera=camera, with_semantic=first.semantic is not None,
-                         compression=str(params.get("compression", "lzf")))
+    writer = CacheWriter(
+        path=path,
+        scene_id=scene_id,
+        params=params,
+        graph=graph,
+        navgrid=nav,
+        objects=list(source.objects()),
+        camera=camera,
+        with_semantic=first.semantic is not None,
+        compression=str(params.get("compression", "lzf")),
+    )
     try:
         with make_progress(enabled=progress) as bar:
             task = bar.add_task(f"graph {scene_id}", total=graph.num_views)
             for node in range(graph.num_nodes):
-                obs = [first if node == 0 and k == 0 else source.render(pose=graph.view_pose(node, k))
-                       for k in range(graph.num_headings)]
+                obs = [
+                    first if node == 0 and k == 0 else source.render(pose=graph.view_pose(node, k))
+                    for k in range(graph.num_headings)
+                ]
                 depth = np.stack([np.asarray(o.depth, dtype=np.float32) for o in obs])
                 sem = None if first.semantic is None else np.stack([np.asarray(o.semantic) for o in obs])
-                boxes = [boxes_from_instances(semantic=sem[k], depth=depth[k]) if sem is not None else np.zeros((0, 6))
-                         for k in range(graph.num_headings)]
-                writer.write_views(start=graph.view_index(node, 0), rgb=np.stack([np.asarray(o.rgb) for o in obs]),
-                                   depth_m=depth, semantic=sem, boxes=boxes)
+                boxes = [
+                    boxes_from_instances(semantic=sem[k], depth=depth[k]) if sem is not None else np.zeros((0, 6))
+                    for k in range(graph.num_headings)
+                ]
+                writer.write_views(
+                    start=graph.view_index(node, 0),
+                    rgb=np.stack([np.asarray(o.rgb) for o in obs]),
+                    depth_m=depth,
+                    semantic=sem,
+                    boxes=boxes,
+                )
                 bar.advance(task, graph.num_headings)
         return writer.finish()
     except BaseException:

@@ -123,13 +123,20 @@ class CacheWriter:
         g["positions"], g["view_headings"], g["edges"] = graph.positions, graph.view_headings, graph.edges
         ng = f.create_group("navgrid")
         ng.create_dataset("traversable", data=navgrid.traversable.astype(bool), compression="gzip")
-        ng.attrs["origin"], ng.attrs["cell_size"], ng.attrs["floor_z"] = navgrid.origin, navgrid.cell_size, navgrid.floor_z
+        ng.attrs["origin"], ng.attrs["cell_size"], ng.attrs["floor_z"] = (
+            navgrid.origin,
+            navgrid.cell_size,
+            navgrid.floor_z,
+        )
         views = f.create_group("views")
         kw = {"compression": compression} if compression != "none" else {}
         self._rgb = views.create_dataset("rgb", (v, h, w, 3), dtype=np.uint8, chunks=(1, h, w, 3), **kw)
         self._depth = views.create_dataset("depth_mm", (v, h, w), dtype=np.uint16, chunks=(1, h, w), shuffle=True, **kw)
-        self._sem = (views.create_dataset("semantic", (v, h, w), dtype=np.int32, chunks=(1, h, w), shuffle=True, **kw)
-                     if with_semantic else None)
+        self._sem = (
+            views.create_dataset("semantic", (v, h, w), dtype=np.int32, chunks=(1, h, w), shuffle=True, **kw)
+            if with_semantic
+            else None
+        )
         self._objects = list(objects)
         self._crc = np.zeros(v, dtype=np.uint32)
         self._written = np.zeros(v, dtype=bool)
@@ -139,14 +146,21 @@ class CacheWriter:
         """Replace the scene's objects (AVD estimates them while reading the views)."""
         self._objects = list(objects)
 
-    def write_view(self, *, index: int, rgb: np.ndarray, depth_m: np.ndarray, semantic: np.ndarray | None,
-                   boxes: np.ndarray) -> None:
+    def write_view(
+        self, *, index: int, rgb: np.ndarray, depth_m: np.ndarray, semantic: np.ndarray | None, boxes: np.ndarray
+    ) -> None:
         """Write one view (see :meth:`write_views`)."""
-        self.write_views(start=index, rgb=rgb[None], depth_m=depth_m[None],
-                         semantic=None if semantic is None else semantic[None], boxes=[boxes])
+        self.write_views(
+            start=index,
+            rgb=rgb[None],
+            depth_m=depth_m[None],
+            semantic=None if semantic is None else semantic[None],
+            boxes=[boxes],
+        )
 
-    def write_views(self, *, start: int, rgb: np.ndarray, depth_m: np.ndarray, semantic: np.ndarray | None,
-                    boxes: list[np.ndarray]) -> None:
+    def write_views(
+        self, *, start: int, rgb: np.ndarray, depth_m: np.ndarray, semantic: np.ndarray | None, boxes: list[np.ndarray]
+    ) -> None:
         """Write B consecutive views from ``start``: rgb (B,H,W,3), depth (B,H,W) metres, boxes rows.
 
         One HDF5 write per dataset per block: a node's 12 views go in one call.
@@ -163,13 +177,13 @@ class CacheWriter:
         sem = None
         if self._sem is not None:
             sem = np.ascontiguousarray(semantic if semantic is not None else np.zeros((b, h, w)), dtype=np.int32)
-            self._sem[start:start + b] = sem
-        self._rgb[start:start + b] = rgb
-        self._depth[start:start + b] = depth_mm
+            self._sem[start : start + b] = sem
+        self._rgb[start : start + b] = rgb
+        self._depth[start : start + b] = depth_mm
         for i in range(b):
             self._crc[start + i] = _view_crc(rgb[i], depth_mm[i], None if sem is None else sem[i])
             self._boxes[start + i] = np.asarray(boxes[i], dtype=np.float64).reshape(-1, _BOX_WIDTH)
-        self._written[start:start + b] = True
+        self._written[start : start + b] = True
 
     def finish(self) -> Path:
         if not self._written.all():
@@ -188,8 +202,16 @@ class CacheWriter:
         f["views/crc32"] = self._crc
         f["objects/boxes"], f["objects/box_offsets"] = boxes, offsets
         f.attrs["meta_sha256"] = _meta_digest(
-            [self._graph.positions, self._graph.view_headings, self._graph.edges,
-             self._navgrid.traversable.astype(bool), self._crc, boxes, offsets])
+            [
+                self._graph.positions,
+                self._graph.view_headings,
+                self._graph.edges,
+                self._navgrid.traversable.astype(bool),
+                self._crc,
+                boxes,
+                offsets,
+            ]
+        )
         f.flush()
         f.attrs["format_version"] = FORMAT_VERSION
         f.attrs["complete"] = True  # last: only a fully written file carries it
@@ -222,7 +244,9 @@ class SceneCache:
             raise
         except (KeyError, OSError, ValueError, TypeError) as err:
             self._f.close()
-            raise CacheInvalid(f"graph cache {self.path} is damaged ({type(err).__name__}: {err}); it must be rebuilt") from err
+            raise CacheInvalid(
+                f"graph cache {self.path} is damaged ({type(err).__name__}: {err}); it must be rebuilt"
+            ) from err
         self._lru: OrderedDict[int, tuple[np.ndarray, np.ndarray, np.ndarray | None]] = OrderedDict()
         self._max_cached = max(1, int(max_cached_views))
         self._verified = np.zeros(self.graph.num_views, dtype=bool)
@@ -243,13 +267,26 @@ class SceneCache:
         self.graph = ViewGraph(f["graph/positions"][()], f["graph/view_headings"][()], f["graph/edges"][()])
         ng = f["navgrid"]
         trav = ng["traversable"][()].astype(bool)
-        self.navgrid = NavGrid(traversable=trav, origin=tuple(float(v) for v in ng.attrs["origin"]),
-                               cell_size=float(ng.attrs["cell_size"]), floor_z=float(ng.attrs["floor_z"]))
+        self.navgrid = NavGrid(
+            traversable=trav,
+            origin=tuple(float(v) for v in ng.attrs["origin"]),
+            cell_size=float(ng.attrs["cell_size"]),
+            floor_z=float(ng.attrs["floor_z"]),
+        )
         self._crc = f["views/crc32"][()]
         self._boxes = f["objects/boxes"][()]
         self._box_offsets = f["objects/box_offsets"][()]
-        digest = _meta_digest([f["graph/positions"][()], f["graph/view_headings"][()], f["graph/edges"][()],
-                               trav, self._crc, self._boxes, self._box_offsets])
+        digest = _meta_digest(
+            [
+                f["graph/positions"][()],
+                f["graph/view_headings"][()],
+                f["graph/edges"][()],
+                trav,
+                self._crc,
+                self._boxes,
+                self._box_offsets,
+            ]
+        )
         if digest != f.attrs.get("meta_sha256"):
             raise CacheInvalid(f"graph cache {self.path} failed its checksum (file altered or damaged)")
         v, h, w = self.graph.num_views, self.camera.height, self.camera.width
@@ -258,7 +295,9 @@ class SceneCache:
         expected = {"rgb": (v, h, w, 3), "depth_mm": (v, h, w)}
         for name, shape in expected.items():
             if f["views"][name].shape != shape:
-                raise CacheInvalid(f"graph cache {self.path}: views/{name} has shape {f['views'][name].shape}, expected {shape}")
+                raise CacheInvalid(
+                    f"graph cache {self.path}: views/{name} has shape {f['views'][name].shape}, expected {shape}"
+                )
         if self._box_offsets.shape != (v + 1,) or self._box_offsets[-1] != self._boxes.shape[0]:
             raise CacheInvalid(f"graph cache {self.path}: box offsets do not match {v} views")
         o = f["objects"]
@@ -288,7 +327,9 @@ class SceneCache:
             depth_mm = self._depth[index]
             sem = self._sem[index] if self._sem is not None else None
         except OSError as err:
-            raise CacheInvalid(f"graph cache {self.path}: view {index} cannot be read ({err}); rebuild the scene") from err
+            raise CacheInvalid(
+                f"graph cache {self.path}: view {index} cannot be read ({err}); rebuild the scene"
+            ) from err
         if not self._verified[index]:
             if _view_crc(rgb, depth_mm, sem) != int(self._crc[index]):
                 raise CacheInvalid(
@@ -308,7 +349,7 @@ class SceneCache:
 
     def boxes(self, index: int) -> np.ndarray:
         """Box rows (B, 6) of a view: instance_id, x1, y1, x2, y2, distance_m."""
-        return self._boxes[self._box_offsets[index]:self._box_offsets[index + 1]]
+        return self._boxes[self._box_offsets[index] : self._box_offsets[index + 1]]
 
     def close(self) -> None:
         self._lru.clear()
@@ -325,8 +366,12 @@ def add_build_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
     """Arguments of ``explore scenes build``: which scenes, where, and the build parameters."""
     parser.add_argument("scenes", nargs="*", help="scene ids: graph:procedural-small/train-000, avd:/path/Home_001_1")
     parser.add_argument("--split", choices=("train", "val", "test"), help="build every scene of a split instead")
-    parser.add_argument("--cache-dir", default=None, help=f"cache folder (default ${CACHE_DIR_ENV} or ~/.cache/explore-bench/graph)")
-    parser.add_argument("--source-backend", default="pybullet", help="backend whose scenes are wrapped (default pybullet)")
+    parser.add_argument(
+        "--cache-dir", default=None, help=f"cache folder (default ${CACHE_DIR_ENV} or ~/.cache/explore-bench/graph)"
+    )
+    parser.add_argument(
+        "--source-backend", default="pybullet", help="backend whose scenes are wrapped (default pybullet)"
+    )
     parser.add_argument("--avd-root", default=None, help="AVD root folder, for --split over AVD scenes")
     parser.add_argument("--width", type=int, default=84)
     parser.add_argument("--height", type=int, default=84)
@@ -345,8 +390,14 @@ def cli_build(args: argparse.Namespace) -> int:
 
     camera = CameraSpec(width=args.width, height=args.height, hfov_deg=args.hfov)
     motion = MotionSpec(forward_m=args.spacing, turn_deg=args.turn_deg)
-    backend = GraphBackend(camera=camera, motion=motion, source_backend=args.source_backend,
-                           cache_dir=args.cache_dir, avd_root=args.avd_root, progress=not args.no_progress)
+    backend = GraphBackend(
+        camera=camera,
+        motion=motion,
+        source_backend=args.source_backend,
+        cache_dir=args.cache_dir,
+        avd_root=args.avd_root,
+        progress=not args.no_progress,
+    )
     scenes = list(args.scenes)
     if args.split:
         scenes += backend.scenes(split=args.split)

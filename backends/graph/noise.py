@@ -32,19 +32,36 @@ class AVDDepthNoise(NoiseModel):
     description = "AVD/Kinect-like depth: blob holes, edge dropout/flying pixels, disparity quantisation"
     kind: ClassVar[Literal["depth"]] = "depth"
 
-    def __init__(self, *, hole_fraction: float = 0.05, hole_scale_px: int = 8, edge_jump_m: float = 0.15,
-                 edge_drop_prob: float = 0.5, disparity_step: float = 0.003, noise_coef: float = 0.0015,
-                 max_range: float = 8.0) -> None:
-        checks = {"hole_fraction": (hole_fraction, 0.0, 0.95), "hole_scale_px": (hole_scale_px, 1, 4096),
-                  "edge_jump_m": (edge_jump_m, 0.0, 100.0), "edge_drop_prob": (edge_drop_prob, 0.0, 1.0),
-                  "disparity_step": (disparity_step, 0.0, 1.0), "noise_coef": (noise_coef, 0.0, 1.0),
-                  "max_range": (max_range, 1e-3, 1e4)}
+    def __init__(
+        self,
+        *,
+        hole_fraction: float = 0.05,
+        hole_scale_px: int = 8,
+        edge_jump_m: float = 0.15,
+        edge_drop_prob: float = 0.5,
+        disparity_step: float = 0.003,
+        noise_coef: float = 0.0015,
+        max_range: float = 8.0,
+    ) -> None:
+        checks = {
+            "hole_fraction": (hole_fraction, 0.0, 0.95),
+            "hole_scale_px": (hole_scale_px, 1, 4096),
+            "edge_jump_m": (edge_jump_m, 0.0, 100.0),
+            "edge_drop_prob": (edge_drop_prob, 0.0, 1.0),
+            "disparity_step": (disparity_step, 0.0, 1.0),
+            "noise_coef": (noise_coef, 0.0, 1.0),
+            "max_range": (max_range, 1e-3, 1e4),
+        }
         for name, (value, lo, hi) in checks.items():
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
                 raise ConfigError(f"noise '{self.id}' option {name}: expected a number in [{lo}, {hi}], got {value!r}")
         self.hole_fraction, self.hole_scale_px = float(hole_fraction), int(hole_scale_px)
         self.edge_jump_m, self.edge_drop_prob = float(edge_jump_m), float(edge_drop_prob)
-        self.disparity_step, self.noise_coef, self.max_range = float(disparity_step), float(noise_coef), float(max_range)
+        self.disparity_step, self.noise_coef, self.max_range = (
+            float(disparity_step),
+            float(noise_coef),
+            float(max_range),
+        )
         self._rng = np.random.default_rng(0)
 
     def reset(self, *, seed: int) -> None:

@@ -96,8 +96,10 @@ class ViewGraph:
         if self.edges.size == 0:
             empty = np.zeros(0, dtype=np.int64)
             return empty, empty
-        return (np.concatenate([self.edges[:, 0], self.edges[:, 1]]),
-                np.concatenate([self.edges[:, 1], self.edges[:, 0]]))
+        return (
+            np.concatenate([self.edges[:, 0], self.edges[:, 1]]),
+            np.concatenate([self.edges[:, 1], self.edges[:, 0]]),
+        )
 
     def neighbours(self, node: int) -> np.ndarray:
         src, dst = self._directed()
@@ -111,7 +113,7 @@ class ViewGraph:
         count, labels = connected_components(adj, directed=False)
         return int(count), labels
 
-    def largest_component(self) -> tuple["ViewGraph", np.ndarray]:
+    def largest_component(self) -> tuple[ViewGraph, np.ndarray]:
         """The subgraph of the largest connected component and the kept old node indices.
 
         Ties are broken by the lowest node index so the choice is deterministic.

@@ -10,8 +10,8 @@ which keeps the per-step cost close to the raw ``getCameraImage`` cost.
 from __future__ import annotations
 
 import math
-import weakref
 import tempfile
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -65,11 +65,17 @@ class PyBulletBackend(SceneBackend):
         if renderer not in RENDERERS:
             raise ConfigError(f"pybullet backend option 'renderer' must be one of {RENDERERS}, got {renderer!r}")
         if on_collision not in COLLISION_MODES:
-            raise ConfigError(f"pybullet backend option 'on_collision' must be one of {COLLISION_MODES}, got {on_collision!r}")
+            raise ConfigError(
+                f"pybullet backend option 'on_collision' must be one of {COLLISION_MODES}, got {on_collision!r}"
+            )
         if not (agent_height > motion.step_height and math.isfinite(agent_height)):
-            raise ConfigError(f"pybullet backend option 'agent_height' must exceed motion.step_height ({motion.step_height}), got {agent_height}")
+            raise ConfigError(
+                f"pybullet backend option 'agent_height' must exceed motion.step_height ({motion.step_height}), got {agent_height}"
+            )
         if mesh_up_axis not in ("auto", "y", "z"):
-            raise ConfigError(f"pybullet backend option 'mesh_up_axis' must be 'auto', 'y' or 'z', got {mesh_up_axis!r}")
+            raise ConfigError(
+                f"pybullet backend option 'mesh_up_axis' must be 'auto', 'y' or 'z', got {mesh_up_axis!r}"
+            )
         if not (mesh_scale > 0 and math.isfinite(mesh_scale)):
             raise ConfigError(f"pybullet backend option 'mesh_scale' must be a positive number, got {mesh_scale}")
         self.camera_spec = camera
@@ -127,25 +133,46 @@ class PyBulletBackend(SceneBackend):
             self._layout, self._built, navgrid, self._objects = None, scan.built, scan.navgrid, scan.objects
             floor_z = scan.navgrid.floor_z
         else:
-            layout = box_room(width=ref.box[0], depth=ref.box[1]) if ref.kind == "box" else generate_house(seed=ref.seed, size=ref.size)
+            layout = (
+                box_room(width=ref.box[0], depth=ref.box[1])
+                if ref.kind == "box"
+                else generate_house(seed=ref.seed, size=ref.size)
+            )
             self._layout = layout
             if self.renderer == "egl":
                 with tempfile.TemporaryDirectory(prefix="explore-structure-") as tmp:
-                    self._built = build_layout(client=c, layout=layout, texture_dir=self.texture_dir, mesh_dir=Path(tmp), textured=self.textures)
+                    self._built = build_layout(
+                        client=c,
+                        layout=layout,
+                        texture_dir=self.texture_dir,
+                        mesh_dir=Path(tmp),
+                        textured=self.textures,
+                    )
             else:
-                self._built = build_layout(client=c, layout=layout, texture_dir=self.texture_dir, textured=self.textures)
+                self._built = build_layout(
+                    client=c, layout=layout, texture_dir=self.texture_dir, textured=self.textures
+                )
             navgrid = layout_navgrid(
-                layout=layout, agent_radius=self.motion.agent_radius, step_height=self.motion.step_height, agent_height=self.agent_height
+                layout=layout,
+                agent_radius=self.motion.agent_radius,
+                step_height=self.motion.step_height,
+                agent_height=self.agent_height,
             )
             self._objects = [_scene_object(o) for o in layout.objects]
         self._navgrid = navgrid
         self._region = largest_region(navgrid.traversable)
         if not self._region.any():
-            raise SceneLoadError(f"pybullet scene {scene_id!r} has no navigable floor for an agent of radius {self.motion.agent_radius} m")
+            raise SceneLoadError(
+                f"pybullet scene {scene_id!r} has no navigable floor for an agent of radius {self.motion.agent_radius} m"
+            )
         self._eye_z = floor_z + self.camera_spec.height_m
         self._camera.lut = self._built.instance_lut()
         self._agent = KinematicAgent(
-            client_id=self._cid, motion=self.motion, navgrid=navgrid, agent_height=self.agent_height, on_collision=self.on_collision
+            client_id=self._cid,
+            motion=self.motion,
+            navgrid=navgrid,
+            agent_height=self.agent_height,
+            on_collision=self.on_collision,
         )
         self._scene_id = ref.scene_id
 
@@ -186,7 +213,9 @@ class PyBulletBackend(SceneBackend):
     def _check_pose(self, pose: Pose) -> None:
         vals = (pose.x, pose.y, pose.heading)
         if not all(isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(v) for v in vals):
-            raise SceneLoadError(f"pybullet scene {self._scene_id!r}: start pose must have finite x, y, heading, got {pose}")
+            raise SceneLoadError(
+                f"pybullet scene {self._scene_id!r}: start pose must have finite x, y, heading, got {pose}"
+            )
         if not self._navgrid.is_traversable(pose.x, pose.y):
             raise SceneLoadError(
                 f"pybullet scene {self._scene_id!r}: start pose ({pose.x:.2f}, {pose.y:.2f}) is not navigable "
@@ -253,18 +282,33 @@ class PyBulletBackend(SceneBackend):
         saved = [p.getBasePositionAndOrientation(b, physicsClientId=cid) for b in self._built.ceiling_ids]
         for b in self._built.ceiling_ids:
             p.resetBasePositionAndOrientation(b, [0, 0, -1000], [0, 0, 0, 1], physicsClientId=cid)
-        tops = wall_tops_bodies(client=self._client, layout=self._layout, texture_dir=self.texture_dir) if self._layout else []
+        tops = (
+            wall_tops_bodies(client=self._client, layout=self._layout, texture_dir=self.texture_dir)
+            if self._layout
+            else []
+        )
         try:
             # TinyRenderer only rasterises perspective projections, so look from far above through
             # a narrow frustum: at 200 m a 3 m tall scene is scaled by at most 1.5 %
             dist = 200.0
             cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-            view = p.computeViewMatrix([cx, cy, ng.floor_z + dist], [cx, cy, ng.floor_z], [0, 1, 0], physicsClientId=cid)
+            view = p.computeViewMatrix(
+                [cx, cy, ng.floor_z + dist], [cx, cy, ng.floor_z], [0, 1, 0], physicsClientId=cid
+            )
             near = dist - 10.0
             hw, hh = (x1 - x0) / 2 * near / dist, (y1 - y0) / 2 * near / dist
             proj = p.computeProjectionMatrix(-hw, hw, -hh, hh, near, dist + 10.0, physicsClientId=cid)
             width, height = max(int((x1 - x0) * pixels_per_m), 8), max(int((y1 - y0) * pixels_per_m), 8)
-            _, _, rgba, _, _ = p.getCameraImage(width, height, view, proj, shadow=0, renderer=p.ER_TINY_RENDERER, flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=cid)
+            _, _, rgba, _, _ = p.getCameraImage(
+                width,
+                height,
+                view,
+                proj,
+                shadow=0,
+                renderer=p.ER_TINY_RENDERER,
+                flags=p.ER_NO_SEGMENTATION_MASK,
+                physicsClientId=cid,
+            )
         finally:
             for body in tops:
                 p.removeBody(body, physicsClientId=cid)
@@ -298,7 +342,9 @@ def _check_action(action) -> int:
             raise TypeError
         value = float(np.asarray(action).item())
     except (TypeError, ValueError):
-        raise InvalidAction(f"pybullet backend: action must be an int in {{0, 1, 2}} (Action), got {action!r}") from None
+        raise InvalidAction(
+            f"pybullet backend: action must be an int in {{0, 1, 2}} (Action), got {action!r}"
+        ) from None
     if not math.isfinite(value) or value != int(value) or int(value) not in _VALID_ACTIONS:
         raise InvalidAction(f"pybullet backend: action must be an int in {{0, 1, 2}} (Action), got {action!r}")
     return int(value)
@@ -307,4 +353,9 @@ def _check_action(action) -> int:
 def _scene_object(obj) -> SceneObject:
     lo, hi = obj.bounds()
     c, s = (lo + hi) / 2, hi - lo
-    return SceneObject(instance_id=obj.instance_id, category=obj.category, center=tuple(float(v) for v in c), size=tuple(float(v) for v in s))
+    return SceneObject(
+        instance_id=obj.instance_id,
+        category=obj.category,
+        center=tuple(float(v) for v in c),
+        size=tuple(float(v) for v in s),
+    )

@@ -83,10 +83,10 @@ def box_faces_mesh(centers: np.ndarray, halves: np.ndarray, *, faces: list[int] 
 def write_obj(path: Path, *, vertices: np.ndarray, normals: np.ndarray, uvs: np.ndarray, indices: np.ndarray) -> Path:
     """A minimal Wavefront .obj (v / vt / vn, triangles sharing indices) for PyBullet to read."""
     tri = indices.reshape(-1, 3) + 1
-    lines = ["v %.6f %.6f %.6f" % tuple(r) for r in vertices]
-    lines += ["vt %.6f %.6f" % tuple(r) for r in uvs]
-    lines += ["vn %.6f %.6f %.6f" % tuple(r) for r in normals]
-    lines += ["f %d/%d/%d %d/%d/%d %d/%d/%d" % (a, a, a, b, b, b, c, c, c) for a, b, c in tri]
+    lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in vertices]
+    lines += [f"vt {u:.6f} {v:.6f}" for u, v in uvs]
+    lines += [f"vn {x:.6f} {y:.6f} {z:.6f}" for x, y, z in normals]
+    lines += [f"f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}" for a, b, c in tri]
     path.write_text("\n".join(lines) + "\n")
     return path
 
@@ -129,7 +129,14 @@ class SceneBuilder:
         """``mesh_body`` over chunks of at most MAX_COMPOUND boxes (PyBullet's compound limit)."""
         centers, halves = np.asarray(centers, float), np.asarray(halves, float)
         return [
-            self.mesh_body(centers=centers[k : k + MAX_COMPOUND], halves=halves[k : k + MAX_COMPOUND], faces=faces, texture=texture, rgba=rgba, collide=collide)
+            self.mesh_body(
+                centers=centers[k : k + MAX_COMPOUND],
+                halves=halves[k : k + MAX_COMPOUND],
+                faces=faces,
+                texture=texture,
+                rgba=rgba,
+                collide=collide,
+            )
             for k in range(0, len(centers), MAX_COMPOUND)
         ]
 
@@ -142,17 +149,26 @@ class SceneBuilder:
         v, n, uv, idx = box_faces_mesh(centers, halves, faces=faces)
         if self.mesh_dir is None:
             vis = c.createVisualShape(
-                p.GEOM_MESH, vertices=v.tolist(), indices=idx.astype(int).tolist(), uvs=uv.tolist(), normals=n.tolist(), rgbaColor=list(rgba)
+                p.GEOM_MESH,
+                vertices=v.tolist(),
+                indices=idx.astype(int).tolist(),
+                uvs=uv.tolist(),
+                normals=n.tolist(),
+                rgbaColor=list(rgba),
             )
         else:
             self._written += 1
-            path = write_obj(self.mesh_dir / f"structure{self._written}.obj", vertices=v, normals=n, uvs=uv, indices=idx)
+            path = write_obj(
+                self.mesh_dir / f"structure{self._written}.obj", vertices=v, normals=n, uvs=uv, indices=idx
+            )
             vis = c.createVisualShape(p.GEOM_MESH, fileName=str(path), rgbaColor=list(rgba))
         col = -1
         if collide:
             k = len(centers)
             col = c.createCollisionShapeArray(
-                shapeTypes=[p.GEOM_BOX] * k, halfExtents=np.asarray(halves).tolist(), collisionFramePositions=np.asarray(centers).tolist()
+                shapeTypes=[p.GEOM_BOX] * k,
+                halfExtents=np.asarray(halves).tolist(),
+                collisionFramePositions=np.asarray(centers).tolist(),
             )
         body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis)
         self.finish(body, texture, rgba)
@@ -170,8 +186,12 @@ class SceneBuilder:
         radii = [0.0 if q.shape == "box" else q.half[0] for q in parts]
         lengths = [0.0 if q.shape == "box" else 2 * q.half[2] for q in parts]
         frames = [list(q.center) for q in parts]
-        vis = c.createVisualShapeArray(shapeTypes=types, halfExtents=halves, radii=radii, lengths=lengths, visualFramePositions=frames)
-        col = c.createCollisionShapeArray(shapeTypes=types, halfExtents=halves, radii=radii, lengths=lengths, collisionFramePositions=frames)
+        vis = c.createVisualShapeArray(
+            shapeTypes=types, halfExtents=halves, radii=radii, lengths=lengths, visualFramePositions=frames
+        )
+        col = c.createCollisionShapeArray(
+            shapeTypes=types, halfExtents=halves, radii=radii, lengths=lengths, collisionFramePositions=frames
+        )
         body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis)
         self.finish(body, parts[0].texture, parts[0].rgba)
         return body
@@ -185,7 +205,9 @@ class SceneBuilder:
             r, length = part.half[0], 2 * part.half[2]
             vis = c.createVisualShape(p.GEOM_CYLINDER, radius=r, length=length, rgbaColor=list(part.rgba))
             col = c.createCollisionShape(p.GEOM_CYLINDER, radius=r, height=length)
-        body = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis, basePosition=list(part.center))
+        body = c.createMultiBody(
+            baseMass=0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis, basePosition=list(part.center)
+        )
         if part.texture is not None:
             self.finish(body, part.texture, part.rgba)
         return body
@@ -223,7 +245,9 @@ def build_layout(
     h = layout.ceiling_height
     centers = np.column_stack([(lo + hi) / 2, np.full(len(rects), h + 0.025)])
     halves = np.column_stack([(hi - lo) / 2, np.full(len(rects), 0.025)])
-    ceiling = b.mesh_bodies(centers=centers, halves=halves, faces=[5], texture=("plaster", 1), rgba=(0.97, 0.97, 0.97, 1))
+    ceiling = b.mesh_bodies(
+        centers=centers, halves=halves, faces=[5], texture=("plaster", 1), rgba=(0.97, 0.97, 0.97, 1)
+    )
     scene.structure_ids += ceiling
     scene.ceiling_ids += ceiling
     for obj in layout.objects:

@@ -65,7 +65,11 @@ class AgentCamera:
         self.near, self.far = NEAR, float(spec.max_depth) + 1.0
         proj = list(
             p.computeProjectionMatrixFOV(
-                fov=spec.vfov_deg, aspect=spec.width / spec.height, nearVal=self.near, farVal=self.far, physicsClientId=client_id
+                fov=spec.vfov_deg,
+                aspect=spec.width / spec.height,
+                nearVal=self.near,
+                farVal=self.far,
+                physicsClientId=client_id,
             )
         )
         if renderer == "tiny":
@@ -89,8 +93,15 @@ class AgentCamera:
         # depth = far*near / (far - (far-near)*zbuf) in float32, then the range test: constants
         # of the conversion kernel
         f32 = np.float32
-        self._convert_args = (f32(-(self.far - self.near)), f32(self.far), f32(self.far * self.near),
-                              f32(self.spec.max_depth), f32(max(self.spec.min_depth, 0.0)), self._lut, self.semantic)
+        self._convert_args = (
+            f32(-(self.far - self.near)),
+            f32(self.far),
+            f32(self.far * self.near),
+            f32(self.spec.max_depth),
+            f32(max(self.spec.min_depth, 0.0)),
+            self._lut,
+            self.semantic,
+        )
 
     def view_matrix(self, x: float, y: float, heading: float, z: float):
         c, s = math.cos(heading), math.sin(heading)

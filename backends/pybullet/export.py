@@ -74,9 +74,16 @@ def export_layout(layout: HouseLayout, *, path: str | Path, ceiling: bool = True
         lo, hi = obj.bounds()
         center, size = (lo + hi) / 2, hi - lo
         if gltf:
-            center = (Z_UP_TO_Y_UP[:3, :3] @ center)
+            center = Z_UP_TO_Y_UP[:3, :3] @ center
             size = np.abs(Z_UP_TO_Y_UP[:3, :3]) @ size
-        records.append({"instance_id": obj.instance_id, "category": obj.category, "center": [float(v) for v in center], "size": [float(v) for v in size]})
+        records.append(
+            {
+                "instance_id": obj.instance_id,
+                "category": obj.category,
+                "center": [float(v) for v in center],
+                "size": [float(v) for v in size],
+            }
+        )
     sidecar = path.with_suffix(".objects.json")
     sidecar.write_text(json.dumps(records, indent=1))
     return path

@@ -21,14 +21,62 @@ _CLEARANCE = 0.25  # agent radius (m) the furniture placement keeps every room r
 
 _ROOM_CONTENTS: dict[str, list[tuple[str, float, int]]] = {
     # (category, probability of each try, tries)
-    "bathroom": [("toilet", 1.0, 1), ("sink", 1.0, 1), ("bathtub", 0.7, 1), ("washing_machine", 0.3, 1), ("box", 0.4, 1), ("plant", 0.2, 1)],
-    "kitchen": [("fridge", 1.0, 1), ("counter", 1.0, 2), ("stove", 0.9, 1), ("sink", 0.6, 1), ("table", 0.8, 1), ("plant", 0.4, 1), ("box", 0.4, 2)],
-    "living": [("sofa", 1.0, 1), ("tv_stand", 0.9, 1), ("coffee_table", 0.8, 1), ("armchair", 0.7, 2), ("shelf", 0.8, 2), ("plant", 0.7, 2), ("lamp", 0.7, 1), ("table", 0.4, 1), ("box", 0.4, 2)],
-    "bedroom": [("bed", 1.0, 1), ("nightstand", 0.8, 2), ("wardrobe", 0.9, 1), ("dresser", 0.4, 1), ("desk", 0.4, 1), ("lamp", 0.5, 1), ("plant", 0.4, 1), ("box", 0.5, 2)],
-    "office": [("desk", 1.0, 2), ("shelf", 0.9, 2), ("plant", 0.6, 1), ("lamp", 0.6, 1), ("box", 0.7, 2), ("armchair", 0.3, 1)],
+    "bathroom": [
+        ("toilet", 1.0, 1),
+        ("sink", 1.0, 1),
+        ("bathtub", 0.7, 1),
+        ("washing_machine", 0.3, 1),
+        ("box", 0.4, 1),
+        ("plant", 0.2, 1),
+    ],
+    "kitchen": [
+        ("fridge", 1.0, 1),
+        ("counter", 1.0, 2),
+        ("stove", 0.9, 1),
+        ("sink", 0.6, 1),
+        ("table", 0.8, 1),
+        ("plant", 0.4, 1),
+        ("box", 0.4, 2),
+    ],
+    "living": [
+        ("sofa", 1.0, 1),
+        ("tv_stand", 0.9, 1),
+        ("coffee_table", 0.8, 1),
+        ("armchair", 0.7, 2),
+        ("shelf", 0.8, 2),
+        ("plant", 0.7, 2),
+        ("lamp", 0.7, 1),
+        ("table", 0.4, 1),
+        ("box", 0.4, 2),
+    ],
+    "bedroom": [
+        ("bed", 1.0, 1),
+        ("nightstand", 0.8, 2),
+        ("wardrobe", 0.9, 1),
+        ("dresser", 0.4, 1),
+        ("desk", 0.4, 1),
+        ("lamp", 0.5, 1),
+        ("plant", 0.4, 1),
+        ("box", 0.5, 2),
+    ],
+    "office": [
+        ("desk", 1.0, 2),
+        ("shelf", 0.9, 2),
+        ("plant", 0.6, 1),
+        ("lamp", 0.6, 1),
+        ("box", 0.7, 2),
+        ("armchair", 0.3, 1),
+    ],
     "corridor": [("plant", 0.6, 2), ("shelf", 0.3, 1), ("box", 0.4, 1), ("lamp", 0.3, 1)],
 }
-FLOOR_TEXTURES = {"bathroom": "tile", "kitchen": "tile", "living": "wood", "bedroom": "carpet", "office": "wood", "corridor": "wood"}
+FLOOR_TEXTURES = {
+    "bathroom": "tile",
+    "kitchen": "tile",
+    "living": "wood",
+    "bedroom": "carpet",
+    "office": "wood",
+    "corridor": "wood",
+}
 
 
 def room_kinds(rng, areas: list[float], corridor: int | None, size: str) -> list[str]:
@@ -83,7 +131,12 @@ class Placer:
             rows, cols = np.nonzero(self.rooms == room)
             m = int(round(1.0 / RASTER))
             h, w = self.rooms.shape
-            self._windows[room] = (max(rows.min() - m, 0), min(rows.max() + m + 1, h), max(cols.min() - m, 0), min(cols.max() + m + 1, w))
+            self._windows[room] = (
+                max(rows.min() - m, 0),
+                min(rows.max() + m + 1, h),
+                max(cols.min() - m, 0),
+                min(cols.max() + m + 1, w),
+            )
         return self._windows[room]
 
     def _connectivity(self, solid: np.ndarray, room: int) -> tuple[int, int]:
@@ -193,7 +246,9 @@ def furnish(rng, rooms: list[Room], runs, placer: Placer, size: str) -> list[Pla
                         x, y = cell
                         k = int(rng.integers(4))
                         hx, hy = footprint(s, k)
-                    if not placer.fits(room.index, x, y, hx, hy) or not placer.keeps_connected(room.index, x, y, hx, hy):
+                    if not placer.fits(room.index, x, y, hx, hy) or not placer.keeps_connected(
+                        room.index, x, y, hx, hy
+                    ):
                         continue
                     placer.take(x, y, hx, hy)
                     parts = place_parts(spec.build(s, rng), x=x, y=y, z=0.0, quarter_turns=k)

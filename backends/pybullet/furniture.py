@@ -10,8 +10,8 @@ navigability raster be exact.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -106,9 +106,10 @@ def _table(size, rng):
 def _chair(size, rng):
     w, d, h = size
     col = _tone(rng, (0.5, 0.35, 0.2), 0.15)
-    return [_box(0, 0, 0.45, w / 2, d / 2, 0.02, col), _box(0, d / 2 - 0.02, 0.45 + (h - 0.45) / 2, w / 2, 0.02, (h - 0.45) / 2, col)] + _legs(
-        w, d, 0.43, 0.015, col
-    )
+    return [
+        _box(0, 0, 0.45, w / 2, d / 2, 0.02, col),
+        _box(0, d / 2 - 0.02, 0.45 + (h - 0.45) / 2, w / 2, 0.02, (h - 0.45) / 2, col),
+    ] + _legs(w, d, 0.43, 0.015, col)
 
 
 def _cabinet(size, rng, color=None, textured=True):
@@ -120,7 +121,10 @@ def _cabinet(size, rng, color=None, textured=True):
 def _shelf(size, rng):
     w, d, h = size
     wood, tex = _wood(rng)
-    parts = [_box(-w / 2 + 0.015, 0, h / 2, 0.015, d / 2, h / 2, wood, tex), _box(w / 2 - 0.015, 0, h / 2, 0.015, d / 2, h / 2, wood, tex)]
+    parts = [
+        _box(-w / 2 + 0.015, 0, h / 2, 0.015, d / 2, h / 2, wood, tex),
+        _box(w / 2 - 0.015, 0, h / 2, 0.015, d / 2, h / 2, wood, tex),
+    ]
     parts.append(_box(0, d / 2 - 0.01, h / 2, w / 2, 0.01, h / 2, wood, tex))
     for z in np.linspace(0.02, h - 0.02, 5):
         parts.append(_box(0, 0, float(z), w / 2, d / 2, 0.015, wood, tex))
@@ -129,13 +133,19 @@ def _shelf(size, rng):
 
 def _tv(size, rng):
     w, d, h = size  # a wall-mounted-height screen on a foot, standing on the tv stand
-    return [_box(0, 0, 0.03, 0.15, 0.08, 0.03, (0.1, 0.1, 0.1, 1.0)), _box(0, 0, 0.06 + h / 2, w / 2, d / 2, h / 2, (0.05, 0.05, 0.07, 1.0))]
+    return [
+        _box(0, 0, 0.03, 0.15, 0.08, 0.03, (0.1, 0.1, 0.1, 1.0)),
+        _box(0, 0, 0.06 + h / 2, w / 2, d / 2, h / 2, (0.05, 0.05, 0.07, 1.0)),
+    ]
 
 
 def _fridge(size, rng):
     w, d, h = size
     col = _tone(rng, (0.9, 0.9, 0.92), 0.05)
-    return [_box(0, 0, h / 2, w / 2, d / 2, h / 2, col), _box(-w / 2 + 0.08, -d / 2 - 0.02, h * 0.7, 0.015, 0.02, 0.2, (0.6, 0.6, 0.6, 1.0))]
+    return [
+        _box(0, 0, h / 2, w / 2, d / 2, h / 2, col),
+        _box(-w / 2 + 0.08, -d / 2 - 0.02, h * 0.7, 0.015, 0.02, 0.2, (0.6, 0.6, 0.6, 1.0)),
+    ]
 
 
 def _toilet(size, rng):
@@ -171,14 +181,21 @@ def _plant(size, rng):
     pot = _tone(rng, (0.6, 0.35, 0.25))
     leaves = _tone(rng, (0.2, 0.5, 0.2), 0.1)
     pot_h = min(0.4, h * 0.35)
-    return [_cyl(0, 0, pot_h / 2, w / 2 * 0.6, pot_h / 2, pot), _cyl(0, 0, pot_h + (h - pot_h) / 2, w / 2, (h - pot_h) / 2, leaves)]
+    return [
+        _cyl(0, 0, pot_h / 2, w / 2 * 0.6, pot_h / 2, pot),
+        _cyl(0, 0, pot_h + (h - pot_h) / 2, w / 2, (h - pot_h) / 2, leaves),
+    ]
 
 
 def _lamp(size, rng):
     w, d, h = size
     metal = (0.3, 0.3, 0.32, 1.0)
     shade = _tone(rng, (0.95, 0.9, 0.75), 0.05)
-    return [_cyl(0, 0, 0.015, 0.15, 0.015, metal), _box(0, 0, (h - 0.3) / 2, 0.015, 0.015, (h - 0.3) / 2, metal), _cyl(0, 0, h - 0.15, w / 2, 0.15, shade)]
+    return [
+        _cyl(0, 0, 0.015, 0.15, 0.015, metal),
+        _box(0, 0, (h - 0.3) / 2, 0.015, 0.015, (h - 0.3) / 2, metal),
+        _cyl(0, 0, h - 0.15, w / 2, 0.15, shade),
+    ]
 
 
 def _box_item(size, rng):
@@ -197,7 +214,11 @@ def _counter(size, rng):
 def _stove(size, rng):
     w, d, h = size
     parts = [_box(0, 0, h / 2, w / 2, d / 2, h / 2, (0.2, 0.2, 0.22, 1.0))]
-    parts += [_box(sx * w / 4, sy * d / 4, h + 0.005, 0.08, 0.08, 0.005, (0.05, 0.05, 0.05, 1.0)) for sx in (-1, 1) for sy in (-1, 1)]
+    parts += [
+        _box(sx * w / 4, sy * d / 4, h + 0.005, 0.08, 0.08, 0.005, (0.05, 0.05, 0.05, 1.0))
+        for sx in (-1, 1)
+        for sy in (-1, 1)
+    ]
     return parts
 
 
@@ -207,7 +228,10 @@ def _armchair(size, rng):
 
 def _washing_machine(size, rng):
     w, d, h = size
-    return [_box(0, 0, h / 2, w / 2, d / 2, h / 2, (0.93, 0.93, 0.95, 1.0)), _box(0, -d / 2 - 0.01, h * 0.45, 0.17, 0.01, 0.17, (0.3, 0.35, 0.4, 1.0))]
+    return [
+        _box(0, 0, h / 2, w / 2, d / 2, h / 2, (0.93, 0.93, 0.95, 1.0)),
+        _box(0, -d / 2 - 0.01, h * 0.45, 0.17, 0.01, 0.17, (0.3, 0.35, 0.4, 1.0)),
+    ]
 
 
 def _vase(size, rng):

@@ -61,7 +61,9 @@ def _fail(path: Path, what: str) -> SceneLoadError:
     return SceneLoadError(f"mesh scan {path}: {what}")
 
 
-def read_scan(*, path: str | Path, scale: float = 1.0, up_axis: str = "auto") -> tuple[list[tuple[trimesh.Trimesh, tuple]], np.ndarray]:
+def read_scan(
+    *, path: str | Path, scale: float = 1.0, up_axis: str = "auto"
+) -> tuple[list[tuple[trimesh.Trimesh, tuple]], np.ndarray]:
     """The scan's sub-meshes in the world frame with their RGBA colours, and the 3x3 linear map
     applied (scale and axis turn) for annotations. Raises SceneLoadError for bad files."""
     path = Path(path)
@@ -105,7 +107,9 @@ def find_floor(mesh: trimesh.Trimesh, *, path: Path, min_area: float = 1.0) -> f
     normals = mesh.face_normals
     up = normals[:, 2] > 0.95
     if not up.any():
-        raise _fail(path, "has no upward-facing horizontal surface, so no floor (is the up axis right? try mesh_up_axis)")
+        raise _fail(
+            path, "has no upward-facing horizontal surface, so no floor (is the up axis right? try mesh_up_axis)"
+        )
     z = mesh.triangles_center[up, 2]
     area = mesh.area_faces[up]
     bins = np.floor((z - z.min()) / _FLOOR_BIN).astype(np.int64)
@@ -113,7 +117,9 @@ def find_floor(mesh: trimesh.Trimesh, *, path: Path, min_area: float = 1.0) -> f
     need = max(min_area, 0.1 * per_bin.max())
     big = np.flatnonzero(per_bin >= need)
     if per_bin.max() < min_area or big.size == 0:
-        raise _fail(path, f"has no horizontal floor of at least {min_area} m^2 (largest flat area {per_bin.max():.2f} m^2)")
+        raise _fail(
+            path, f"has no horizontal floor of at least {min_area} m^2 (largest flat area {per_bin.max():.2f} m^2)"
+        )
     k = int(big[0])
     in_bin = bins == k
     return float(np.average(z[in_bin], weights=area[in_bin]))
@@ -180,7 +186,9 @@ def read_sidecar(*, path: Path, linear: np.ndarray) -> list[SceneObject]:
     except (OSError, ValueError) as err:
         raise SceneLoadError(f"object annotations {sidecar}: not valid JSON ({err})") from None
     if not isinstance(records, list):
-        raise SceneLoadError(f"object annotations {sidecar}: expected a JSON list of objects, got {type(records).__name__}")
+        raise SceneLoadError(
+            f"object annotations {sidecar}: expected a JSON list of objects, got {type(records).__name__}"
+        )
     objects, seen = [], set()
     for i, rec in enumerate(records):
         where = f"object annotations {sidecar}: [{i}]"
@@ -198,14 +206,25 @@ def read_sidecar(*, path: Path, linear: np.ndarray) -> list[SceneObject]:
         vecs = {}
         for key in ("center", "size"):
             v = rec[key]
-            ok = isinstance(v, list) and len(v) == 3 and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+            ok = (
+                isinstance(v, list)
+                and len(v) == 3
+                and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+            )
             if not ok or (key == "size" and min(v) <= 0):
                 need = "3 positive numbers" if key == "size" else "3 finite numbers"
                 raise SceneLoadError(f"{where}.{key} must be {need}, got {v!r}")
             vecs[key] = np.asarray(v, float)
         center = linear @ vecs["center"]
         size = np.abs(linear) @ vecs["size"]
-        objects.append(SceneObject(instance_id=iid, category=rec["category"], center=tuple(map(float, center)), size=tuple(map(float, size))))
+        objects.append(
+            SceneObject(
+                instance_id=iid,
+                category=rec["category"],
+                center=tuple(map(float, center)),
+                size=tuple(map(float, size)),
+            )
+        )
     return objects
 
 
@@ -243,7 +262,11 @@ def split_by_objects(parts, objects: list[SceneObject], *, tol: float = 0.01, ch
 
 def _visual_from_arrays(client, mesh: trimesh.Trimesh, rgba) -> int:
     return client.createVisualShape(
-        p.GEOM_MESH, vertices=mesh.vertices.tolist(), indices=mesh.faces.reshape(-1).tolist(), normals=mesh.vertex_normals.tolist(), rgbaColor=list(rgba)
+        p.GEOM_MESH,
+        vertices=mesh.vertices.tolist(),
+        indices=mesh.faces.reshape(-1).tolist(),
+        normals=mesh.vertex_normals.tolist(),
+        rgbaColor=list(rgba),
     )
 
 
@@ -275,10 +298,15 @@ def load_mesh_scene(
         folder = Path(tmp)
         if len(whole.vertices) <= ARRAY_PATH_MAX_VERTICES:
             col = client.createCollisionShape(
-                p.GEOM_MESH, vertices=whole.vertices.tolist(), indices=whole.faces.reshape(-1).tolist(), flags=p.GEOM_FORCE_CONCAVE_TRIMESH
+                p.GEOM_MESH,
+                vertices=whole.vertices.tolist(),
+                indices=whole.faces.reshape(-1).tolist(),
+                flags=p.GEOM_FORCE_CONCAVE_TRIMESH,
             )
         else:
-            col = client.createCollisionShape(p.GEOM_MESH, fileName=_written_obj(whole, folder, "collision"), flags=p.GEOM_FORCE_CONCAVE_TRIMESH)
+            col = client.createCollisionShape(
+                p.GEOM_MESH, fileName=_written_obj(whole, folder, "collision"), flags=p.GEOM_FORCE_CONCAVE_TRIMESH
+            )
         if col < 0:
             raise _fail(path, "PyBullet could not build a collision mesh from it")
         pieces = split_by_objects(parts, objects)
@@ -289,10 +317,14 @@ def load_mesh_scene(
             if len(m.vertices) <= array_max:
                 vis = _visual_from_arrays(client, m, rgba)
             else:
-                vis = client.createVisualShape(p.GEOM_MESH, fileName=_written_obj(m, folder, f"part{k}"), rgbaColor=list(rgba))
+                vis = client.createVisualShape(
+                    p.GEOM_MESH, fileName=_written_obj(m, folder, f"part{k}"), rgbaColor=list(rgba)
+                )
             if vis < 0:
                 raise _fail(path, f"PyBullet could not build a visual mesh from its part {k}")
-            body = client.createMultiBody(baseMass=0, baseCollisionShapeIndex=col if k == carrier else -1, baseVisualShapeIndex=vis)
+            body = client.createMultiBody(
+                baseMass=0, baseCollisionShapeIndex=col if k == carrier else -1, baseVisualShapeIndex=vis
+            )
             if iid:
                 built.body_instance[body] = iid
             else:

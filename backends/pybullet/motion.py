@@ -28,7 +28,13 @@ class KinematicAgent:
     """Moves a pose through a scene; the true pose lives in the backend."""
 
     def __init__(
-        self, *, client_id: int | None, motion: MotionSpec, navgrid: NavGrid, agent_height: float, on_collision: str = "stay"
+        self,
+        *,
+        client_id: int | None,
+        motion: MotionSpec,
+        navgrid: NavGrid,
+        agent_height: float,
+        on_collision: str = "stay",
     ):
         """``agent_height`` is measured from the floor (``navgrid.floor_z``)."""
         self.client_id = client_id

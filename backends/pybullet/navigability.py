@@ -69,7 +69,9 @@ def rasterize_parts(parts: list[Part], *, shape, origin, cell: float, zlo: float
     return mask
 
 
-def layout_navgrid(*, layout: HouseLayout, agent_radius: float, step_height: float, agent_height: float, margin: float = 0.5) -> NavGrid:
+def layout_navgrid(
+    *, layout: HouseLayout, agent_radius: float, step_height: float, agent_height: float, margin: float = 0.5
+) -> NavGrid:
     """NavGrid of a procedural layout, computed exactly from its boxes and cylinders."""
     k = int(round(UNIT / CELL))
     pad = int(round(margin / CELL))

@@ -112,7 +112,11 @@ def _partition(rng: np.random.Generator, size: str):
     # cut one corner leaf away for an L-shaped outline, if the rest stays connected and big enough
     if len(leaves) >= 4 and rng.random() < 0.5:
         min_area = 20.0 if size == "small" else 100.0
-        corners = [i for i, (x0, y0, x1, y1) in enumerate(leaves) if (x0 == 0 or x1 == w) and (y0 == 0 or y1 == h) and leaves[i] != corridor]
+        corners = [
+            i
+            for i, (x0, y0, x1, y1) in enumerate(leaves)
+            if (x0 == 0 or x1 == w) and (y0 == 0 or y1 == h) and leaves[i] != corridor
+        ]
         i = int(rng.choice(corners)) if corners else -1
         if i >= 0:
             x0, y0, x1, y1 = leaves[i]
@@ -187,7 +191,7 @@ def _rooms_and_doors(rng, leaves, lab, corridor, size):
         edges = sorted(eligible, key=lambda e: rng.random() - (1.0 if corr_room in e else 0.0))
         comp = list(range(len(roots)))
 
-        def cfind(i):
+        def cfind(i, comp=comp):
             while comp[i] != i:
                 i = comp[i]
             return i
@@ -204,9 +208,7 @@ def _rooms_and_doors(rng, leaves, lab, corridor, size):
             break
         # a room without a wall long enough for a door: merge it with its longest neighbour
         lonely = next(i for i in range(len(roots)) if cfind(i) != cfind(0))
-        best = max(
-            ((r[3] - r[2], r) for r in runs if lonely in (r[4], r[5])), key=lambda t: t[0], default=None
-        )
+        best = max(((r[3] - r[2], r) for r in runs if lonely in (r[4], r[5])), key=lambda t: t[0], default=None)
         if best is None:
             raise RuntimeError("procedural house generator produced an unreachable room")
         run = best[1]
@@ -221,7 +223,9 @@ def _rooms_and_doors(rng, leaves, lab, corridor, size):
         lo, hi = s * UNIT + 0.2 + width / 2, t * UNIT - 0.2 - width / 2
         c = rng.uniform(lo, hi)
         doors.setdefault((orient, line, s), []).append((c - width / 2, c + width / 2))
-    members = {k: tuple(leaves[i] for i in range(n) if (lab == i).any() and index[find(i)] == k) for k in range(len(roots))}
+    members = {
+        k: tuple(leaves[i] for i in range(n) if (lab == i).any() and index[find(i)] == k) for k in range(len(roots))
+    }
     return rmap, runs, doors, members, (index.get(find(corridor_i)) if corridor_i >= 0 else None)
 
 
@@ -230,7 +234,7 @@ def _walls(rmap, doors, height, texture):
     pieces: list[Part] = []
     gaps_out = []
     rgba = (1.0, 1.0, 1.0, 1.0)
-    for orient, line, s, t, a, b in _boundary_runs(rmap):
+    for orient, line, s, t, _a, _b in _boundary_runs(rmap):
         pos = line * UNIT
         start, end = s * UNIT, t * UNIT
         gaps = sorted(doors.get((orient, line, s), []))
@@ -240,7 +244,11 @@ def _walls(rmap, doors, height, texture):
                 pieces.append(_wall_box(orient, pos, lo, hi, 0.0, height, rgba, texture))
         for lo, hi in gaps:
             pieces.append(_wall_box(orient, pos, lo, hi, LINTEL_Z, height, rgba, texture))
-            gaps_out.append((pos - WALL_T / 2, lo, pos + WALL_T / 2, hi) if orient == "v" else (lo, pos - WALL_T / 2, hi, pos + WALL_T / 2))
+            gaps_out.append(
+                (pos - WALL_T / 2, lo, pos + WALL_T / 2, hi)
+                if orient == "v"
+                else (lo, pos - WALL_T / 2, hi, pos + WALL_T / 2)
+            )
     return pieces, gaps_out
 
 
@@ -279,7 +287,15 @@ def generate_house(*, seed: int, size: str) -> HouseLayout:
     walls, gaps = _walls(rmap, doors, height, wall_tex)
     placer = Placer(rmap, walls, gaps, rng)
     objects = furnish(rng, rooms, _boundary_runs(rmap), placer, size)
-    return HouseLayout(rooms=rooms, room_map=rmap, walls=walls, objects=objects, ceiling_height=height, wall_texture=wall_tex, doors=gaps)
+    return HouseLayout(
+        rooms=rooms,
+        room_map=rmap,
+        walls=walls,
+        objects=objects,
+        ceiling_height=height,
+        wall_texture=wall_tex,
+        doors=gaps,
+    )
 
 
 def box_room(*, width: float, depth: float, height: float = 2.7) -> HouseLayout:

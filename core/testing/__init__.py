@@ -15,7 +15,8 @@ checks use, for plugin authors' own tests. ``check_backend`` is the backend chec
 
 from __future__ import annotations
 
-from typing import Any, Iterable
+from collections.abc import Iterable
+from typing import Any
 
 from core.testing.backend_checker import check_backend, check_observation
 from core.testing.checks import CheckResult, CheckTarget, as_target, checks_for, run_checks

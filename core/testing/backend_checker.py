@@ -9,8 +9,8 @@ what arrived, e.g. "The depth returned by reset() should be float32 in metres, g
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -18,6 +18,7 @@ from core.errors import BackendCheckError, InvalidAction
 from core.interfaces import SceneBackend
 from core.navgrid import NavGrid
 from core.types import Action, CameraSpec, MotionSpec, Observation, OdometryDelta, Pose, SceneObject
+
 
 @dataclass(frozen=True)
 class BackendSetup:
@@ -42,7 +43,9 @@ def check_observation(obs: object, *, camera: CameraSpec, where: str) -> Observa
         got = rgb.dtype if isinstance(rgb, np.ndarray) else type(rgb).__name__
         raise BackendCheckError(f"The rgb returned by {where} should be a uint8 array, got {got}")
     if rgb.shape != (h, w, 3):
-        raise BackendCheckError(f"The rgb returned by {where} should have shape (H, W, 3) = {(h, w, 3)}, got {rgb.shape}")
+        raise BackendCheckError(
+            f"The rgb returned by {where} should have shape (H, W, 3) = {(h, w, 3)}, got {rgb.shape}"
+        )
     if not isinstance(depth, np.ndarray) or depth.dtype != np.float32:
         got = depth.dtype if isinstance(depth, np.ndarray) else type(depth).__name__
         raise BackendCheckError(f"The depth returned by {where} should be float32 in metres, got {got}")
@@ -59,13 +62,19 @@ def check_observation(obs: object, *, camera: CameraSpec, where: str) -> Observa
         sem = obs.semantic
         if not isinstance(sem, np.ndarray) or not np.issubdtype(sem.dtype, np.integer) or sem.shape != (h, w):
             got = f"{sem.dtype} {sem.shape}" if isinstance(sem, np.ndarray) else type(sem).__name__
-            raise BackendCheckError(f"The semantic ids returned by {where} should be an integer (H, W) = {(h, w)} array or None, got {got}")
+            raise BackendCheckError(
+                f"The semantic ids returned by {where} should be an integer (H, W) = {(h, w)} array or None, got {got}"
+            )
     if not isinstance(obs.delta, OdometryDelta):
-        raise BackendCheckError(f"The delta returned by {where} should be a core.types.OdometryDelta, got {type(obs.delta).__name__}")
+        raise BackendCheckError(
+            f"The delta returned by {where} should be a core.types.OdometryDelta, got {type(obs.delta).__name__}"
+        )
     if not all(math.isfinite(v) for v in (obs.delta.forward, obs.delta.left, obs.delta.turn)):
         raise BackendCheckError(f"The delta returned by {where} should be finite, got {obs.delta}")
     if not isinstance(obs.collided, (bool, np.bool_)):
-        raise BackendCheckError(f"The collided flag returned by {where} should be a bool, got {type(obs.collided).__name__}")
+        raise BackendCheckError(
+            f"The collided flag returned by {where} should be a bool, got {type(obs.collided).__name__}"
+        )
     return obs
 
 
@@ -110,7 +119,9 @@ def check_backend_seed_determinism(backend: SceneBackend, setup: BackendSetup) -
     backend.reset(seed=7)
     second = [backend.step(action=int(x)).depth for x in (0, 1, 0)]
     if not all(np.array_equal(p, q) for p, q in zip(first, second)):
-        raise BackendCheckError("the same seed and actions should give identical depth after step(), got different images")
+        raise BackendCheckError(
+            "the same seed and actions should give identical depth after step(), got different images"
+        )
 
 
 def check_backend_step(backend: SceneBackend, setup: BackendSetup) -> None:
@@ -122,9 +133,10 @@ def check_backend_step(backend: SceneBackend, setup: BackendSetup) -> None:
                                 where=f"step(action={int(action)})")  # fmt: skip
         after = _pose(backend, f"step(action={int(action)})")
         composed = before.compose(obs.delta)
-        if math.hypot(composed.x - after.x, composed.y - after.y) > POSITION_TOL or _angle_diff(
-            composed.heading, after.heading
-        ) > ANGLE_TOL:
+        if (
+            math.hypot(composed.x - after.x, composed.y - after.y) > POSITION_TOL
+            or _angle_diff(composed.heading, after.heading) > ANGLE_TOL
+        ):
             raise BackendCheckError(
                 f"the delta returned by step(action={int(action)}) should take the previous true pose to the "
                 f"new one: {before} composed with {obs.delta} gives {composed}, but true_pose() is {after}"
@@ -155,7 +167,9 @@ def check_backend_render(backend: SceneBackend, setup: BackendSetup) -> None:
     pose = _pose(backend, "reset(seed=3)")
     obs = check_observation(backend.render(pose=pose), camera=setup.camera, where="render(pose=...)")
     if obs.collided or obs.delta.as_array().any():
-        raise BackendCheckError(f"render(pose=...) should return a zero delta and collided=False, got {obs.delta}, {obs.collided}")
+        raise BackendCheckError(
+            f"render(pose=...) should return a zero delta and collided=False, got {obs.delta}, {obs.collided}"
+        )
     if _pose(backend, "render()") != pose:
         raise BackendCheckError("render(pose=...) should not move the agent, but true_pose() changed")
 
@@ -179,10 +193,14 @@ def check_backend_navigability(backend: SceneBackend, setup: BackendSetup) -> No
 def check_backend_objects(backend: SceneBackend, setup: BackendSetup) -> None:
     objects = backend.objects()
     if not isinstance(objects, list) or not all(isinstance(o, SceneObject) for o in objects):
-        raise BackendCheckError(f"objects() should return a list of core.types.SceneObject, got {type(objects).__name__}")
+        raise BackendCheckError(
+            f"objects() should return a list of core.types.SceneObject, got {type(objects).__name__}"
+        )
     ids = [o.instance_id for o in objects]
     if len(set(ids)) != len(ids) or any((not isinstance(i, (int, np.integer))) or i <= 0 for i in ids):
-        raise BackendCheckError(f"objects() should have unique positive integer instance ids (0 is structure), got {ids}")
+        raise BackendCheckError(
+            f"objects() should have unique positive integer instance ids (0 is structure), got {ids}"
+        )
 
 
 BACKEND_CHECKS: tuple[Callable[[SceneBackend, BackendSetup], None], ...] = (

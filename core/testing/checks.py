@@ -19,8 +19,9 @@ import inspect
 import math
 import os
 import re
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -209,7 +210,9 @@ def _actions(policy: Policy, *, seed: int) -> tuple[list[Any], str]:
 
 
 def _valid_action(action: Any) -> bool:
-    return not isinstance(action, (bool, np.bool_)) and isinstance(action, (int, np.integer)) and 0 <= action < NUM_ACTIONS
+    return (
+        not isinstance(action, (bool, np.bool_)) and isinstance(action, (int, np.integer)) and 0 <= action < NUM_ACTIONS
+    )
 
 
 def check_policy_actions_in_space(target: CheckTarget) -> str:
@@ -258,7 +261,9 @@ def check_metric_values_in_range(target: CheckTarget) -> None:
     declared = getattr(target.cls, "value_range", {})
     for step, values in zip(INTERVALS, _metric_values(target.build(), seed=0)):
         if not isinstance(values, dict) or not values:
-            raise _fail(target, f"value() should return a non-empty dict of name -> float, got {values!r} at step {step}")
+            raise _fail(
+                target, f"value() should return a non-empty dict of name -> float, got {values!r} at step {step}"
+            )
         for name, v in values.items():
             if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
                 raise _fail(target, f"value()['{name}'] should be a finite float, got {v!r} at step {step}")
@@ -267,7 +272,9 @@ def check_metric_values_in_range(target: CheckTarget) -> None:
                                     f"(declared: {', '.join(declared) or 'none'})")  # fmt: skip
             lo, hi = declared[name]
             if not lo <= v <= hi:
-                raise _fail(target, f"value()['{name}'] should lie in its declared range [{lo}, {hi}], got {v} at step {step}")
+                raise _fail(
+                    target, f"value()['{name}'] should lie in its declared range [{lo}, {hi}], got {v} at step {step}"
+                )
 
 
 def check_metric_reproducible(target: CheckTarget) -> None:
@@ -303,7 +310,7 @@ def check_noise_kind(target: CheckTarget) -> None:
 
 def check_noise_keeps_dtype_and_shape(target: CheckTarget) -> None:
     inputs = _observations()
-    for i, (before, after) in enumerate(zip(inputs, _apply_all(target.build(), seed=0, observations=inputs))):
+    for before, after in zip(inputs, _apply_all(target.build(), seed=0, observations=inputs)):
         if not isinstance(after, Observation):
             raise _fail(target, f"apply() should return a core.types.Observation, got {type(after).__name__}")
         for name in ("rgb", "depth"):
@@ -369,8 +376,12 @@ CHECKS: dict[str, tuple[Callable[[CheckTarget], Any], ...]] = {
     "reward": (check_reward_finite, check_reward_reproducible, check_reward_reset_forgets),
     "policy": (check_policy_actions_in_space, check_policy_reproducible, check_policy_reset_reproducible),
     "metric": (check_metric_values_in_range, check_metric_reproducible, check_metric_reset_forgets),
-    "noise": (check_noise_kind, check_noise_keeps_dtype_and_shape, check_noise_reproducible,
-              check_noise_does_not_mutate_input),  # fmt: skip
+    "noise": (
+        check_noise_kind,
+        check_noise_keeps_dtype_and_shape,
+        check_noise_reproducible,
+        check_noise_does_not_mutate_input,
+    ),  # fmt: skip
     "backend": tuple(_backend_check(c) for c in BACKEND_CHECKS),
     "trainer": (_interface_method_check("train"),),
     "task": (_interface_method_check("evaluate"),),

@@ -10,7 +10,8 @@ walls, free floor and unknown space in plausible places.
 from __future__ import annotations
 
 import math
-from typing import Any, Iterator
+from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 
@@ -146,12 +147,19 @@ def make_transitions(*, count: int = 30, seed: int = 0, context: EpisodeContext 
         landmarks += int(rng.random() < 0.05)
         out.append(
             Transition(
-                step=t + 1, action=action, collided=collided, estimated_pose=pose, true_pose=pose,
-                seen_area_before=area, seen_area_after=area + gained,
+                step=t + 1,
+                action=action,
+                collided=collided,
+                estimated_pose=pose,
+                true_pose=pose,
+                seen_area_before=area,
+                seen_area_after=area + gained,
                 frame_cell_counts=rng.integers(1, 8, size=n).astype(np.int64),
                 novelty_cell=(int(pose.y // 0.3), int(pose.x // 0.3)),
-                objects_visited=objects, landmarks_visited=landmarks,
-                features=features[t], next_features=features[t + 1],
+                objects_visited=objects,
+                landmarks_visited=landmarks,
+                features=features[t],
+                next_features=features[t + 1],
             )  # fmt: skip
         )
         area += gained

@@ -28,6 +28,7 @@ from core.occupancy import FREE, UNKNOWN
 from core.planning import GridFrame, MapNavigator
 from core.types import Action, EpisodeContext, Pose
 
+
 def _require(ok: bool, option: str, expected: str, value: Any) -> None:
     if not ok:
         raise ConfigError(f"policy 'frontier': option {option!r} must be {expected}, got {value!r}")
@@ -44,8 +45,7 @@ def frontier_mask(grid: np.ndarray) -> np.ndarray:
     return (grid == FREE) & (touches_unknown > 0)
 
 
-def detect_frontiers(grid: np.ndarray, *, min_cells: int = 1,
-                     exclude: np.ndarray | None = None) -> list[np.ndarray]:
+def detect_frontiers(grid: np.ndarray, *, min_cells: int = 1, exclude: np.ndarray | None = None) -> list[np.ndarray]:
     """Frontiers of ``grid`` as (N, 2) int arrays of distinct rows/cols, longest first.
 
     Grouping follows the paper: ``cv2.findContours`` on the frontier mask (external contours,
@@ -74,23 +74,44 @@ class FrontierPolicy(Policy):
     id = "frontier"
     description = "Visit random points of the 3 longest frontiers with A* (Yamauchi 1997 variant)."
 
-    def __init__(self, *, n_fail: int = 2, t_max: int | None = None, top_k: int = 3,
-                 min_frontier_cells: int = 3, close_px: int = 3, lookahead_m: float | None = None,
-                 reach_m: float | None = None, reachable_only: bool = False) -> None:
+    def __init__(
+        self,
+        *,
+        n_fail: int = 2,
+        t_max: int | None = None,
+        top_k: int = 3,
+        min_frontier_cells: int = 3,
+        close_px: int = 3,
+        lookahead_m: float | None = None,
+        reach_m: float | None = None,
+        reachable_only: bool = False,
+    ) -> None:
         """``t_max`` defaults by profile (avd-like 20, mp3d-like 200); ``reach_m`` (target reached)
         defaults to PointNav's success radius (avd-like 0.5 m, mp3d-like 0.25 m);
         ``min_frontier_cells`` drops specks of map noise.
         ``reachable_only`` (not in the paper, off by default) keeps only frontier cells in the
         agent's connected component of the processed map, so targets seen through gaps the
         planner cannot pass are never drawn."""
-        for name, value, low in (("n_fail", n_fail, 0), ("top_k", top_k, 1),
-                                 ("min_frontier_cells", min_frontier_cells, 1), ("close_px", close_px, 1)):
-            _require(isinstance(value, int) and not isinstance(value, bool) and value >= low,
-                     name, f"an integer >= {low}", value)
+        for name, value, low in (
+            ("n_fail", n_fail, 0),
+            ("top_k", top_k, 1),
+            ("min_frontier_cells", min_frontier_cells, 1),
+            ("close_px", close_px, 1),
+        ):
+            _require(
+                isinstance(value, int) and not isinstance(value, bool) and value >= low,
+                name,
+                f"an integer >= {low}",
+                value,
+            )
         _require(t_max is None or (isinstance(t_max, int) and t_max >= 1), "t_max", "a positive integer or null", t_max)
         for name, value in (("lookahead_m", lookahead_m), ("reach_m", reach_m)):
-            _require(value is None or (isinstance(value, (int, float)) and value > 0), name,
-                     "a positive number or null", value)
+            _require(
+                value is None or (isinstance(value, (int, float)) and value > 0),
+                name,
+                "a positive number or null",
+                value,
+            )
         _require(isinstance(reachable_only, bool), "reachable_only", "true or false", reachable_only)
         self.n_fail = n_fail
         self.t_max_option = t_max
@@ -109,12 +130,16 @@ class FrontierPolicy(Policy):
 
     def reset(self, *, context: EpisodeContext, seed: int) -> None:
         self._motion = context.motion
-        self.t_max = self.t_max_option if self.t_max_option is not None else (
-            20 if context.map_profile == "avd-like" else 200)
+        self.t_max = (
+            self.t_max_option if self.t_max_option is not None else (20 if context.map_profile == "avd-like" else 200)
+        )
         # Reached: PointNav's success radius (SPEC section 6), 0.5 m on the discrete avd-like graph
         # (one hop away) and 0.25 m mp3d-like; a frontier point by a wall may have no node nearer.
-        self.reach_m = self.reach_m_option if self.reach_m_option is not None else (
-            0.5 if context.map_profile == "avd-like" else 0.25)
+        self.reach_m = (
+            self.reach_m_option
+            if self.reach_m_option is not None
+            else (0.5 if context.map_profile == "avd-like" else 0.25)
+        )
         self._navigator = MapNavigator(motion=context.motion, close_px=self.close_px, lookahead_m=self.lookahead_m)
         self._rng = np.random.default_rng(seed)
         self._target = None
@@ -138,7 +163,7 @@ class FrontierPolicy(Policy):
         cell = frame.to_cell(pose.x, pose.y)
         radius = int(math.ceil(self.reach_m / frame.cell_size))
         r0, c0 = max(cell[0] - radius, 0), max(cell[1] - radius, 0)
-        exclude[r0:cell[0] + radius + 1, c0:cell[1] + radius + 1] = True
+        exclude[r0 : cell[0] + radius + 1, c0 : cell[1] + radius + 1] = True
         if self.reachable_only:
             exclude |= ~self._navigator.reachable(grid=grid, frame=frame, pose=pose)
         frontiers = detect_frontiers(grid, min_cells=self.min_frontier_cells, exclude=exclude)
@@ -177,8 +202,10 @@ class FrontierPolicy(Policy):
 
         # Reached: near the target, or near the reachable cell the planner snapped it to (a
         # frontier point by a wall or under furniture may be closer to nothing the agent can get to).
-        reached = any(p is not None and math.hypot(p[0] - pose.x, p[1] - pose.y) <= self.reach_m
-                      for p in (self._target, self._planned_goal))
+        reached = any(
+            p is not None and math.hypot(p[0] - pose.x, p[1] - pose.y) <= self.reach_m
+            for p in (self._target, self._planned_goal)
+        )
         if self._target is None or reached or self._failures > self.n_fail or self._time_spent > self.t_max:
             self._target = self._sample_target(grid=grid, frame=frame, pose=pose)
             self._planned_goal = None

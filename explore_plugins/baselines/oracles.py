@@ -29,8 +29,16 @@ from core import hookimpl
 from core.errors import ConfigError, ExploreError
 from core.interfaces import Policy
 from core.navgrid import NavGrid
-from core.planning import (GridFrame, PathFollower, action_towards, collision_cells, disk_kernel, nearest_true,
-                           visible_from, wrap_angle)
+from core.planning import (
+    GridFrame,
+    PathFollower,
+    action_towards,
+    collision_cells,
+    disk_kernel,
+    nearest_true,
+    visible_from,
+    wrap_angle,
+)
 from core.types import Action, EpisodeContext, Pose
 from core.visitation import objects_in_view
 
@@ -49,20 +57,31 @@ class Goal:
 class _NavGridOracle(Policy):
     """Shared machinery: greedy nearest-first goal order, true shortest paths, path following."""
 
-    def __init__(self, *, reach_m: float | None = None, num_random: int = 40,
-                 min_separation_m: float | None = None, max_collisions_per_goal: int = 6,
-                 order: str = "steps") -> None:
+    def __init__(
+        self,
+        *,
+        reach_m: float | None = None,
+        num_random: int = 40,
+        min_separation_m: float | None = None,
+        max_collisions_per_goal: int = 6,
+        order: str = "steps",
+    ) -> None:
         """``reach_m`` (goal reached) defaults to PointNav's success radius (avd-like 0.5 m,
         mp3d-like 0.25 m); ``num_random`` random points at least ``min_separation_m`` apart
         (default 1 m avd-like, 2 m mp3d-like) are drawn whenever the oracle runs out of goals;
         a goal is given up after ``max_collisions_per_goal`` collisions; ``order`` is ``steps``
         or ``geodesic`` (see :meth:`_next_goal`)."""
         for name, value in (("reach_m", reach_m), ("min_separation_m", min_separation_m)):
-            self._require(value is None or (isinstance(value, (int, float)) and value > 0), name,
-                          "a positive number or null", value)
+            self._require(
+                value is None or (isinstance(value, (int, float)) and value > 0),
+                name,
+                "a positive number or null",
+                value,
+            )
         for name, value in (("num_random", num_random), ("max_collisions_per_goal", max_collisions_per_goal)):
-            self._require(isinstance(value, int) and not isinstance(value, bool) and value >= 1, name,
-                          "an integer >= 1", value)
+            self._require(
+                isinstance(value, int) and not isinstance(value, bool) and value >= 1, name, "an integer >= 1", value
+            )
         self._require(order in ("steps", "geodesic"), "order", "'steps' or 'geodesic'", order)
         self.order = order
         self.reach_m_option = reach_m
@@ -79,18 +98,26 @@ class _NavGridOracle(Policy):
 
     def reset(self, *, context: EpisodeContext, seed: int) -> None:
         if not isinstance(context.navgrid, NavGrid):
-            raise ConfigError(f"policy {self.id!r} needs the scene's ground-truth NavGrid in context.navgrid, "
-                              f"got {type(context.navgrid).__name__}; use a backend that provides navigability()")
+            raise ConfigError(
+                f"policy {self.id!r} needs the scene's ground-truth NavGrid in context.navgrid, "
+                f"got {type(context.navgrid).__name__}; use a backend that provides navigability()"
+            )
         self._context = context
         self._navgrid: NavGrid = context.navgrid
         self._frame = GridFrame.of(self._navgrid)
         self._motion = context.motion
         self._turn = math.radians(context.motion.turn_deg)
         # Reached: PointNav's success radius (SPEC section 6): one hop on the avd-like graph.
-        self.reach_m = self.reach_m_option if self.reach_m_option is not None else (
-            0.5 if context.map_profile == "avd-like" else 0.25)
-        self.min_separation_m = self.min_separation_option if self.min_separation_option is not None else (
-            1.0 if context.map_profile == "avd-like" else 2.0)
+        self.reach_m = (
+            self.reach_m_option
+            if self.reach_m_option is not None
+            else (0.5 if context.map_profile == "avd-like" else 0.25)
+        )
+        self.min_separation_m = (
+            self.min_separation_option
+            if self.min_separation_option is not None
+            else (1.0 if context.map_profile == "avd-like" else 2.0)
+        )
         self._rng = np.random.default_rng(seed)
         # Collisions the true grid did not predict (its raster rounds geometry away) are marked
         # on a private copy used for path planning; the true grid still orders the goals.
@@ -175,12 +202,16 @@ class _NavGridOracle(Policy):
 
     def _plan(self, pose: Pose) -> bool:
         goal = (self._goal.x, self._goal.y)
-        for grid in ((self._plan_grid, self._navgrid) if self._plan_grid is not self._navgrid else (self._navgrid,)):
+        for grid in (self._plan_grid, self._navgrid) if self._plan_grid is not self._navgrid else (self._navgrid,):
             start = self._snap(pose.x, pose.y, grid.traversable)
             path = grid.shortest_path(start, goal) if start is not None else []
             if path:
-                self._follower = PathFollower(path_xy=np.asarray(path, dtype=np.float64), motion=self._motion,
-                                              free=grid.traversable, frame=self._frame)
+                self._follower = PathFollower(
+                    path_xy=np.asarray(path, dtype=np.float64),
+                    motion=self._motion,
+                    free=grid.traversable,
+                    frame=self._frame,
+                )
                 return True
         return False
 
@@ -200,8 +231,12 @@ class _NavGridOracle(Policy):
         if self._frame.in_bounds(own):
             blocked[own] = False
         self._plan_free &= ~blocked
-        self._plan_grid = NavGrid(traversable=self._plan_free.copy(), origin=self._navgrid.origin,
-                                  cell_size=self._navgrid.cell_size, floor_z=self._navgrid.floor_z)
+        self._plan_grid = NavGrid(
+            traversable=self._plan_free.copy(),
+            origin=self._navgrid.origin,
+            cell_size=self._navgrid.cell_size,
+            floor_z=self._navgrid.floor_z,
+        )
 
     @property
     def dropped_goals(self) -> int:
@@ -319,20 +354,36 @@ class ObjectsOracle(_NavGridOracle):
     description = "Cheats with the true navigability: visits a viewpoint of every object, nearest first."
     visited_info_key = "objects_visited"
 
-    def __init__(self, *, reach_m: float | None = None, num_random: int = 40,
-                 min_separation_m: float | None = None, max_collisions_per_goal: int = 6,
-                 order: str = "steps", max_view_distance_m: float | None = None,
-                 render_checks: int = 3) -> None:
+    def __init__(
+        self,
+        *,
+        reach_m: float | None = None,
+        num_random: int = 40,
+        min_separation_m: float | None = None,
+        max_collisions_per_goal: int = 6,
+        order: str = "steps",
+        max_view_distance_m: float | None = None,
+        render_checks: int = 3,
+    ) -> None:
         """``max_view_distance_m`` bounds the viewpoint's distance to the object centre (default
         1.4 m avd-like, inside the 1.5 m box rule; 2.5 m mp3d-like, inside 3 m); up to
         ``render_checks`` candidate viewpoints are verified with ``backend.render`` per object."""
-        super().__init__(reach_m=reach_m, num_random=num_random, min_separation_m=min_separation_m,
-                         max_collisions_per_goal=max_collisions_per_goal, order=order)
-        self._require(max_view_distance_m is None or (isinstance(max_view_distance_m, (int, float))
-                                                      and max_view_distance_m > 0),
-                      "max_view_distance_m", "a positive number or null", max_view_distance_m)
-        self._require(isinstance(render_checks, int) and render_checks >= 0, "render_checks", "an integer >= 0",
-                      render_checks)
+        super().__init__(
+            reach_m=reach_m,
+            num_random=num_random,
+            min_separation_m=min_separation_m,
+            max_collisions_per_goal=max_collisions_per_goal,
+            order=order,
+        )
+        self._require(
+            max_view_distance_m is None or (isinstance(max_view_distance_m, (int, float)) and max_view_distance_m > 0),
+            "max_view_distance_m",
+            "a positive number or null",
+            max_view_distance_m,
+        )
+        self._require(
+            isinstance(render_checks, int) and render_checks >= 0, "render_checks", "an integer >= 0", render_checks
+        )
         self.max_view_option = max_view_distance_m
         self.render_checks = render_checks
 
@@ -366,7 +417,7 @@ class ObjectsOracle(_NavGridOracle):
             hx, hy = obj.size[0] / 2 + s, obj.size[1] / 2 + s
             r0, c0 = frame.to_cell(cx - hx, cy - hy)
             r1, c1 = frame.to_cell(cx + hx, cy + hy)
-            clear[max(r0, 0):max(r1 + 1, 0), max(c0, 0):max(c1 + 1, 0)] = True
+            clear[max(r0, 0) : max(r1 + 1, 0), max(c0, 0) : max(c1 + 1, 0)] = True
             seen = visible_from(free=clear, origin=frame.to_cell(cx, cy), cells=cells[pick])
             candidates = pick[seen] if seen.any() else pick
             choice = candidates[0]
@@ -374,8 +425,9 @@ class ObjectsOracle(_NavGridOracle):
                 if self._renders_object(obj, cell_xy[k]):
                     choice = k
                     break
-            goals.append(Goal(float(cell_xy[choice, 0]), float(cell_xy[choice, 1]), face=(cx, cy),
-                              key=int(obj.instance_id)))
+            goals.append(
+                Goal(float(cell_xy[choice, 0]), float(cell_xy[choice, 1]), face=(cx, cy), key=int(obj.instance_id))
+            )
         return goals
 
     def _renders_object(self, obj, xy: np.ndarray) -> bool:
@@ -388,8 +440,14 @@ class ObjectsOracle(_NavGridOracle):
             obs = backend.render(pose=pose)
         except (ExploreError, NotImplementedError):
             return False
-        seen = objects_in_view(centers=np.array([obj.center]), sizes=np.array([obj.size]), pose=pose,
-                               depth=obs.depth, camera=self._context.camera, floor_z=self._navgrid.floor_z)
+        seen = objects_in_view(
+            centers=np.array([obj.center]),
+            sizes=np.array([obj.size]),
+            pose=pose,
+            depth=obs.depth,
+            camera=self._context.camera,
+            floor_z=self._navgrid.floor_z,
+        )
         return bool(seen[0])
 
 

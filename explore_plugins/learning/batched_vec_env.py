@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import traceback
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -52,9 +53,7 @@ def merge_infos(infos: Sequence[dict[str, Any] | None], *, num_envs: int) -> dic
     return merged
 
 
-def _worker(
-    *, pipe: Any, parent_pipe: Any, fns: CloudpickleWrapper, indices: list[int], shm: Any, space: Any
-) -> None:
+def _worker(*, pipe: Any, parent_pipe: Any, fns: CloudpickleWrapper, indices: list[int], shm: Any, space: Any) -> None:
     parent_pipe.close()
     envs: list[gymnasium.Env] = []
     try:

@@ -86,7 +86,9 @@ def read_checkpoint(*, path: Path) -> dict[str, Any]:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # torch raises pickle, zip and runtime errors for bad files
-        raise CheckpointError(f"checkpoint {path}: corrupt or not a checkpoint ({type(error).__name__}: {error})") from error
+        raise CheckpointError(
+            f"checkpoint {path}: corrupt or not a checkpoint ({type(error).__name__}: {error})"
+        ) from error
     if not isinstance(payload, dict) or "model" not in payload or "architecture" not in payload:
         raise CheckpointError(f"checkpoint {path}: not an ExploreBench learning checkpoint (no model/architecture)")
     if payload.get("format_version") != FORMAT_VERSION:

@@ -12,8 +12,9 @@ every step, with inflection weighting (steps where the expert's action changes w
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import torch
 import torch.nn.functional as F
@@ -76,8 +77,17 @@ class ExpertFactory:
 class _ImitationLoop(LearningLoop):
     algorithm = "imitation"
 
-    def __init__(self, *, config: LoopConfig, expert: ExpertFactory, eps: dict[str, float], epochs: int,
-                 inflection_weighting: bool, inflection_ema: float, entropy_coef: float) -> None:
+    def __init__(
+        self,
+        *,
+        config: LoopConfig,
+        expert: ExpertFactory,
+        eps: dict[str, float],
+        epochs: int,
+        inflection_weighting: bool,
+        inflection_ema: float,
+        entropy_coef: float,
+    ) -> None:
         super().__init__(config=config)
         self._expert, self.eps, self.epochs = expert, eps, epochs
         self.inflection_weighting, self.inflection_ema = inflection_weighting, inflection_ema

@@ -58,9 +58,17 @@ class LearnedPolicy(Policy):
         self.net, payload = load_policy_net(path=self.checkpoint)
         self.net.eval()
         self._check_declared(
-            {"encoder": encoder, "feature_dim": feature_dim, "fused_dim": fused_dim, "embed_dim": embed_dim,
-             "hidden_dim": hidden_dim, "head_dim": head_dim, "num_actions": num_actions,
-             "freeze_encoders": freeze_encoders, "downsample": downsample}  # fmt: skip
+            {
+                "encoder": encoder,
+                "feature_dim": feature_dim,
+                "fused_dim": fused_dim,
+                "embed_dim": embed_dim,
+                "hidden_dim": hidden_dim,
+                "head_dim": head_dim,
+                "num_actions": num_actions,
+                "freeze_encoders": freeze_encoders,
+                "downsample": downsample,
+            }  # fmt: skip
         )
         del pretrained_path  # initial weights of training; the checkpoint holds the trained ones
         self._check_provenance(payload)
@@ -76,7 +84,9 @@ class LearnedPolicy(Policy):
         problems = [f"{k}: option says {v!r}, checkpoint has {actual[k]!r}"
                     for k, v in declared.items() if v is not None and actual[k] != v]  # fmt: skip
         if problems:
-            raise CheckpointError(f"checkpoint {self.checkpoint} was made for another architecture: " + "; ".join(problems))
+            raise CheckpointError(
+                f"checkpoint {self.checkpoint} was made for another architecture: " + "; ".join(problems)
+            )
 
     def _check_provenance(self, payload: dict[str, Any]) -> None:
         if self.expected_expert is None:

@@ -56,7 +56,7 @@ class PolicyNetConfig:
     (1 = none, the default; 2 turns 84x84 into 42x42 and makes the CNNs ~3-4x cheaper on a CPU)."""
 
     @classmethod
-    def from_options(cls, options: dict[str, Any] | None, *, where: str = "policy_options") -> "PolicyNetConfig":
+    def from_options(cls, options: dict[str, Any] | None, *, where: str = "policy_options") -> PolicyNetConfig:
         """Build from a YAML options dict; unknown keys and bad values are ConfigErrors."""
         # The ``learned`` policy's own runtime options share the YAML block; they are not architecture.
         options = {k: v for k, v in (options or {}).items() if k not in RUNTIME_OPTIONS}
@@ -181,7 +181,7 @@ class ResNetEncoder(nn.Module):
             self.trunk.requires_grad_(False)
         self.proj = nn.Sequential(nn.Linear(512, out_dim), nn.ReLU(inplace=True))
 
-    def train(self, mode: bool = True) -> "ResNetEncoder":
+    def train(self, mode: bool = True) -> ResNetEncoder:
         super().train(mode)
         if self.frozen:  # frozen BatchNorm statistics must not drift with the agent's data
             self.trunk.eval()

@@ -8,8 +8,9 @@ The loss itself is :func:`ppo_loss`, a pure function so it can be checked by han
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import torch
 from torch.distributions import Categorical
@@ -59,9 +60,19 @@ def ppo_loss(
 class _PPOLoop(LearningLoop):
     algorithm = "ppo"
 
-    def __init__(self, *, config: LoopConfig, clip: float, ppo_epochs: int, value_coef: float,
-                 entropy_coef: float, gamma: float, gae_lambda: float, normalize_advantage: bool,
-                 clip_value_loss: bool) -> None:
+    def __init__(
+        self,
+        *,
+        config: LoopConfig,
+        clip: float,
+        ppo_epochs: int,
+        value_coef: float,
+        entropy_coef: float,
+        gamma: float,
+        gae_lambda: float,
+        normalize_advantage: bool,
+        clip_value_loss: bool,
+    ) -> None:
         super().__init__(config=config)
         self.clip, self.ppo_epochs = clip, ppo_epochs
         self.value_coef, self.entropy_coef = value_coef, entropy_coef
@@ -139,13 +150,29 @@ class PPOTrainer(Trainer):
         torch_threads: int = 1,
         update_threads: int | None = None,
     ) -> None:
-        check_positive(algorithm=self.id, total_steps=total_steps, num_envs=num_envs, num_workers=num_workers, rollout_length=rollout_length,
-                       num_mini_batch=num_mini_batch, ppo_epochs=ppo_epochs, clip=clip, lr=lr,
-                       checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints)
+        check_positive(
+            algorithm=self.id,
+            total_steps=total_steps,
+            num_envs=num_envs,
+            num_workers=num_workers,
+            rollout_length=rollout_length,
+            num_mini_batch=num_mini_batch,
+            ppo_epochs=ppo_epochs,
+            clip=clip,
+            lr=lr,
+            checkpoint_every=checkpoint_every,
+            keep_checkpoints=keep_checkpoints,
+        )
         self.loop_config = LoopConfig.from_options(locals())
         self.ppo_options = dict(
-            clip=clip, ppo_epochs=ppo_epochs, value_coef=value_coef, entropy_coef=entropy_coef, gamma=gamma,
-            gae_lambda=gae_lambda, normalize_advantage=normalize_advantage, clip_value_loss=clip_value_loss,
+            clip=clip,
+            ppo_epochs=ppo_epochs,
+            value_coef=value_coef,
+            entropy_coef=entropy_coef,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            normalize_advantage=normalize_advantage,
+            clip_value_loss=clip_value_loss,
         )
         self.last_loop: _PPOLoop | None = None
 

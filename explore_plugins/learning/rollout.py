@@ -10,8 +10,8 @@ treat that end as terminal (no bootstrap across it), as the reference implementa
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Iterator
 
 import numpy as np
 import torch
@@ -170,7 +170,7 @@ class RolloutStorage:
             time = t0s.unsqueeze(0) + torch.arange(chunk_length).unsqueeze(1)  # (L, B)
             env_idx = envs.unsqueeze(0).expand_as(time)
 
-            def take(x: torch.Tensor) -> torch.Tensor:
+            def take(x: torch.Tensor, time=time, env_idx=env_idx) -> torch.Tensor:
                 return x[time, env_idx]
 
             yield MiniBatch(

@@ -27,7 +27,12 @@ class ToyExplorationEnv(gymnasium.Env):
     metadata = {"render_modes": []}
 
     def __init__(
-        self, *, size: int = 8, image_px: int = 16, map_px: int = 16, max_steps: int = 50,
+        self,
+        *,
+        size: int = 8,
+        image_px: int = 16,
+        map_px: int = 16,
+        max_steps: int = 50,
         nan_reward_at: int | None = None,
     ) -> None:
         self.size, self.image_px, self.map_px, self.max_steps = size, image_px, map_px, max_steps

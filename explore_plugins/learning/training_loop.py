@@ -13,9 +13,10 @@ import math
 import random
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import torch
@@ -82,7 +83,7 @@ class LoopConfig:
     by 10-20x in our measurements, hence the conservative default."""
 
     @classmethod
-    def from_options(cls, options: dict[str, Any]) -> "LoopConfig":
+    def from_options(cls, options: dict[str, Any]) -> LoopConfig:
         """The loop options out of a trainer's constructor arguments (``locals()``): trainers
         spell every option in their signature, so option names are checked against it."""
         return cls(**{f.name: options[f.name] for f in fields(cls)})
@@ -108,9 +109,7 @@ class LearningLoop(ABC):
         return None
 
     @abstractmethod
-    def select_actions(
-        self, *, logits: torch.Tensor, expert: torch.Tensor | None, update: int
-    ) -> torch.Tensor:
+    def select_actions(self, *, logits: torch.Tensor, expert: torch.Tensor | None, update: int) -> torch.Tensor:
         """Actions to execute, given the policy's logits and (if any) the expert's actions."""
 
     @abstractmethod
@@ -121,8 +120,8 @@ class LearningLoop(ABC):
         """Trainer-specific state that goes into checkpoints (e.g. the inflection EMA)."""
         return {}
 
-    def load_extra_state(self, state: dict[str, Any]) -> None:
-        pass
+    def load_extra_state(self, state: dict[str, Any]) -> None:  # noqa: B027 (optional hook, no-op by default)
+        """Restore what :meth:`extra_state` saved; the default keeps nothing."""
 
     # --------------------------------------------------------------- shared pieces
 
@@ -275,9 +274,7 @@ class LearningLoop(ABC):
                         f"{self.env_steps} (update {update}); last good checkpoint kept in {self.output_dir}"
                     )
                 prev_action = np.where(done, START_ACTION, actions.numpy())
-                next_expert = (
-                    torch.from_numpy(expert_actions(info=info, num_envs=n)) if expert is not None else None
-                )
+                next_expert = torch.from_numpy(expert_actions(info=info, num_envs=n)) if expert is not None else None
                 storage.insert(
                     next_obs=obs_to_tensors(obs=obs_np, prev_action=prev_action),
                     features=features,

@@ -11,7 +11,8 @@ next episode's first; the last step's info is in ``info["final_info"]``.
 from __future__ import annotations
 
 import inspect
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -105,10 +106,7 @@ def make_vector_env(
     each, one shared-memory batch), ``async`` (one process each, shared memory) or ``sync``."""
     if num_envs < 1:
         raise ConfigError(f"trainer options: num_envs must be >= 1, got {num_envs}")
-    fns = [
-        _WorkerFactory(make_env=make_env, rank=i, expert_factory=expert_factory, seed=seed)
-        for i in range(num_envs)
-    ]
+    fns = [_WorkerFactory(make_env=make_env, rank=i, expert_factory=expert_factory, seed=seed) for i in range(num_envs)]
     if vectorization == "batched":
         from explore_plugins.learning.batched_vec_env import BatchedVectorEnv
 

@@ -88,7 +88,9 @@ def sweep_visible_area(*, context: EpisodeContext, start: Pose, spacing_m: float
     else:  # a component narrower than the lattice: sweep from its first cell
         rows, cols = rows[:1], cols[:1]
     h, w = navgrid.shape
-    occupancy = OccupancyMap(profile=MapProfile.named(context.map_profile), center=navgrid.cell_to_world(h // 2, w // 2))
+    occupancy = OccupancyMap(
+        profile=MapProfile.named(context.map_profile), center=navgrid.cell_to_world(h // 2, w // 2)
+    )
     n_headings = max(1, int(math.ceil(360.0 / context.camera.hfov_deg)))
     headings = np.arange(n_headings) * (2.0 * math.pi / n_headings)
     for r, c in zip(rows, cols):

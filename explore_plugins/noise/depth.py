@@ -24,11 +24,24 @@ class DepthNoise(NoiseModel):
     description = "depth holes (pixels + patches), Gaussian noise proportional to depth, quantisation"
     kind: ClassVar[Literal["depth"]] = "depth"
 
-    def __init__(self, *, pixel_dropout: float = 0.005, hole_patches: float = 1.0, hole_max_px: int = 8,
-                 noise_std: float = 0.01, quantisation_m: float = 0.0, max_depth: float = 10.0) -> None:
-        checks = {"pixel_dropout": (pixel_dropout, 0.0, 1.0), "hole_patches": (hole_patches, 0.0, 1e6),
-                  "hole_max_px": (hole_max_px, 1, 1e6), "noise_std": (noise_std, 0.0, 10.0),
-                  "quantisation_m": (quantisation_m, 0.0, 10.0), "max_depth": (max_depth, 1e-6, 1e6)}
+    def __init__(
+        self,
+        *,
+        pixel_dropout: float = 0.005,
+        hole_patches: float = 1.0,
+        hole_max_px: int = 8,
+        noise_std: float = 0.01,
+        quantisation_m: float = 0.0,
+        max_depth: float = 10.0,
+    ) -> None:
+        checks = {
+            "pixel_dropout": (pixel_dropout, 0.0, 1.0),
+            "hole_patches": (hole_patches, 0.0, 1e6),
+            "hole_max_px": (hole_max_px, 1, 1e6),
+            "noise_std": (noise_std, 0.0, 10.0),
+            "quantisation_m": (quantisation_m, 0.0, 10.0),
+            "max_depth": (max_depth, 1e-6, 1e6),
+        }
         for name, (value, lo, hi) in checks.items():
             if not isinstance(value, (int, float)) or not lo <= value <= hi:
                 raise ConfigError(f"noise '{self.id}' option {name}: expected a number in [{lo}, {hi}], got {value!r}")

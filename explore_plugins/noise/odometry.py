@@ -57,7 +57,9 @@ class TruncatedGaussianOdometryNoise(NoiseModel):
         return delta + unit * self.eta * np.abs(delta)
 
     def apply(self, *, observation: Observation) -> Observation:
-        noisy = self.perturb(delta=np.array([observation.delta.forward, observation.delta.left,
-                                             observation.delta.turn]))
-        return replace(observation, delta=OdometryDelta(forward=float(noisy[0]), left=float(noisy[1]),
-                                                        turn=float(noisy[2])))
+        noisy = self.perturb(
+            delta=np.array([observation.delta.forward, observation.delta.left, observation.delta.turn])
+        )
+        return replace(
+            observation, delta=OdometryDelta(forward=float(noisy[0]), left=float(noisy[1]), turn=float(noisy[2]))
+        )

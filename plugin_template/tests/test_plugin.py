@@ -4,11 +4,10 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from explore_plugin_example.first_sight import FirstSightReward
 
 from core.plugins import get_registry
 from core.testing import make_transitions, parametrize_with_checks
-
-from explore_plugin_example.first_sight import FirstSightReward
 
 
 def test_reward_is_registered_by_this_distribution():

@@ -33,8 +33,16 @@ class BoxRoomBackend(SceneBackend):
 
     id = "fake-box-room"
 
-    def __init__(self, *, camera: CameraSpec, motion: MotionSpec, half_x: float = 2.0, half_y: float = 2.0,
-                 ceiling: float = 2.6, boxes: tuple = ()) -> None:
+    def __init__(
+        self,
+        *,
+        camera: CameraSpec,
+        motion: MotionSpec,
+        half_x: float = 2.0,
+        half_y: float = 2.0,
+        ceiling: float = 2.6,
+        boxes: tuple = (),
+    ) -> None:
         self.camera, self.motion = camera, motion
         self.half = (half_x, half_y)
         self.ceiling = ceiling
@@ -84,8 +92,13 @@ class BoxRoomBackend(SceneBackend):
         depth = np.where(depth <= cam.max_depth, depth, 0.0).astype(np.float32)
         palette = np.array([[200, 60, 60], [60, 200, 60], [60, 60, 200], [220, 220, 40]], np.uint8)
         rgb = palette[surface].reshape(cam.height, cam.width, 3)
-        return Observation(rgb=rgb, depth=depth.reshape(cam.height, cam.width),
-                           semantic=sem.reshape(cam.height, cam.width), delta=delta, collided=collided)
+        return Observation(
+            rgb=rgb,
+            depth=depth.reshape(cam.height, cam.width),
+            semantic=sem.reshape(cam.height, cam.width),
+            delta=delta,
+            collided=collided,
+        )
 
     def reset(self, *, pose: Pose | None = None, seed: int | None = None) -> Observation:
         if pose is None:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-FAKE_MODULE = '''
+FAKE_MODULE = """
 import math
 from core import hookimpl
 from core.interfaces import Policy, Reward
@@ -55,7 +55,7 @@ def explore_register_policies(register):
 @hookimpl
 def explore_register_backends(register):
     register(CliRoom)
-'''
+"""
 
 EXPERIMENT = """\
 name: cli-test
@@ -176,7 +176,10 @@ def test_validate_and_check_in_process(in_process, capsys, tmp_path):
     code, out, err = run_main(capsys, "check", "cli-bonus", "--options", '{"scale": 2.5}')
     assert code == 0 and "all checks passed" in out
     code, out, err = run_main(capsys, "check", "cli-bonus", "--options", '{"scael": 2.5}')
-    assert code == 2 and "explore check --options.scael: unknown option for reward 'cli-bonus'; did you mean 'scale'?" in err
+    assert (
+        code == 2
+        and "explore check --options.scael: unknown option for reward 'cli-bonus'; did you mean 'scale'?" in err
+    )
     code, out, err = run_main(capsys, "check", "cli-bonus", "--kind", "metric")
     assert code == 2 and err.startswith("explore check: error: unknown metric 'cli-bonus'")
 
@@ -201,8 +204,9 @@ def test_run_train_report_dispatch_to_runner(in_process, capsys, tmp_path, monke
 
     calls = []
     fake = types.ModuleType("core.runner")
-    fake.run_experiment = lambda experiment, *, registry=None, progress=True: calls.append(
-        ("run", experiment.name, registry is not None, progress)) or tmp_path / "run-dir"
+    fake.run_experiment = lambda experiment, *, registry=None, progress=True: (
+        calls.append(("run", experiment.name, registry is not None, progress)) or tmp_path / "run-dir"
+    )
     fake.train_experiment = lambda experiment, *, registry=None: calls.append(("train", experiment.name)) or {}
     monkeypatch.setitem(sys.modules, "core.runner", fake)
     good = tmp_path / "good.yaml"
@@ -214,7 +218,10 @@ def test_run_train_report_dispatch_to_runner(in_process, capsys, tmp_path, monke
     assert calls == [("run", "cli-test", True, False), ("train", "cli-test")]
     monkeypatch.setitem(sys.modules, "core.runner", None)  # the runner is not installed
     code, _, err = run_main(capsys, "run", str(good))
-    assert code == 1 and err.strip() == "explore run: error: explore run needs core.runner, which is not part of this installation"
+    assert (
+        code == 1
+        and err.strip() == "explore run: error: explore run needs core.runner, which is not part of this installation"
+    )
 
 
 def test_scenes_build_dispatches_to_the_graph_cache(in_process, capsys, monkeypatch):

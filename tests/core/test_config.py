@@ -82,45 +82,95 @@ def test_defaults_follow_the_profile(tmp_path):
 MALFORMED = [
     ("not-a-mapping", "- just\n- a list\n", "expected a mapping of experiment keys at the top level, got list"),
     ("wrong-type", patched(episodes="two"), "episodes: expected an integer, got string 'two'"),
-    ("negative-count", patched(scenes={"set": "procedural-small", "count": -3}),
-     "scenes.count: expected an integer >= 1, got -3"),
-    ("unknown-key", patched(metric=["x"]),
-     "metric: unknown key; did you mean 'metrics'? (allowed keys: name, requires, backend, scenes, env, "
-     "methods, metrics, tasks, seeds, episodes, interval_steps, output, executor)"),
-    ("unknown-nested-key", patched(env={"max_step": 10}),
-     "env.max_step: unknown key; did you mean 'max_steps'? (allowed keys: profile, max_steps, resolution, "
-     "hfov, noise, collision_penalty)"),
+    (
+        "negative-count",
+        patched(scenes={"set": "procedural-small", "count": -3}),
+        "scenes.count: expected an integer >= 1, got -3",
+    ),
+    (
+        "unknown-key",
+        patched(metric=["x"]),
+        "metric: unknown key; did you mean 'metrics'? (allowed keys: name, requires, backend, scenes, env, "
+        "methods, metrics, tasks, seeds, episodes, interval_steps, output, executor)",
+    ),
+    (
+        "unknown-nested-key",
+        patched(env={"max_step": 10}),
+        "env.max_step: unknown key; did you mean 'max_steps'? (allowed keys: profile, max_steps, resolution, "
+        "hfov, noise, collision_penalty)",
+    ),
     ("missing-required", patched(backend=None), "backend: missing required key"),
     ("missing-policy", patched(methods=[{"name": "a"}]), "methods[0].policy: missing required key"),
-    ("bad-requires", patched(requires=["explore-bench>=99"]),
-     "requires[0]: requires 'explore-bench>=99', but explore-bench 0.1.0 is installed "
-     "(pip install 'explore-bench>=99')"),
-    ("requires-not-installed", patched(requires=["no-such-dist-xyz"]),
-     "requires[0]: requires 'no-such-dist-xyz', but distribution 'no-such-dist-xyz' is not installed "
-     "(pip install 'no-such-dist-xyz')"),
-    ("requires-unparsable", patched(requires=["explore bench >= 1"]), "requires[0]: expected a requirement like 'explore-bench>=0.1', got 'explore bench >= 1' (Expected "
-     "semicolon (after name with no version specifier) or end)"),
+    (
+        "bad-requires",
+        patched(requires=["explore-bench>=99"]),
+        "requires[0]: requires 'explore-bench>=99', but explore-bench 0.1.0 is installed "
+        "(pip install 'explore-bench>=99')",
+    ),
+    (
+        "requires-not-installed",
+        patched(requires=["no-such-dist-xyz"]),
+        "requires[0]: requires 'no-such-dist-xyz', but distribution 'no-such-dist-xyz' is not installed "
+        "(pip install 'no-such-dist-xyz')",
+    ),
+    (
+        "requires-unparsable",
+        patched(requires=["explore bench >= 1"]),
+        "requires[0]: expected a requirement like 'explore-bench>=0.1', got 'explore bench >= 1' (Expected "
+        "semicolon (after name with no version specifier) or end)",
+    ),
     ("empty-methods", patched(methods=[]), "methods: expected a non-empty list, got an empty list"),
-    ("duplicate-method-names", patched(methods=[{"name": "a", "policy": "p"}, {"name": "a", "policy": "q"}]),
-     "methods[1].name: duplicate method name 'a' (already used by methods[0])"),
-    ("output-parent-missing", patched(output="nowhere/deeper/out"), "output: expected a path whose parent folder "
-     "exists, but {tmp}/nowhere/deeper does not exist"),
-    ("interval-above-max", patched(interval_steps=[50, 150]),
-     "interval_steps[1]: expected a step <= env.max_steps (100), got 150"),
-    ("interval-unsorted", patched(interval_steps=[100, 50]),
-     "interval_steps: expected strictly increasing steps, got [100, 50]"),
-    ("bad-split", patched(scenes={"set": "procedural-small", "split": "tset"}),
-     "scenes.split: expected one of train, val, test, got 'tset'; did you mean 'test'?"),
-    ("bad-profile", patched(env={"profile": "avd"}),
-     "env.profile: expected one of avd-like, mp3d-like, got 'avd'; did you mean 'avd-like'?"),
+    (
+        "duplicate-method-names",
+        patched(methods=[{"name": "a", "policy": "p"}, {"name": "a", "policy": "q"}]),
+        "methods[1].name: duplicate method name 'a' (already used by methods[0])",
+    ),
+    (
+        "output-parent-missing",
+        patched(output="nowhere/deeper/out"),
+        "output: expected a path whose parent folder exists, but {tmp}/nowhere/deeper does not exist",
+    ),
+    (
+        "interval-above-max",
+        patched(interval_steps=[50, 150]),
+        "interval_steps[1]: expected a step <= env.max_steps (100), got 150",
+    ),
+    (
+        "interval-unsorted",
+        patched(interval_steps=[100, 50]),
+        "interval_steps: expected strictly increasing steps, got [100, 50]",
+    ),
+    (
+        "bad-split",
+        patched(scenes={"set": "procedural-small", "split": "tset"}),
+        "scenes.split: expected one of train, val, test, got 'tset'; did you mean 'test'?",
+    ),
+    (
+        "bad-profile",
+        patched(env={"profile": "avd"}),
+        "env.profile: expected one of avd-like, mp3d-like, got 'avd'; did you mean 'avd-like'?",
+    ),
     ("bool-is-not-int", patched(seeds=[0, True]), "seeds[1]: expected an integer, got boolean True"),
-    ("options-not-mapping", patched(backend={"id": "toy-backend", "options": [1]}),
-     "backend.options: expected a mapping, got list"),
-    ("ids-and-set", patched(scenes={"ids": ["a"], "set": "b"}),
-     "scenes.set: expected either 'ids' or 'set'/'split'/'count', not both"),
-    ("executor-type", patched(executor={"type": "threads"}),
-     "executor.type: expected one of process, serial, ray, got 'threads'"),
-    ("invalid-yaml", "name: [unclosed\n", "line 2, column 1: invalid YAML: expected ',' or ']', but got '<stream end>'"),
+    (
+        "options-not-mapping",
+        patched(backend={"id": "toy-backend", "options": [1]}),
+        "backend.options: expected a mapping, got list",
+    ),
+    (
+        "ids-and-set",
+        patched(scenes={"ids": ["a"], "set": "b"}),
+        "scenes.set: expected either 'ids' or 'set'/'split'/'count', not both",
+    ),
+    (
+        "executor-type",
+        patched(executor={"type": "threads"}),
+        "executor.type: expected one of process, serial, ray, got 'threads'",
+    ),
+    (
+        "invalid-yaml",
+        "name: [unclosed\n",
+        "line 2, column 1: invalid YAML: expected ',' or ']', but got '<stream end>'",
+    ),
 ]
 
 

@@ -7,7 +7,9 @@ import math
 import gymnasium
 import numpy as np
 import pytest
+from fake_box_room_backend import BoxRoomBackend
 from gymnasium.utils.env_checker import check_env
+from test_occupancy import _true_seen_cells
 
 from core.env import ExplorationEnv
 from core.errors import ConfigError, InvalidAction
@@ -17,12 +19,13 @@ from core.types import Action, CameraSpec, MotionSpec, Pose
 from core.visitation import landmarks_in_view
 from explore_plugins.noise.depth import DepthNoise
 from explore_plugins.noise.odometry import TruncatedGaussianOdometryNoise
-from fake_box_room_backend import BoxRoomBackend
-from test_occupancy import _true_seen_cells
 
 CAM = CameraSpec()
-BOXES = ((1, (1.5, 0.0, 0.6), (0.3, 0.6, 1.2)), (2, (2.5, 0.0, 0.6), (0.3, 0.3, 1.2)),
-         (3, (-1.5, 1.5, 0.4), (0.5, 0.5, 0.8)))
+BOXES = (
+    (1, (1.5, 0.0, 0.6), (0.3, 0.6, 1.2)),
+    (2, (2.5, 0.0, 0.6), (0.3, 0.3, 1.2)),
+    (3, (-1.5, 1.5, 0.4), (0.5, 0.5, 0.8)),
+)
 
 
 def _backend(**kw):
@@ -67,8 +70,10 @@ def test_check_env_passes(noisy):
 
 def test_same_seed_same_trajectory_and_different_seed_differs():
     def make():
-        return ExplorationEnv(backend=_backend(half_x=3.0, half_y=3.0), noise=[TruncatedGaussianOdometryNoise(),
-                                                                               DepthNoise()])
+        return ExplorationEnv(
+            backend=_backend(half_x=3.0, half_y=3.0), noise=[TruncatedGaussianOdometryNoise(), DepthNoise()]
+        )
+
     p1, o1 = _rollout(make(), 7)
     p2, o2 = _rollout(make(), 7)
     assert p1 == p2
@@ -172,8 +177,10 @@ def test_objects_visited_with_occlusion():
 
 
 def test_landmarks_mined_cached_and_visited():
-    boxes = tuple((i + 1, (x, y, 0.5), (0.4, 0.4, 1.0)) for i, (x, y) in
-                  enumerate([(2.0, 2.0), (-2.0, 2.0), (2.0, -2.0), (-2.0, -2.0), (0.0, 2.3), (2.3, 0.0)]))
+    boxes = tuple(
+        (i + 1, (x, y, 0.5), (0.4, 0.4, 1.0))
+        for i, (x, y) in enumerate([(2.0, 2.0), (-2.0, 2.0), (2.0, -2.0), (-2.0, -2.0), (0.0, 2.3), (2.3, 0.0)])
+    )
     backend = _backend(half_x=3.0, half_y=3.0, boxes=boxes)
     env = ExplorationEnv(backend=backend, landmarks=True)
     env.reset(seed=0)
@@ -193,8 +200,10 @@ def test_landmarks_mined_cached_and_visited():
 def test_landmark_criteria():
     navgrid = _backend().navigability()
     lm = np.array([[0.0, 0.0, 0.0, 1.5]])
-    ok = lambda pose, depth, prof: bool(landmarks_in_view(landmarks=lm, pose=pose, navgrid=navgrid,  # noqa: E731
-                                                          center_depth=depth, profile=prof)[0])
+
+    def ok(pose, depth, prof):
+        return bool(landmarks_in_view(landmarks=lm, pose=pose, navgrid=navgrid, center_depth=depth, profile=prof)[0])
+
     assert ok(Pose(0.0, 0.0, 0.0), 1.5, "mp3d-like")
     assert not ok(Pose(0.0, 0.0, math.radians(25)), 1.5, "mp3d-like")  # theta > 20 deg
     assert ok(Pose(0.0, 0.0, math.radians(25)), 1.5, "avd-like")  # avd allows < 30 deg
@@ -244,9 +253,16 @@ def test_novelty_cell_is_the_grid_cell_of_the_estimated_position():
     assert info["transition"].novelty_cell == (math.floor(-0.7 / 0.5), math.floor(1.2 / 0.5))
 
 
-@pytest.mark.parametrize("kwargs, match", [({"max_steps": 0}, "max_steps"), ({"map_px": 2}, "map_px"),
-                                           ({"object_depth_reference": "middle"}, "object_depth_reference"),
-                                           ({"profile": "habitat"}, "avd-like"), ({"noise": ["depth"]}, "NoiseModel")])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"max_steps": 0}, "max_steps"),
+        ({"map_px": 2}, "map_px"),
+        ({"object_depth_reference": "middle"}, "object_depth_reference"),
+        ({"profile": "habitat"}, "avd-like"),
+        ({"noise": ["depth"]}, "NoiseModel"),
+    ],
+)
 def test_bad_constructor_options_raise_config_errors(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         ExplorationEnv(backend=_backend(), **kwargs)

@@ -6,12 +6,12 @@ import math
 
 import pytest
 from gymnasium.utils.env_checker import check_env
+from test_occupancy import _true_seen_cells
 
 from backends.pybullet.backend import PyBulletBackend
 from core.env import ExplorationEnv
 from core.occupancy import MapProfile, OccupancyMap
 from core.types import Action, CameraSpec, MotionSpec, Pose
-from test_occupancy import _true_seen_cells
 
 CAM = CameraSpec()
 EYE = (2.05, 1.95)  # near the centre of the 4 x 4 m room [0, 4]^2, off the cell boundaries
@@ -52,8 +52,12 @@ def test_env_on_pybullet_box_room_by_registry_id():
 
 
 def test_check_env_on_a_procedural_house():
-    env = ExplorationEnv(backend="pybullet", backend_options={"scene_set": "procedural-small"},
-                         scenes=["procedural-small/test-003"], max_steps=10)
+    env = ExplorationEnv(
+        backend="pybullet",
+        backend_options={"scene_set": "procedural-small"},
+        scenes=["procedural-small/test-003"],
+        max_steps=10,
+    )
     check_env(env, skip_render_check=True)
     obs, info = env.reset(seed=2)
     assert env.context.objects and env.context.episode.scene_id == "procedural-small/test-003"

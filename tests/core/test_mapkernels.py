@@ -21,7 +21,7 @@ def _reference_update(omap: OccupancyMap, depth: np.ndarray, pose: Pose, camera:
     frame's (cells, counts) and the number of cells that became known."""
     p = omap.profile
     fx, fy, cx, cy = camera.intrinsics()
-    v, u = np.mgrid[0:camera.height, 0:camera.width].astype(np.float64)
+    v, u = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float64)
     left = (-(u - cx) / fx).ravel().astype(np.float32)
     up = (-(v - cy) / fy).ravel().astype(np.float32)
     with np.errstate(divide="ignore"):
@@ -32,8 +32,8 @@ def _reference_update(omap: OccupancyMap, depth: np.ndarray, pose: Pose, camera:
     d, lk, uk = d[keep], left[keep], up[keep]
     inv = 1.0 / omap.cell_size
     c, s = math.cos(pose.heading), math.sin(pose.heading)
-    fc = ((lk * np.float32(-s * inv) + np.float32(c * inv)) * d + np.float32((pose.x - omap.origin[0]) * inv))
-    fr = ((lk * np.float32(c * inv) + np.float32(s * inv)) * d + np.float32((pose.y - omap.origin[1]) * inv))
+    fc = (lk * np.float32(-s * inv) + np.float32(c * inv)) * d + np.float32((pose.x - omap.origin[0]) * inv)
+    fr = (lk * np.float32(c * inv) + np.float32(s * inv)) * d + np.float32((pose.y - omap.origin[1]) * inv)
     obstacle = d * uk > np.float32(p.eta_l - camera.height_m)
     inside = (fc >= 0) & (fc < omap.shape[1]) & (fr >= 0) & (fr < omap.shape[0])
     cols, rows, obstacle = fc[inside].astype(int), fr[inside].astype(int), obstacle[inside]
@@ -63,7 +63,10 @@ def _frames(rng, n):
         depth[rng.random(depth.shape) < 0.1] = 0.0  # holes
         if k % 5 == 0:  # a wall: smooth depth, many pixels per cell
             depth[:] = np.float32(rng.uniform(0.3, 3.5))
-        yield depth, Pose(float(rng.uniform(-1.5, 1.5)), float(rng.uniform(-1.5, 1.5)), float(rng.uniform(-math.pi, math.pi)))
+        yield (
+            depth,
+            Pose(float(rng.uniform(-1.5, 1.5)), float(rng.uniform(-1.5, 1.5)), float(rng.uniform(-math.pi, math.pi))),
+        )
 
 
 @pytest.mark.parametrize("profile", ["avd-like", "mp3d-like"])

@@ -7,11 +7,11 @@ import math
 
 import numpy as np
 import pytest
+from fake_box_room_backend import BoxRoomBackend
 
 from core.errors import ConfigError
 from core.occupancy import FREE, OCCUPIED, UNKNOWN, MapProfile, OccupancyMap
 from core.types import CameraSpec, MotionSpec, OdometryDelta, Pose
-from fake_box_room_backend import BoxRoomBackend
 
 CAM = CameraSpec()
 
@@ -25,9 +25,17 @@ def _turn_in_place(backend, omap, *, steps: int, start: Pose):
     return [start.heading + k * 2 * math.pi / steps for k in range(steps)]
 
 
-def _true_seen_cells(omap, *, half: float | None = None, headings, cam: CameraSpec, max_depth: float = 3.0,
-                     lo: tuple[float, float] | None = None, hi: tuple[float, float] | None = None,
-                     eye: tuple[float, float] = (0.0, 0.0)):
+def _true_seen_cells(
+    omap,
+    *,
+    half: float | None = None,
+    headings,
+    cam: CameraSpec,
+    max_depth: float = 3.0,
+    lo: tuple[float, float] | None = None,
+    hi: tuple[float, float] | None = None,
+    eye: tuple[float, float] = (0.0, 0.0),
+):
     """Cells of omap's grid that hold a floor or wall point some frame's pinhole can see (<= 3 m).
 
     The room is ``[lo, hi]`` (or ``[-half, half]^2``); the camera stands at ``eye`` and turns
@@ -42,8 +50,10 @@ def _true_seen_cells(omap, *, half: float | None = None, headings, cam: CameraSp
     gy = np.arange(lo[1] + 0.005, hi[1], 0.01)
     fxs, fys = np.meshgrid(gx, gy)
     floor = np.stack([fxs.ravel(), fys.ravel()], 1)
-    walls = np.concatenate([np.stack([np.full_like(gy, v), gy], 1) for v in (lo[0], hi[0])]
-                           + [np.stack([gx, np.full_like(gx, v)], 1) for v in (lo[1], hi[1])])
+    walls = np.concatenate(
+        [np.stack([np.full_like(gy, v), gy], 1) for v in (lo[0], hi[0])]
+        + [np.stack([gx, np.full_like(gx, v)], 1) for v in (lo[1], hi[1])]
+    )
     pts = np.concatenate([floor, walls])
     rel = pts - np.asarray(eye)
     r = np.hypot(rel[:, 0], rel[:, 1])

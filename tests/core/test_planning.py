@@ -259,6 +259,7 @@ def test_trail_keeps_the_passage_the_agent_came_through_open():
     # ...so it can plan back down, although the processed map alone has no way out.
     back = nav.step(grid=grid, frame=frame, pose=Pose(3.15, 3.0, -math.pi / 2), goal=(1.0, 1.0))
     assert back.status == "ok"
-    fresh = MapNavigator(motion=motion).step(grid=grid, frame=frame, pose=Pose(3.15, 3.0, -math.pi / 2),
-                                             goal=(1.0, 1.0))
+    fresh = MapNavigator(motion=motion).step(
+        grid=grid, frame=frame, pose=Pose(3.15, 3.0, -math.pi / 2), goal=(1.0, 1.0)
+    )
     assert fresh.status == "no-path"

@@ -19,7 +19,7 @@ from core.plugins import Registry, get_plugin_manager, get_registry
 
 _counter = itertools.count()
 
-GOOD_REWARD = '''
+GOOD_REWARD = """
 from core import hookimpl
 from core.interfaces import Reward
 
@@ -35,7 +35,7 @@ class {cls}(Reward):
 @hookimpl
 def explore_register_rewards(register):
     register({cls})
-'''
+"""
 
 
 @pytest.fixture
@@ -106,7 +106,9 @@ def test_duplicate_id_names_both_distributions_and_keeps_the_first(make_dist):
 
 def test_broken_plugin_components_raise_the_recorded_error(make_dist):
     # Registers a good id first, then a non-subclass: the whole plugin is broken.
-    make_dist("fake-gamma", """
+    make_dist(
+        "fake-gamma",
+        """
         from core import hookimpl
         from core.interfaces import Reward
         class Fine(Reward):
@@ -119,7 +121,8 @@ def test_broken_plugin_components_raise_the_recorded_error(make_dist):
         def explore_register_rewards(register):
             register(Fine)
             register(NotAReward)
-    """)
+    """,
+    )
     make_dist("fake-alpha", GOOD_REWARD.format(cls="AlphaReward", rid="alpha-bonus"))
     reg = _registry()
     assert reg.ids("reward") == ["alpha-bonus"]  # the registry stays usable
@@ -133,17 +136,23 @@ def test_broken_plugin_components_raise_the_recorded_error(make_dist):
 @pytest.mark.parametrize(
     ("body", "expected"),
     [
-        ("class R(Reward):\n    id = 'Bad_Id'\n    def reset(self, *, context): pass\n"
-         "    def __call__(self, *, transition): return 0.0\nTARGET = R",
-         "should be a lower-case, dash-separated string like 'smooth-coverage', got 'Bad_Id'"),
+        (
+            "class R(Reward):\n    id = 'Bad_Id'\n    def reset(self, *, context): pass\n"
+            "    def __call__(self, *, transition): return 0.0\nTARGET = R",
+            "should be a lower-case, dash-separated string like 'smooth-coverage', got 'Bad_Id'",
+        ),
         ("class R(Reward):\n    id = 'half-done'\nTARGET = R", "is abstract; implement __call__, reset"),
         ("TARGET = 'not-a-class'", "register() expects a class or core.lazy(...), got str"),
     ],
     ids=["bad-id", "abstract", "not-a-class"],
 )
 def test_invalid_registrations_are_reported(make_dist, body, expected):
-    make_dist("fake-delta", "from core import hookimpl\nfrom core.interfaces import Reward\n" + body +
-              "\n@hookimpl\ndef explore_register_rewards(register):\n    register(TARGET)\n")
+    make_dist(
+        "fake-delta",
+        "from core import hookimpl\nfrom core.interfaces import Reward\n"
+        + body
+        + "\n@hookimpl\ndef explore_register_rewards(register):\n    register(TARGET)\n",
+    )
     reg = _registry()
     assert expected in _broken_errors(reg)["fake-delta"]
     assert reg.ids("reward") == []
@@ -224,7 +233,9 @@ def test_option_types_are_not_coerced_from_strings_or_bools(make_dist):
 
 
 def test_plugin_without_constructor_has_no_options(make_dist):
-    make_dist("fake-eta", """
+    make_dist(
+        "fake-eta",
+        """
         from core import hookimpl
         from core.interfaces import Reward
         class Bare(Reward):
@@ -234,7 +245,8 @@ def test_plugin_without_constructor_has_no_options(make_dist):
         @hookimpl
         def explore_register_rewards(register):
             register(Bare)
-    """)
+    """,
+    )
     reg = _registry()
     assert reg.instantiate("reward", "bare", {}, "w").id == "bare"
     with pytest.raises(ConfigError, match=r"^w.scale: unknown option for reward 'bare' \(its options: none\)$"):
@@ -243,14 +255,14 @@ def test_plugin_without_constructor_has_no_options(make_dist):
 
 # --------------------------------------------------------------------------- lazy registration
 
-LAZY_PLUGIN = '''
+LAZY_PLUGIN = """
 from core import hookimpl
 from core.plugins import lazy
 
 @hookimpl
 def explore_register_rewards(register):
     register(lazy("{target}", id="{rid}"))
-'''
+"""
 
 
 def _lazy_target(tmp_path: Path, body: str) -> str:
@@ -277,12 +289,18 @@ def test_lazy_component_is_imported_on_first_use(make_dist, tmp_path):
 @pytest.mark.parametrize(
     ("body", "target", "expected"),
     [
-        ("import no_such_dependency_xyz\n", "{module}:R",
-         "could not be imported: ModuleNotFoundError: No module named 'no_such_dependency_xyz'"),
+        (
+            "import no_such_dependency_xyz\n",
+            "{module}:R",
+            "could not be imported: ModuleNotFoundError: No module named 'no_such_dependency_xyz'",
+        ),
         ("X = 1\n", "{module}:Missing", "could not be imported: AttributeError"),
-        ("from core.interfaces import Reward\nclass R(Reward):\n    id = 'other-id'\n"
-         "    def reset(self, *, context): pass\n    def __call__(self, *, transition): return 0.0\n",
-         "{module}:R", "the class's id is 'other-id', not 'heavy-bonus'"),
+        (
+            "from core.interfaces import Reward\nclass R(Reward):\n    id = 'other-id'\n"
+            "    def reset(self, *, context): pass\n    def __call__(self, *, transition): return 0.0\n",
+            "{module}:R",
+            "the class's id is 'other-id', not 'heavy-bonus'",
+        ),
         ("class R:\n    id = 'heavy-bonus'\n", "{module}:R", "does not subclass core.interfaces.Reward"),
     ],
     ids=["import-fails", "no-such-class", "id-mismatch", "wrong-interface"],
@@ -319,17 +337,22 @@ def test_lazy_id_clash_is_caught_at_registration(make_dist, tmp_path):
     make_dist("fake-alpha", GOOD_REWARD.format(cls="AlphaReward", rid="alpha-bonus"))
     make_dist("fake-lazy", LAZY_PLUGIN.format(target="anything:Whatever", rid="alpha-bonus"))
     reg = _registry()
-    assert "reward id 'alpha-bonus' (anything:Whatever) is already registered by distribution fake-alpha" in \
-        _broken_errors(reg)["fake-lazy"]
+    assert (
+        "reward id 'alpha-bonus' (anything:Whatever) is already registered by distribution fake-alpha"
+        in _broken_errors(reg)["fake-lazy"]
+    )
 
 
 def test_building_the_builtin_registry_does_not_import_torch():
     import subprocess
 
-    code = ("import sys\nfrom core.plugins import get_registry\nr = get_registry()\n"
-            "assert 'torch' not in sys.modules, 'torch imported'\n"
-            "assert {'ppo', 'imitation'} <= set(r.ids('trainer')) and 'curiosity' in r.ids('reward')\n"
-            "r.get('trainer', 'ppo')\nassert 'torch' in sys.modules\n")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          cwd=Path(__file__).resolve().parents[2])
+    code = (
+        "import sys\nfrom core.plugins import get_registry\nr = get_registry()\n"
+        "assert 'torch' not in sys.modules, 'torch imported'\n"
+        "assert {'ppo', 'imitation'} <= set(r.ids('trainer')) and 'curiosity' in r.ids('reward')\n"
+        "r.get('trainer', 'ppo')\nassert 'torch' in sys.modules\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2]
+    )
     assert done.returncode == 0, done.stderr

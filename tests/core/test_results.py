@@ -23,8 +23,16 @@ from core.results import (
 
 
 def _row(method, seed, step, value, *, scene="s/a", episode=0, attempt="a1", error=None, metric="area_m2"):
-    return {"method": method, "scene_id": scene, "seed": seed, "episode": episode, "step": step,
-            "attempt": attempt, "metrics": {} if error else {metric: value}, "error": error}
+    return {
+        "method": method,
+        "scene_id": scene,
+        "seed": seed,
+        "episode": episode,
+        "step": step,
+        "attempt": attempt,
+        "metrics": {} if error else {metric: value},
+        "error": error,
+    }
 
 
 def test_log_roundtrip_and_torn_last_line_is_ignored_then_repaired(tmp_path: Path) -> None:
@@ -68,10 +76,13 @@ def test_finished_episodes_uses_latest_attempt() -> None:
 def test_summary_mean_std_over_seeds_of_per_seed_means() -> None:
     rows = [
         # seed 0: two episodes (values 1 and 3 -> seed mean 2); seed 1: one episode (value 6)
-        _row("rand", 0, 50, 1.0, episode=0), _row("rand", 0, 50, 3.0, episode=1),
+        _row("rand", 0, 50, 1.0, episode=0),
+        _row("rand", 0, 50, 3.0, episode=1),
         _row("rand", 1, 50, 6.0, episode=0),
-        _row("rand", 0, 100, 4.0), _row("rand", 1, 100, 4.0),
-        _row("fwd", 0, 50, 10.0), _row("fwd", 1, None, None, error="RuntimeError: boom"),
+        _row("rand", 0, 100, 4.0),
+        _row("rand", 1, 100, 4.0),
+        _row("fwd", 0, 50, 10.0),
+        _row("fwd", 1, None, None, error="RuntimeError: boom"),
     ]
     summary, failed = summarise(rows=rows)
     cell = {(r.method, r.step): r for r in summary}
@@ -118,8 +129,14 @@ def test_figures_are_written(tmp_path: Path) -> None:
     grid[10, 10:30] = 2
     t = np.linspace(0, 1, 20)
     path_xy = np.stack([t, t], axis=1)
-    save_trajectory_figure(path=tmp_path / "f" / "traj.png", grid=grid, extent=(-2, 2, -2, 2),
-                           estimated_xy=path_xy, true_xy=path_xy + 0.1, title="m / s")
+    save_trajectory_figure(
+        path=tmp_path / "f" / "traj.png",
+        grid=grid,
+        extent=(-2, 2, -2, 2),
+        estimated_xy=path_xy,
+        true_xy=path_xy + 0.1,
+        title="m / s",
+    )
     summary, _ = summarise(rows=[_row("m", 0, 10, 1.0), _row("m", 0, 20, 2.0), _row("m", 1, 20, 3.0)])
     save_metric_curves(path=tmp_path / "curve.png", summary=summary, metric="area_m2")
     for name in ("f/traj.png", "curve.png"):
@@ -132,10 +149,14 @@ def test_render_report_rebuilds_tables_and_curves_from_the_log(tmp_path: Path) -
     with pytest.raises(ConfigError, match="no episodes.jsonl"):
         render_report(tmp_path)
     (tmp_path / "config.yaml").write_text("methods:\n  - name: zeta\n  - name: alpha\n")
-    EpisodeLog(path=tmp_path / "episodes.jsonl").append(rows=[
-        _row("alpha", 0, 10, 1.0), _row("alpha", 0, 20, 2.0), _row("zeta", 0, 10, 3.0),
-        _row("zeta", 0, 20, 4.0, metric="objects"),
-    ])
+    EpisodeLog(path=tmp_path / "episodes.jsonl").append(
+        rows=[
+            _row("alpha", 0, 10, 1.0),
+            _row("alpha", 0, 20, 2.0),
+            _row("zeta", 0, 10, 3.0),
+            _row("zeta", 0, 20, 4.0, metric="objects"),
+        ]
+    )
     render_report(tmp_path)
     md = (tmp_path / "summary.md").read_text()
     assert md.index("| zeta |") < md.index("| alpha |")  # the experiment's method order

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from fake_box_room_backend import BoxRoomBackend
 
 import core.runner as runner
 from core import hookimpl
@@ -26,7 +27,6 @@ from core.plugins import Provenance, Registry, get_plugin_manager, get_registry
 from core.results import EpisodeLog
 from core.runner import derive_seed, episode_spec, run_experiment, train_experiment
 from core.types import Action
-from fake_box_room_backend import BoxRoomBackend
 
 TESTS_CORE = Path(__file__).parent
 
@@ -124,8 +124,10 @@ def explore_register_trainers(register):
 @pytest.fixture(scope="module")
 def registry() -> Registry:
     pm = get_plugin_manager()
-    pm.register_plugin(sys.modules[__name__], provenance=Provenance(
-        name="runner-tests", module=__name__, distribution="runner-tests", version="9.9"))
+    pm.register_plugin(
+        sys.modules[__name__],
+        provenance=Provenance(name="runner-tests", module=__name__, distribution="runner-tests", version="9.9"),
+    )
     return Registry(pm)
 
 
@@ -135,8 +137,10 @@ def write_experiment(tmp_path: Path, **overrides) -> Path:
         "backend": {"id": "fake-box-room", "options": {"half_x": 2.0, "half_y": 1.5}},
         "scenes": {"ids": ["box/test-000"]},
         "env": {"profile": "mp3d-like", "max_steps": 12, "resolution": 32},
-        "methods": [{"name": "random", "policy": "random-actions"},
-                    {"name": "forward+", "policy": "forward-action-plus"}],
+        "methods": [
+            {"name": "random", "policy": "random-actions"},
+            {"name": "forward+", "policy": "forward-action-plus"},
+        ],
         "metrics": [{"id": "area-visited", "options": {"normaliser": "reachable"}}, "objects-visited"],
         "seeds": [0, 1],
         "episodes": 1,
@@ -156,11 +160,16 @@ def test_serial_run_writes_rows_summary_config_and_figures(tmp_path, registry):
     rows = EpisodeLog(path=run_dir / "episodes.jsonl").read()
     assert len(rows) == 2 * 2 * 2  # methods x seeds x intervals
     assert {(r["method"], r["seed"], r["step"]) for r in rows} == {
-        (m, s, t) for m in ("random", "forward+") for s in (0, 1) for t in (6, 12)}
+        (m, s, t) for m in ("random", "forward+") for s in (0, 1) for t in (6, 12)
+    }
     for r in rows:
         assert r["error"] is None and r["steps_taken"] == 12
-        assert set(r["metrics"]) == {"area_visited_m2", "area_visited_fraction", "objects_visited",
-                                     "objects_visited_fraction"}
+        assert set(r["metrics"]) == {
+            "area_visited_m2",
+            "area_visited_fraction",
+            "objects_visited",
+            "objects_visited_fraction",
+        }
         assert r["metrics"]["area_visited_m2"] > 0 and 0 < r["metrics"]["area_visited_fraction"] <= 1
         assert r["plugins"]["backend"] == {"id": "fake-box-room", "distribution": "runner-tests", "version": "9.9"}
         assert r["plugins"]["metrics"][0]["distribution"] == "explore-bench"
@@ -191,8 +200,9 @@ def test_runs_are_deterministic(tmp_path, registry):
 
 
 def test_episode_that_raises_is_recorded_and_the_run_goes_on(tmp_path, registry):
-    path = write_experiment(tmp_path, methods=[{"name": "boom", "policy": "boom-policy"},
-                                               {"name": "random", "policy": "random-actions"}])
+    path = write_experiment(
+        tmp_path, methods=[{"name": "boom", "policy": "boom-policy"}, {"name": "random", "policy": "random-actions"}]
+    )
     run_dir = run_experiment(load_experiment(path), registry=registry, progress=False)
     rows = EpisodeLog(path=run_dir / "episodes.jsonl").read()
     boom = [r for r in rows if r["method"] == "boom"]
@@ -204,8 +214,9 @@ def test_episode_that_raises_is_recorded_and_the_run_goes_on(tmp_path, registry)
 
 
 def test_resume_skips_finished_reruns_failed_and_tolerates_a_torn_line(tmp_path, registry):
-    path = write_experiment(tmp_path, methods=[{"name": "boom", "policy": "boom-policy"},
-                                               {"name": "random", "policy": "random-actions"}])
+    path = write_experiment(
+        tmp_path, methods=[{"name": "boom", "policy": "boom-policy"}, {"name": "random", "policy": "random-actions"}]
+    )
     run_dir = run_experiment(load_experiment(path), registry=registry, progress=False)
     log = run_dir / "episodes.jsonl"
     lines = log.read_text().splitlines(keepends=True)
@@ -228,8 +239,7 @@ def test_resume_skips_finished_reruns_failed_and_tolerates_a_torn_line(tmp_path,
 
 
 def test_interrupted_run_resumes_where_it_stopped(tmp_path, registry):
-    path = write_experiment(tmp_path, methods=[{"name": "turner", "policy": "interrupting-policy"}],
-                            seeds=[0, 1, 2])
+    path = write_experiment(tmp_path, methods=[{"name": "turner", "policy": "interrupting-policy"}], seeds=[0, 1, 2])
     InterruptingPolicy.episodes, InterruptingPolicy.interrupt_on = 0, 2  # Ctrl-C in the 2nd episode
     with pytest.raises(KeyboardInterrupt):
         run_experiment(load_experiment(path), registry=registry, progress=False)
@@ -284,13 +294,25 @@ def test_train_then_run_hands_the_checkpoint_to_the_policy(tmp_path, registry):
 def test_episode_specs_depend_only_on_scene_seed_and_index():
     a = episode_spec(scene_id="s/x", seed=1, episode_index=0)
     assert a == episode_spec(scene_id="s/x", seed=1, episode_index=0)
-    assert len({a.seed, episode_spec(scene_id="s/x", seed=2, episode_index=0).seed,
+    assert (
+        len(
+            {
+                a.seed,
+                episode_spec(scene_id="s/x", seed=2, episode_index=0).seed,
                 episode_spec(scene_id="s/x", seed=1, episode_index=1).seed,
-                episode_spec(scene_id="s/y", seed=1, episode_index=0).seed}) == 4
+                episode_spec(scene_id="s/y", seed=1, episode_index=0).seed,
+            }
+        )
+        == 4
+    )
     assert 0 <= derive_seed("a", 1) < 2**31
     # Stable across processes (Python's hash() is salted per process; the seeds must not be).
-    other = subprocess.run([sys.executable, "-c", "from core.runner import derive_seed; print(derive_seed('a', 1))"],
-                           capture_output=True, text=True, check=True)
+    other = subprocess.run(
+        [sys.executable, "-c", "from core.runner import derive_seed; print(derive_seed('a', 1))"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert int(other.stdout) == derive_seed("a", 1)
 
 
@@ -305,8 +327,10 @@ def explore_register_backends(register):
 
 
 def _values(run_dir):
-    return sorted((r["method"], r["seed"], r["step"], json.dumps(r["metrics"], sort_keys=True))
-                  for r in EpisodeLog(path=run_dir / "episodes.jsonl").read())
+    return sorted(
+        (r["method"], r["seed"], r["step"], json.dumps(r["metrics"], sort_keys=True))
+        for r in EpisodeLog(path=run_dir / "episodes.jsonl").read()
+    )
 
 
 def test_process_pool_runs_episodes_in_spawned_workers(tmp_path, monkeypatch, registry):

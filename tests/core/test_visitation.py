@@ -14,8 +14,14 @@ CAM = CameraSpec()
 
 def _visited(centers, sizes, depth_value, pose=Pose(0.0, 0.0, 0.0), reference="centre"):
     depth = np.full((CAM.height, CAM.width), depth_value, np.float32)
-    return objects_in_view(centers=np.array(centers, float), sizes=np.array(sizes, float), pose=pose, depth=depth,
-                           camera=CAM, reference=reference).tolist()
+    return objects_in_view(
+        centers=np.array(centers, float),
+        sizes=np.array(sizes, float),
+        pose=pose,
+        depth=depth,
+        camera=CAM,
+        reference=reference,
+    ).tolist()
 
 
 def test_distance_angle_and_depth_consistency():

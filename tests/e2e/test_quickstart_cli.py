@@ -25,8 +25,10 @@ def test_run_resume_and_report(tmp_path: Path) -> None:
         "backend": {"id": "pybullet", "options": {"scene_set": "procedural-small"}},
         "scenes": {"ids": ["procedural-small/test-000"]},
         "env": {"profile": "avd-like", "max_steps": 30},
-        "methods": [{"name": "random-actions", "policy": "random-actions"},
-                    {"name": "forward-action-plus", "policy": "forward-action-plus"}],
+        "methods": [
+            {"name": "random-actions", "policy": "random-actions"},
+            {"name": "forward-action-plus", "policy": "forward-action-plus"},
+        ],
         "metrics": ["area-visited", "objects-visited"],
         "seeds": [0],
         "interval_steps": [15, 30],
@@ -60,7 +62,11 @@ def test_shipped_quickstart_resolves_against_the_installed_plugins() -> None:
     from core.plugins import get_registry
 
     experiment = resolve(load_experiment(REPO / "experiments" / "quickstart.yaml"), get_registry())
-    assert [m.policy.id for m in experiment.methods] == ["random-actions", "forward-action", "forward-action-plus",
-                                                         "frontier"]
+    assert [m.policy.id for m in experiment.methods] == [
+        "random-actions",
+        "forward-action",
+        "forward-action-plus",
+        "frontier",
+    ]
     assert experiment.env.max_steps == 200 and experiment.interval_steps == (50, 100, 200)
     assert experiment.output == REPO / "experiments" / "runs" / "quickstart"

@@ -22,13 +22,30 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "core"))
 from fake_box_room_backend import BoxRoomBackend  # noqa: E402
 
 
-def _context(*, navgrid=None, objects=(), landmarks=(), backend=None, motion=MotionSpec(), scene="s/a",
-             camera=CameraSpec(), profile="mp3d-like"):
+def _context(
+    *,
+    navgrid=None,
+    objects=(),
+    landmarks=(),
+    backend=None,
+    motion=MotionSpec(),
+    scene="s/a",
+    camera=CameraSpec(),
+    profile="mp3d-like",
+):
     if navgrid is None:
         navgrid = NavGrid(traversable=np.ones((4, 4), bool), origin=(0.0, 0.0), cell_size=0.5)
-    return EpisodeContext(episode=EpisodeSpec(scene_id=scene, seed=0), camera=camera, motion=motion,
-                          map_profile=profile, max_steps=10, navgrid=navgrid, objects=tuple(objects),
-                          landmarks=tuple(landmarks), backend=backend)
+    return EpisodeContext(
+        episode=EpisodeSpec(scene_id=scene, seed=0),
+        camera=camera,
+        motion=motion,
+        map_profile=profile,
+        max_steps=10,
+        navgrid=navgrid,
+        objects=tuple(objects),
+        landmarks=tuple(landmarks),
+        backend=backend,
+    )
 
 
 def _step(t, **info):
@@ -38,8 +55,11 @@ def _step(t, **info):
 
 def test_all_three_are_registered_with_value_ranges():
     registry = get_registry()
-    for mid, cls in (("area-visited", AreaVisited), ("objects-visited", ObjectsVisited),
-                     ("landmarks-visited", LandmarksVisited)):
+    for mid, cls in (
+        ("area-visited", AreaVisited),
+        ("objects-visited", ObjectsVisited),
+        ("landmarks-visited", LandmarksVisited),
+    ):
         assert registry.get("metric", mid) is cls
         assert all(lo <= hi for lo, hi in cls.value_range.values())
         assert any(k.endswith("_fraction") and v == (0.0, 1.0) for k, v in cls.value_range.items())
@@ -82,8 +102,13 @@ def test_area_visited_reachable_normaliser_is_the_reachable_component_and_clippe
     assert 0 < wider.value()["area_visited_fraction"] < 0.25
 
 
-@pytest.mark.parametrize("options, match", [({"normaliser": "oracle"}, "expected one of sweep, reachable"),
-                                            ({"sweep_spacing_m": 0.0}, "sweep_spacing_m: expected > 0")])
+@pytest.mark.parametrize(
+    "options, match",
+    [
+        ({"normaliser": "oracle"}, "expected one of sweep, reachable"),
+        ({"sweep_spacing_m": 0.0}, "sweep_spacing_m: expected > 0"),
+    ],
+)
 def test_area_visited_rejects_bad_options(options, match):
     with pytest.raises(ConfigError, match=match):
         AreaVisited(**options)
@@ -95,8 +120,9 @@ def test_sweep_normaliser_sees_the_whole_box_room_once_per_scene(monkeypatch):
     motion = MotionSpec.mp3d_like()
     backend = BoxRoomBackend(camera=camera, motion=motion, half_x=2.0, half_y=1.5)
     backend.load(scene_id="box/test-000")
-    context = _context(navgrid=backend.navigability(), backend=backend, camera=camera, motion=motion,
-                       scene="box/test-000")
+    context = _context(
+        navgrid=backend.navigability(), backend=backend, camera=camera, motion=motion, scene="box/test-000"
+    )
     metric = AreaVisited()
     metric.reset(context=context)
     metric.update(step=_step(1, gt_seen_area=3.0, true_pose=Pose(0.0, 0.0, 0.0)))
@@ -119,10 +145,13 @@ def test_sweep_normaliser_does_not_depend_on_the_start_pose(monkeypatch):
     motion = MotionSpec.mp3d_like()
     backend = BoxRoomBackend(camera=camera, motion=motion, half_x=2.0, half_y=1.5)
     backend.load(scene_id="box/test-000")
-    context = _context(navgrid=backend.navigability(), backend=backend, camera=camera, motion=motion,
-                       scene="box/test-000")
-    areas = {visitation.sweep_visible_area(context=context, start=start, spacing_m=0.5)
-             for start in (Pose(0.0, 0.0, 0.0), Pose(1.03, -0.71, 2.0), Pose(-1.52, 1.13, -1.0))}
+    context = _context(
+        navgrid=backend.navigability(), backend=backend, camera=camera, motion=motion, scene="box/test-000"
+    )
+    areas = {
+        visitation.sweep_visible_area(context=context, start=start, spacing_m=0.5)
+        for start in (Pose(0.0, 0.0, 0.0), Pose(1.03, -0.71, 2.0), Pose(-1.52, 1.13, -1.0))
+    }
     assert len(areas) == 1
 
 
@@ -130,8 +159,12 @@ def test_area_visited_in_a_real_episode_is_monotone_and_bounded():
     from core.env import ExplorationEnv
 
     camera = CameraSpec(width=32, height=32)
-    env = ExplorationEnv(backend=BoxRoomBackend(camera=camera, motion=MotionSpec.mp3d_like()), camera=camera,
-                         profile="mp3d-like", max_steps=40)
+    env = ExplorationEnv(
+        backend=BoxRoomBackend(camera=camera, motion=MotionSpec.mp3d_like()),
+        camera=camera,
+        profile="mp3d-like",
+        max_steps=40,
+    )
     metric = AreaVisited()
     obs, info = env.reset(seed=3, options={"scene_id": "box/test-000"})
     metric.reset(context=env.context)

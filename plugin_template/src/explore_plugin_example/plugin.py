@@ -5,7 +5,6 @@ call adds one component, checked for type and id, with this distribution recorde
 """
 
 from core import hookimpl
-
 from explore_plugin_example.first_sight import FirstSightReward
 
 

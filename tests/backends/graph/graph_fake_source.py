@@ -73,8 +73,10 @@ class TwoRoomSource(SceneBackend):
         raise NotImplementedError("the graph backend only renders its source")
 
     def objects(self) -> list[SceneObject]:
-        return [SceneObject(instance_id=i, category="thing", center=(1.0, 1.0, 0.5), size=(0.2, 0.2, 0.2))
-                for i in (7, 8, 9)]
+        return [
+            SceneObject(instance_id=i, category="thing", center=(1.0, 1.0, 0.5), size=(0.2, 0.2, 0.2))
+            for i in (7, 8, 9)
+        ]
 
     def true_pose(self) -> Pose:
         return Pose(0.0, 0.0, 0.0)

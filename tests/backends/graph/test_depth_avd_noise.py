@@ -83,7 +83,9 @@ def test_apply_copies_observation():
     assert out.depth is not obs.depth and out.rgb is obs.rgb and out.delta == obs.delta
 
 
-@pytest.mark.parametrize("bad", [dict(hole_fraction=1.5), dict(edge_drop_prob=-0.1), dict(max_range=0), dict(noise_coef="x")])
+@pytest.mark.parametrize(
+    "bad", [dict(hole_fraction=1.5), dict(edge_drop_prob=-0.1), dict(max_range=0), dict(noise_coef="x")]
+)
 def test_bad_options(bad):
     with pytest.raises(ConfigError, match="depth-avd"):
         AVDDepthNoise(**bad)

@@ -5,11 +5,11 @@ import warnings
 
 import numpy as np
 import pytest
+from graph_fake_source import TwoRoomSource
 
 from backends.graph.backend import GraphBackend
 from core.errors import ConfigError, InvalidAction, SceneLoadError
 from core.types import Action, CameraSpec, MotionSpec, Pose
-from graph_fake_source import TwoRoomSource
 
 CAM = CameraSpec(width=32, height=24)
 SCENE = "graph:tworooms/train-000"
@@ -140,6 +140,7 @@ def test_scene_set_option_follows_the_runner_convention(tmp_path):
     assert b.source_options == {"scene_set": "procedural-large"}
     plain = GraphBackend(cache_dir=str(tmp_path))
     assert b.cache_path(scene_id="graph:procedural-large/test-000") == plain.cache_path(
-        scene_id="graph:procedural-large/test-000")  # listing options are not part of the cache key
+        scene_id="graph:procedural-large/test-000"
+    )  # listing options are not part of the cache key
     avd = GraphBackend(scene_set=f"avd:{tmp_path}", cache_dir=str(tmp_path))
     assert avd.avd_root == str(tmp_path) and avd.scenes(split="test") == []  # no source listing

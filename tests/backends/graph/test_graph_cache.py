@@ -5,13 +5,13 @@ import shutil
 import h5py
 import numpy as np
 import pytest
+from graph_fake_source import TwoRoomSource
 
 from backends.graph.backend import GraphBackend
 from backends.graph.cache import CACHE_DIR_ENV, FORMAT_VERSION, SceneCache
 from backends.graph.lattice import DisconnectedGraphWarning
 from core.errors import SceneLoadError
 from core.types import CameraSpec, MotionSpec, Pose
-from graph_fake_source import TwoRoomSource
 
 CAM = CameraSpec(width=32, height=24)
 SCENE = "graph:tworooms/train-000"

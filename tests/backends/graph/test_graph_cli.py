@@ -7,8 +7,18 @@ from core.cli import main
 
 def test_build_avd_scene_from_cli(tmp_path, capsys):
     folder = write_synthetic_avd_scene(folder=tmp_path / "Home_002_1", nodes_xz=[(0, 0), (0.3, 0), (0.6, 0)])
-    argv = ["scenes", "build", f"avd:{folder}", "--width", "32", "--height", "18",
-            "--cache-dir", str(tmp_path / "c"), "--no-progress"]
+    argv = [
+        "scenes",
+        "build",
+        f"avd:{folder}",
+        "--width",
+        "32",
+        "--height",
+        "18",
+        "--cache-dir",
+        str(tmp_path / "c"),
+        "--no-progress",
+    ]
     assert main(argv) == 0
     out = capsys.readouterr().out
     path = out.strip().split(": ")[-1]

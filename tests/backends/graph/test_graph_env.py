@@ -4,13 +4,13 @@ import warnings
 
 import numpy as np
 import pytest
+from graph_fake_source import TwoRoomSource
 from gymnasium.utils.env_checker import check_env
 
 from backends.graph.backend import GraphBackend
 from core.env import ExplorationEnv
 from core.testing import check_backend
 from core.types import CameraSpec, MotionSpec
-from graph_fake_source import TwoRoomSource
 
 CAM = CameraSpec(width=32, height=24)
 SCENE = "graph:tworooms/train-000"

@@ -20,8 +20,12 @@ def test_every_heading_has_a_neighbour_within_15_degrees_in_open_space():
     interior = np.flatnonzero((np.abs(g.positions - 1.5) < 1.0).all(axis=1))
     assert (nxt[interior] >= 0).all()
     d = g.positions[nxt[interior]] - g.positions[interior][:, None, :]
-    mis = np.abs(np.arctan2(np.sin(np.arctan2(d[..., 1], d[..., 0]) - g.view_headings[interior]),
-                            np.cos(np.arctan2(d[..., 1], d[..., 0]) - g.view_headings[interior])))
+    mis = np.abs(
+        np.arctan2(
+            np.sin(np.arctan2(d[..., 1], d[..., 0]) - g.view_headings[interior]),
+            np.cos(np.arctan2(d[..., 1], d[..., 0]) - g.view_headings[interior]),
+        )
+    )
     assert mis.max() <= math.radians(15) + 1e-9
     hop = np.linalg.norm(d, axis=-1)
     assert hop.min() == pytest.approx(0.3) and hop.max() == pytest.approx(0.3 * math.sqrt(2))

@@ -11,9 +11,14 @@ from core.errors import SceneLoadError
 
 def star_graph():
     # node 0 at the origin; 1 due east (0 deg); 2 at bearing 40 deg; 3 at bearing 200 deg.
-    pos = np.array([[0.0, 0.0], [0.3, 0.0],
-                    [0.3 * math.cos(math.radians(40)), 0.3 * math.sin(math.radians(40))],
-                    [0.3 * math.cos(math.radians(200)), 0.3 * math.sin(math.radians(200))]])
+    pos = np.array(
+        [
+            [0.0, 0.0],
+            [0.3, 0.0],
+            [0.3 * math.cos(math.radians(40)), 0.3 * math.sin(math.radians(40))],
+            [0.3 * math.cos(math.radians(200)), 0.3 * math.sin(math.radians(200))],
+        ]
+    )
     return ViewGraph(pos, regular_headings(num_nodes=4, num_headings=12), np.array([[0, 1], [0, 2], [3, 0]]))
 
 
@@ -54,8 +59,9 @@ def test_nearest_view_snaps_position_and_heading():
 
 
 def test_edges_are_canonical_and_validated():
-    g = ViewGraph(np.zeros((2, 2)) + [[0, 0], [1, 0]], regular_headings(num_nodes=2, num_headings=12),
-                  np.array([[1, 0], [0, 1]]))
+    g = ViewGraph(
+        np.zeros((2, 2)) + [[0, 0], [1, 0]], regular_headings(num_nodes=2, num_headings=12), np.array([[1, 0], [0, 1]])
+    )
     assert g.edges.tolist() == [[0, 1]]
     with pytest.raises(SceneLoadError, match="edges"):
         ViewGraph(np.zeros((2, 2)), regular_headings(num_nodes=2, num_headings=12), np.array([[0, 5]]))

@@ -32,13 +32,15 @@ def test_convert_buffers_matches_numpy(min_depth):
     seg[2, :5] = 40  # a body the lookup table does not know: clipped to its last entry
     lut = rng.integers(0, 9, 8).astype(np.int32)
     f32 = np.float32
-    rgb, depth, ids = convert_buffers(rgba, zbuf, seg, f32(-(far - near)), f32(far), f32(far * near), f32(max_depth),
-                                      f32(min_depth), lut, True)
+    rgb, depth, ids = convert_buffers(
+        rgba, zbuf, seg, f32(-(far - near)), f32(far), f32(far * near), f32(max_depth), f32(min_depth), lut, True
+    )
     ref = _reference(rgba, zbuf, seg, near=near, far=far, max_depth=max_depth, min_depth=min_depth, lut=lut)
     for got, want in zip((rgb, depth, ids), ref):
         assert got.dtype == want.dtype and got.shape == want.shape
         np.testing.assert_array_equal(got, want)
     assert (depth[0, :10] == 0).all() and (depth > 0).mean() > 0.5
-    _, _, none = convert_buffers(rgba, zbuf, seg, f32(-(far - near)), f32(far), f32(far * near), f32(max_depth),
-                                 f32(min_depth), lut, False)
+    _, _, none = convert_buffers(
+        rgba, zbuf, seg, f32(-(far - near)), f32(far), f32(far * near), f32(max_depth), f32(min_depth), lut, False
+    )
     assert none.size == 0

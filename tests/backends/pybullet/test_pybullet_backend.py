@@ -77,7 +77,9 @@ def test_random_steps_never_leave_the_navigable_region(house):
 
 
 def test_last_free_mode_slides_up_to_the_wall():
-    backend = PyBulletBackend(camera=CameraSpec(width=16, height=16), motion=MotionSpec(forward_m=0.25), on_collision="last-free")
+    backend = PyBulletBackend(
+        camera=CameraSpec(width=16, height=16), motion=MotionSpec(forward_m=0.25), on_collision="last-free"
+    )
     backend.load(scene_id="procedural-box/3x3")
     backend.reset(pose=Pose(1.5, 1.5, 0.0))
     xs = []
@@ -189,7 +191,12 @@ def test_unknown_scene_ids(house, scene_id, hint):
 
 @pytest.mark.parametrize(
     "options, key",
-    [({"renderer": "vulkan"}, "renderer"), ({"on_collision": "bounce"}, "on_collision"), ({"agent_height": 0.1}, "agent_height"), ({"mesh_up_axis": "x"}, "mesh_up_axis")],
+    [
+        ({"renderer": "vulkan"}, "renderer"),
+        ({"on_collision": "bounce"}, "on_collision"),
+        ({"agent_height": 0.1}, "agent_height"),
+        ({"mesh_up_axis": "x"}, "mesh_up_axis"),
+    ],
 )
 def test_bad_options(options, key):
     with pytest.raises(ConfigError, match=key):

@@ -93,7 +93,10 @@ def test_egl_renderer_matches_ray_casts_or_reports_why_not():
     cam = CameraSpec(width=32, height=32)
     probe = p.connect(p.DIRECT)
     try:
-        usable = egl_plugin_path() is not None and p.loadPlugin(egl_plugin_path(), "_eglRendererPlugin", physicsClientId=probe) >= 0
+        usable = (
+            egl_plugin_path() is not None
+            and p.loadPlugin(egl_plugin_path(), "_eglRendererPlugin", physicsClientId=probe) >= 0
+        )
     finally:
         p.disconnect(probe)
     if not usable:

@@ -84,7 +84,10 @@ def test_up_axis_and_scale_options(procedural, tmp_path):
         backend.load(scene_id=f"mesh:{path}")
         extents.append(np.array(backend.navigability().shape) * 0.05 - 1.0)  # minus the 0.5 m margins
         if scale == 1.0:
-            assert abs(backend.navigability().traversable.sum() - procedural.navigability().traversable.sum()) < 0.05 * procedural.navigability().traversable.sum()
+            assert (
+                abs(backend.navigability().traversable.sum() - procedural.navigability().traversable.sum())
+                < 0.05 * procedural.navigability().traversable.sum()
+            )
         backend.close()
     assert np.allclose(extents[1], 2.0 * extents[0], atol=0.1), extents
     # a z-up file read as y-up stands on its side: the house's height becomes its y extent
@@ -153,8 +156,14 @@ def test_unsupported_suffix_relative_path_and_no_floor(tmp_path):
         ([{"instance_id": 1, "category": "chair", "center": [0, 0, 0]}], r"\[0\] is missing key 'size'"),
         ([{"instance_id": 0, "category": "chair", "center": [0, 0, 0], "size": [1, 1, 1]}], r"\[0\]\.instance_id"),
         ([{"instance_id": 1, "category": "", "center": [0, 0, 0], "size": [1, 1, 1]}], r"\[0\]\.category"),
-        ([{"instance_id": 1, "category": "bed", "center": [0, 0], "size": [1, 1, 1]}], r"\[0\]\.center must be 3 finite"),
-        ([{"instance_id": 1, "category": "bed", "center": [0, 0, 0], "size": [1, -1, 1]}], r"\[0\]\.size must be 3 positive"),
+        (
+            [{"instance_id": 1, "category": "bed", "center": [0, 0], "size": [1, 1, 1]}],
+            r"\[0\]\.center must be 3 finite",
+        ),
+        (
+            [{"instance_id": 1, "category": "bed", "center": [0, 0, 0], "size": [1, -1, 1]}],
+            r"\[0\]\.size must be 3 positive",
+        ),
         (
             [{"instance_id": 2, "category": "bed", "center": [0, 0, 0], "size": [1, 1, 1]}] * 2,
             r"\[1\]\.instance_id must be a unique",

@@ -29,7 +29,9 @@ def test_split_sizes_and_ids():
             ids = scene_ids(scene_set=name, split=split)
             assert len(ids) == n and len(set(ids)) == n and ids[0] == f"{name}/{split}-000"
     assert SCENE_SETS["procedural-small"] == {"train": 40, "val": 10, "test": 10}
-    seeds = {parse_scene_id(s).seed for n in SCENE_SETS for sp in SCENE_SETS[n] for s in scene_ids(scene_set=n, split=sp)}
+    seeds = {
+        parse_scene_id(s).seed for n in SCENE_SETS for sp in SCENE_SETS[n] for s in scene_ids(scene_set=n, split=sp)
+    }
     assert len(seeds) == 105  # every scene is a different house
 
 
@@ -48,7 +50,9 @@ def test_houses_sized_varied_connected_and_furnished(scene_set, lo, hi):
         layout = _house(sid)
         assert lo <= layout.floor_area <= hi, (sid, layout.floor_area)
         assert 2.5 <= layout.ceiling_height <= 3.0
-        grid = layout_navgrid(layout=layout, agent_radius=MOTION.agent_radius, step_height=MOTION.step_height, agent_height=1.5)
+        grid = layout_navgrid(
+            layout=layout, agent_radius=MOTION.agent_radius, step_height=MOTION.step_height, agent_height=1.5
+        )
         region = largest_region(grid.traversable)
         # every room is reachable from the largest navigable region
         k = 2
@@ -77,7 +81,9 @@ def test_small_houses_are_more_cluttered_than_large():
 
 
 def test_large_house_builds_under_two_seconds(tmp_path):
-    backend = PyBulletBackend(camera=CameraSpec(), motion=MOTION, texture_dir=str(tmp_path), scene_set="procedural-large")
+    backend = PyBulletBackend(
+        camera=CameraSpec(), motion=MOTION, texture_dir=str(tmp_path), scene_set="procedural-large"
+    )
     worst = 0.0
     for sid in backend.scenes(split="test")[:3]:
         t0 = time.perf_counter()

@@ -21,7 +21,7 @@ from core.testing import (
     run_checks,
 )
 from core.testing.room_backend import SyntheticRoomBackend
-from core.types import CameraSpec, MotionSpec, Observation
+from core.types import CameraSpec, MotionSpec
 
 # --------------------------------------------------------------------------- good toy plugins
 

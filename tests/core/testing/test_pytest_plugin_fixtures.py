@@ -19,4 +19,6 @@ def test_report_header_names_switches(pytestconfig, monkeypatch):
 
     monkeypatch.setenv("EXPLORE_PLUGINS", "example")
     header = pytest_report_header(pytestconfig)
-    assert header.startswith("explore-bench 0.1.0 conformance plugin; switches: ") and "EXPLORE_PLUGINS=example" in header
+    assert (
+        header.startswith("explore-bench 0.1.0 conformance plugin; switches: ") and "EXPLORE_PLUGINS=example" in header
+    )

@@ -23,13 +23,15 @@ def _map(rows: list[str]) -> np.ndarray:
 
 
 def test_frontier_mask_on_a_hand_drawn_map():
-    grid = _map([
-        "#######",
-        "#....??",
-        "#....??",
-        "#.#####",
-        "#.?????",
-    ])
+    grid = _map(
+        [
+            "#######",
+            "#....??",
+            "#....??",
+            "#.#####",
+            "#.?????",
+        ]
+    )
     mask = frontier_mask(grid)
     expected = np.zeros_like(mask)
     expected[1, 4] = expected[2, 4] = True  # free cells touching the unknown on the right
@@ -38,17 +40,21 @@ def test_frontier_mask_on_a_hand_drawn_map():
 
 
 def test_map_edge_and_diagonal_contact_are_not_frontiers():
-    grid = _map([
-        "...",
-        "...",
-        "..#",
-    ])
+    grid = _map(
+        [
+            "...",
+            "...",
+            "..#",
+        ]
+    )
     assert not frontier_mask(grid).any()
-    diagonal = _map([
-        "..#",
-        "..#",
-        "##?",
-    ])
+    diagonal = _map(
+        [
+            "..#",
+            "..#",
+            "##?",
+        ]
+    )
     assert not frontier_mask(diagonal).any()
 
 
@@ -94,9 +100,15 @@ class _StandInMap:
 
 def _context(profile: str = "mp3d-like", motion: MotionSpec | None = None) -> EpisodeContext:
     nav = NavGrid(traversable=np.ones((4, 4), bool), origin=(0.0, 0.0), cell_size=1.0)
-    return EpisodeContext(episode=EpisodeSpec(scene_id="hand-drawn", seed=0), camera=CameraSpec(),
-                          motion=motion or MotionSpec.mp3d_like(), map_profile=profile, max_steps=100,
-                          navgrid=nav, objects=())
+    return EpisodeContext(
+        episode=EpisodeSpec(scene_id="hand-drawn", seed=0),
+        camera=CameraSpec(),
+        motion=motion or MotionSpec.mp3d_like(),
+        map_profile=profile,
+        max_steps=100,
+        navgrid=nav,
+        objects=(),
+    )
 
 
 def _room_with_three_frontiers() -> np.ndarray:
@@ -249,8 +261,9 @@ def test_frontier_on_the_graph_backend_explores_and_is_deterministic(tmp_path):
     backend = GraphBackend(camera=camera, source_backend=source, cache_dir=str(tmp_path))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the lattice may drop unreachable nodes
-        env = ExplorationEnv(backend=backend, scenes=["graph:box/test-000"], profile="avd-like", max_steps=80,
-                             camera=camera)
+        env = ExplorationEnv(
+            backend=backend, scenes=["graph:box/test-000"], profile="avd-like", max_steps=80, camera=camera
+        )
         first = _episode_area(env, FrontierPolicy(), seed=0, steps=80)
         again = _episode_area(env, FrontierPolicy(), seed=0, steps=80)
         random = np.mean([_episode_area(env, RandomActionsPolicy(), seed=s, steps=80) for s in (0, 1)])

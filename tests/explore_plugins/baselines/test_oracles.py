@@ -23,9 +23,17 @@ MOTION = MotionSpec(forward_m=0.25, turn_deg=10.0, agent_radius=0.1)
 
 
 def _context(navgrid, *, landmarks=(), objects=(), profile="mp3d-like", backend=None) -> EpisodeContext:
-    return EpisodeContext(episode=EpisodeSpec(scene_id="hand-made", seed=0), camera=CameraSpec(), motion=MOTION,
-                          map_profile=profile, max_steps=500, navgrid=navgrid, objects=tuple(objects),
-                          landmarks=tuple(landmarks), backend=backend)
+    return EpisodeContext(
+        episode=EpisodeSpec(scene_id="hand-made", seed=0),
+        camera=CameraSpec(),
+        motion=MOTION,
+        map_profile=profile,
+        max_steps=500,
+        navgrid=navgrid,
+        objects=tuple(objects),
+        landmarks=tuple(landmarks),
+        backend=backend,
+    )
 
 
 def _drive(policy, navgrid: NavGrid, pose: Pose, steps: int):
@@ -36,8 +44,11 @@ def _drive(policy, navgrid: NavGrid, pose: Pose, steps: int):
         actions.append(a)
         collided = 0
         if a == Action.MOVE_FORWARD:
-            nxt = Pose(pose.x + MOTION.forward_m * math.cos(pose.heading),
-                       pose.y + MOTION.forward_m * math.sin(pose.heading), pose.heading)
+            nxt = Pose(
+                pose.x + MOTION.forward_m * math.cos(pose.heading),
+                pose.y + MOTION.forward_m * math.sin(pose.heading),
+                pose.heading,
+            )
             mid = ((pose.x + nxt.x) / 2, (pose.y + nxt.y) / 2)
             if navgrid.is_traversable(nxt.x, nxt.y) and navgrid.is_traversable(*mid):
                 pose = nxt
@@ -88,12 +99,17 @@ def test_landmarks_are_visited_nearest_first_by_geodesic_not_euclid_and_faced(or
     oracle = LandmarksOracle(order=order)
     oracle.reset(context=_context(nav, landmarks=(b, a)), seed=0)
     poses, _ = _drive(oracle, nav, Pose(0.75, 0.75, 0.0), 400)
+
     def first_match(lm):
         for t, p in enumerate(poses):
-            if (math.hypot(p.x - lm.x, p.y - lm.y) <= MOTION.forward_m + 0.1  # goals snap to cell centres
-                    and abs(math.atan2(math.sin(p.heading - lm.heading), math.cos(p.heading - lm.heading))) <= math.radians(5.01)):
+            if (
+                math.hypot(p.x - lm.x, p.y - lm.y) <= MOTION.forward_m + 0.1  # goals snap to cell centres
+                and abs(math.atan2(math.sin(p.heading - lm.heading), math.cos(p.heading - lm.heading)))
+                <= math.radians(5.01)
+            ):
                 return t
         return None
+
     ta, tb = first_match(a), first_match(b)
     assert ta is not None and tb is not None and ta < tb
     assert oracle.visited_goals >= 2
@@ -129,10 +145,16 @@ def test_oracle_start_off_the_grid_and_missing_navgrid():
         assert actions == [Action.MOVE_FORWARD, Action.TURN_LEFT]
 
 
-@pytest.mark.parametrize("cls,options", [(RandomOracle, {"num_random": 0}), (RandomOracle, {"reach_m": -1}),
-                                         (LandmarksOracle, {"order": "euclid"}),
-                                         (ObjectsOracle, {"render_checks": -1}),
-                                         (ObjectsOracle, {"max_view_distance_m": "far"})])
+@pytest.mark.parametrize(
+    "cls,options",
+    [
+        (RandomOracle, {"num_random": 0}),
+        (RandomOracle, {"reach_m": -1}),
+        (LandmarksOracle, {"order": "euclid"}),
+        (ObjectsOracle, {"render_checks": -1}),
+        (ObjectsOracle, {"max_view_distance_m": "far"}),
+    ],
+)
 def test_bad_options_raise_config_error(cls, options):
     with pytest.raises(ConfigError, match=list(options)[0]):
         cls(**options)
@@ -150,8 +172,12 @@ def test_random_oracle_is_deterministic_under_a_seed():
 
 # --------------------------------------------------------------------------- in the environment
 
-BOXES = ((1, (1.0, 1.0, 0.4), (0.5, 0.5, 0.8)), (2, (-1.6, -0.8, 0.5), (0.6, 0.4, 1.0)),
-         (3, (2.4, -1.4, 0.5), (0.4, 0.4, 1.0)), (4, (-2.5, 1.6, 0.3), (0.3, 0.3, 0.6)))
+BOXES = (
+    (1, (1.0, 1.0, 0.4), (0.5, 0.5, 0.8)),
+    (2, (-1.6, -0.8, 0.5), (0.6, 0.4, 1.0)),
+    (3, (2.4, -1.4, 0.5), (0.4, 0.4, 1.0)),
+    (4, (-2.5, 1.6, 0.3), (0.3, 0.3, 0.6)),
+)
 
 
 def _box_env(max_steps: int):

@@ -75,10 +75,17 @@ def test_a_failing_worker_raises_a_training_error_with_its_traceback():
 
 def test_ppo_with_batched_workers_is_seeded_and_resumes(tmp_path):
     def train(folder, total_steps):
-        trainer = PPOTrainer(total_steps=total_steps, num_envs=4, vectorization="batched", num_workers=2,
-                             rollout_length=10, num_mini_batch=2, ppo_epochs=1, checkpoint_every=2)
-        return trainer.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None,
-                             output_dir=folder, seed=1)
+        trainer = PPOTrainer(
+            total_steps=total_steps,
+            num_envs=4,
+            vectorization="batched",
+            num_workers=2,
+            rollout_length=10,
+            num_mini_batch=2,
+            ppo_epochs=1,
+            checkpoint_every=2,
+        )
+        return trainer.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=folder, seed=1)
 
     first = read_checkpoint(path=train(tmp_path / "a", 80))
     again = read_checkpoint(path=train(tmp_path / "b", 80))
@@ -102,9 +109,15 @@ def test_downsample_option_halves_the_encoder_input_and_is_checked():
 
     pooled = []
     net.rgb_encoder.register_forward_hook(lambda module, args, out: pooled.append(args[0].shape))
-    net.encode({"rgb": torch.from_numpy(frames), "fine_map": torch.zeros(3, 16, 16, 2, dtype=torch.uint8),
-                "coarse_map": torch.zeros(3, 16, 16, 2, dtype=torch.uint8),
-                "prev_action": torch.zeros(3, dtype=torch.long), "collision": torch.zeros(3, dtype=torch.long)})
+    net.encode(
+        {
+            "rgb": torch.from_numpy(frames),
+            "fine_map": torch.zeros(3, 16, 16, 2, dtype=torch.uint8),
+            "coarse_map": torch.zeros(3, 16, 16, 2, dtype=torch.uint8),
+            "prev_action": torch.zeros(3, dtype=torch.long),
+            "collision": torch.zeros(3, dtype=torch.long),
+        }
+    )
     assert tuple(pooled[0]) == (3, 3, 8, 8)
     with pytest.raises(ConfigError, match="downsample"):
         PolicyNetConfig.from_options({"downsample": 0})

@@ -27,8 +27,17 @@ def test_inflection_weights_mark_expert_action_changes_and_episode_starts():
 
 
 def test_imitation_clones_the_expert_and_records_it(tmp_path):
-    trainer = ImitationTrainer(expert=ToyForwardExpert, total_steps=1600, num_envs=2, vectorization="sync",
-                               rollout_length=20, epochs=2, lr=2e-3, eps_every=10, checkpoint_every=20)
+    trainer = ImitationTrainer(
+        expert=ToyForwardExpert,
+        total_steps=1600,
+        num_envs=2,
+        vectorization="sync",
+        rollout_length=20,
+        epochs=2,
+        lr=2e-3,
+        eps_every=10,
+        checkpoint_every=20,
+    )
     path = trainer.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path, seed=1)
     logs = trainer.last_loop.last_logs
     assert logs["loss/expert_agreement"] > 0.9
@@ -51,7 +60,9 @@ def test_imitation_clones_the_expert_and_records_it(tmp_path):
             obs, _, _, _, info = env.step(action)
     assert agree / total > 0.9
     # ...but it is no imitation of oracle-landmarks
-    with pytest.raises(CheckpointError, match="on toy-forward-expert, expected the imitation trainer on 'oracle-landmarks'"):
+    with pytest.raises(
+        CheckpointError, match="on toy-forward-expert, expected the imitation trainer on 'oracle-landmarks'"
+    ):
         ImitationLandmarksPolicy(checkpoint=path)
 
 

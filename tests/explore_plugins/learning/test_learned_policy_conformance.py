@@ -20,8 +20,12 @@ def _checkpoint(*, algorithm: str, expert: str | None) -> str:
     torch.manual_seed(0)
     net = ExplorationPolicyNet(config=PolicyNetConfig(feature_dim=16, fused_dim=32, hidden_dim=32, head_dim=16))
     folder = Path(tempfile.mkdtemp(prefix="explore-learned-"))
-    payload = {"algorithm": algorithm, "model": net.state_dict(), "architecture": architecture_signature(net),
-               "trainer_state": {"expert": expert}}
+    payload = {
+        "algorithm": algorithm,
+        "model": net.state_dict(),
+        "architecture": architecture_signature(net),
+        "trainer_state": {"expert": expert},
+    }
     return str(save_checkpoint(path=folder / "ckpt-000001.pt", payload=payload))
 
 
@@ -29,10 +33,12 @@ PPO_CKPT = _checkpoint(algorithm="ppo", expert=None)
 IMITATION_CKPT = _checkpoint(algorithm="imitation", expert="oracle-objects")
 
 
-@parametrize_with_checks([
-    (LearnedPolicy, {"checkpoint": PPO_CKPT}),
-    (ImitationObjectsPolicy, {"checkpoint": IMITATION_CKPT, "greedy": True}),
-])
+@parametrize_with_checks(
+    [
+        (LearnedPolicy, {"checkpoint": PPO_CKPT}),
+        (ImitationObjectsPolicy, {"checkpoint": IMITATION_CKPT, "greedy": True}),
+    ]
+)
 def test_conformance(plugin, check):
     check(plugin)
 

@@ -23,8 +23,9 @@ def _factory():
 
 
 def test_ppo_on_graph_env_with_smooth_coverage_then_evaluate(tmp_path):
-    trainer = PPOTrainer(total_steps=200, num_envs=2, vectorization="async", rollout_length=25, ppo_epochs=1,
-                         checkpoint_every=2)
+    trainer = PPOTrainer(
+        total_steps=200, num_envs=2, vectorization="async", rollout_length=25, ppo_epochs=1, checkpoint_every=2
+    )
     path = trainer.train(make_env=_factory(), policy_options=TINY, reward=None, output_dir=tmp_path, seed=0)
     payload = read_checkpoint(path=path)
     assert payload["env_steps"] == 200 and payload["update"] == 4
@@ -42,13 +43,20 @@ def test_ppo_on_graph_env_with_smooth_coverage_then_evaluate(tmp_path):
 
 
 def test_imitation_of_oracle_landmarks_on_graph_env_mines_landmarks_for_the_expert(tmp_path):
-    from explore_plugins.learning.imitation import ImitationTrainer, env_factory_for_expert
     from explore_plugins.baselines.oracles import LandmarksOracle
+    from explore_plugins.learning.imitation import ImitationTrainer, env_factory_for_expert
 
     factory = _factory()
     assert env_factory_for_expert(make_env=factory, expert=LandmarksOracle).landmarks is True
-    trainer = ImitationTrainer(expert="oracle-landmarks", total_steps=100, num_envs=1, vectorization="sync",
-                               rollout_length=25, num_mini_batch=1, checkpoint_every=2)
+    trainer = ImitationTrainer(
+        expert="oracle-landmarks",
+        total_steps=100,
+        num_envs=1,
+        vectorization="sync",
+        rollout_length=25,
+        num_mini_batch=1,
+        checkpoint_every=2,
+    )
     path = trainer.train(make_env=factory, policy_options=TINY, reward=None, output_dir=tmp_path, seed=0)
     payload = read_checkpoint(path=path)
     assert payload["trainer_state"]["expert"] == "oracle-landmarks" and payload["env_steps"] == 100

@@ -67,8 +67,9 @@ def test_resnet18_trunk_has_resnet18_size_and_loads_a_local_state_dict(tmp_path)
     maps = ResNet18Trunk(in_channels=2)
     maps.load_imagenet(path=str(path))  # 3-channel filters averaged onto 2 channels
     assert torch.allclose(maps.conv1.weight, torch.full_like(maps.conv1.weight, 0.01))
-    net = ExplorationPolicyNet(config=PolicyNetConfig(encoder="resnet18", freeze_encoders=True,
-                                                      pretrained_path=str(path)))
+    net = ExplorationPolicyNet(
+        config=PolicyNetConfig(encoder="resnet18", freeze_encoders=True, pretrained_path=str(path))
+    )
     assert not any(p.requires_grad for p in net.rgb_encoder.trunk.parameters())
     net.train()
     assert not net.rgb_encoder.trunk.training  # frozen BatchNorm stays in eval mode

@@ -17,8 +17,15 @@ TINY = {"feature_dim": 16, "fused_dim": 32, "embed_dim": 8, "hidden_dim": 32, "h
 
 
 def _trainer(**overrides):
-    options = dict(total_steps=2000, num_envs=2, vectorization="sync", rollout_length=20, ppo_epochs=2,
-                   checkpoint_every=10, lr=1e-3)
+    options = dict(
+        total_steps=2000,
+        num_envs=2,
+        vectorization="sync",
+        rollout_length=20,
+        ppo_epochs=2,
+        checkpoint_every=10,
+        lr=1e-3,
+    )
     options.update(overrides)
     return PPOTrainer(**options)
 
@@ -36,7 +43,7 @@ def test_two_thousand_step_run_writes_a_checkpoint_a_learned_policy_loads(tmp_pa
     policy = LearnedPolicy(checkpoint=path, **TINY)  # architecture options may be repeated
     env = ToyExplorationEnv()
     actions = []
-    for run in range(2):
+    for _run in range(2):
         obs, info = env.reset(seed=11)
         policy.reset(context=None, seed=5)
         episode = []
@@ -70,8 +77,13 @@ def test_interrupted_run_resumes_update_counter_and_optimiser_state(tmp_path):
     trainer = _trainer(total_steps=1200, checkpoint_every=5)
     with pytest.raises(KeyboardInterrupt):
         # each env crashes at its 331st step: updates 16 (320 steps/env) ran, 15 was the last saved
-        trainer.train(make_env=functools.partial(_CrashingEnv, crash_at=330), policy_options=TINY, reward=None,
-                      output_dir=tmp_path, seed=0)
+        trainer.train(
+            make_env=functools.partial(_CrashingEnv, crash_at=330),
+            policy_options=TINY,
+            reward=None,
+            output_dir=tmp_path,
+            seed=0,
+        )
     first = latest_checkpoint(output_dir=tmp_path)
     saved = read_checkpoint(path=first)
     assert saved["update"] == 15 and saved["env_steps"] == 600
@@ -89,22 +101,26 @@ def test_interrupted_run_resumes_update_counter_and_optimiser_state(tmp_path):
 
     # a resumed run that is already done returns at once without training
     again = _trainer(total_steps=1200)
-    assert again.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path,
-                       seed=0) == path
+    assert (
+        again.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path, seed=0) == path
+    )
 
 
 def test_resume_into_other_architecture_names_the_mismatch(tmp_path):
-    _trainer(total_steps=80).train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None,
-                                   output_dir=tmp_path, seed=0)
+    _trainer(total_steps=80).train(
+        make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path, seed=0
+    )
     other = dict(TINY, hidden_dim=48)
     with pytest.raises(CheckpointError, match=r"another architecture: hidden_dim: checkpoint has 32, expected 48"):
-        _trainer(total_steps=160).train(make_env=ToyExplorationEnv, policy_options=other, reward=None,
-                                        output_dir=tmp_path, seed=0)
+        _trainer(total_steps=160).train(
+            make_env=ToyExplorationEnv, policy_options=other, reward=None, output_dir=tmp_path, seed=0
+        )
 
 
 def test_corrupt_or_foreign_checkpoint_is_a_checkpoint_error(tmp_path):
-    _trainer(total_steps=40, checkpoint_every=1).train(make_env=ToyExplorationEnv, policy_options=TINY,
-                                                       reward=None, output_dir=tmp_path, seed=0)
+    _trainer(total_steps=40, checkpoint_every=1).train(
+        make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path, seed=0
+    )
     path = latest_checkpoint(output_dir=tmp_path)
     path.write_bytes(path.read_bytes()[:200])  # truncated
     with pytest.raises(CheckpointError, match=r"ckpt-000001.pt: corrupt"):
@@ -121,8 +137,13 @@ def test_nan_loss_stops_training_naming_step_and_tensor_and_keeps_last_checkpoin
     trainer = _trainer(total_steps=2000, checkpoint_every=2)
     # the NaN reward arrives at env step 130 of one env, i.e. during update 6 (steps 120..139)
     with pytest.raises(TrainingError, match=r"non-finite env reward .*nan.* at env step 2\d\d \(update 6\)"):
-        trainer.train(make_env=functools.partial(ToyExplorationEnv, nan_reward_at=130), policy_options=TINY,
-                      reward=None, output_dir=tmp_path, seed=0)
+        trainer.train(
+            make_env=functools.partial(ToyExplorationEnv, nan_reward_at=130),
+            policy_options=TINY,
+            reward=None,
+            output_dir=tmp_path,
+            seed=0,
+        )
     last = latest_checkpoint(output_dir=tmp_path)
     assert read_checkpoint(path=last)["update"] == 6
     LearnedPolicy(checkpoint=last)  # the last good checkpoint still loads
@@ -152,8 +173,11 @@ def test_async_processes_train_and_are_deterministic_in_the_seed(tmp_path):
     paths = []
     for run in range(2):
         trainer = _trainer(total_steps=160, vectorization="async")
-        paths.append(trainer.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None,
-                                   output_dir=tmp_path / f"run{run}", seed=7))
+        paths.append(
+            trainer.train(
+                make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path / f"run{run}", seed=7
+            )
+        )
     a, b = (read_checkpoint(path=p)["model"] for p in paths)
     assert all(torch.equal(a[k], b[k]) for k in a)
 

@@ -21,8 +21,9 @@ def test_gae_matches_hand_computation_with_an_episode_end():
     a1 = d1  # and no recursion across the end
     d0 = 1.0 + 0.9 * 1.0 - 0.5  # 1.4
     a0 = d0 + 0.9 * 0.8 * a1  # 1.4 - 0.72 = 0.68
-    adv, ret = compute_gae(rewards=rewards, values=values, dones=dones, next_value=next_value,
-                           gamma=gamma, gae_lambda=lam)
+    adv, ret = compute_gae(
+        rewards=rewards, values=values, dones=dones, next_value=next_value, gamma=gamma, gae_lambda=lam
+    )
     assert adv[:, 0].tolist() == pytest.approx([a0, a1, a2])
     assert ret[:, 0].tolist() == pytest.approx([a0 + 0.5, a1 + 1.0, a2 + 0.2])
 
@@ -31,21 +32,30 @@ def test_gae_with_lambda_one_is_discounted_return_minus_value():
     rewards = torch.tensor([[1.0, 0.0], [1.0, 1.0]])
     values = torch.zeros(2, 2)
     dones = torch.zeros(2, 2)
-    adv, ret = compute_gae(rewards=rewards, values=values, dones=dones, next_value=torch.tensor([1.0, 0.0]),
-                           gamma=0.5, gae_lambda=1.0)
+    adv, ret = compute_gae(
+        rewards=rewards, values=values, dones=dones, next_value=torch.tensor([1.0, 0.0]), gamma=0.5, gae_lambda=1.0
+    )
     assert ret[:, 0].tolist() == pytest.approx([1 + 0.5 * 1 + 0.25 * 1, 1 + 0.5 * 1])
     assert ret[:, 1].tolist() == pytest.approx([0 + 0.5 * 1, 1.0])
 
 
 def _filled_storage(steps=4, envs=3):
-    storage = RolloutStorage(steps=steps, num_envs=envs, obs_shapes={"rgb": (2, 2, 3), "fine_map": (2, 2, 2),
-                                                                  "coarse_map": (2, 2, 2)}, hidden_dim=5)
+    storage = RolloutStorage(
+        steps=steps,
+        num_envs=envs,
+        obs_shapes={"rgb": (2, 2, 3), "fine_map": (2, 2, 2), "coarse_map": (2, 2, 2)},
+        hidden_dim=5,
+    )
     for t in range(steps):
         storage.insert(
             next_obs={"rgb": torch.full((envs, 2, 2, 3), t + 1, dtype=torch.uint8)},
             features=torch.arange(envs).float().unsqueeze(1).repeat(1, 5) + 10 * (t + 1),
-            next_masks=torch.ones(envs), actions=torch.full((envs,), t), log_probs=torch.zeros(envs),
-            values=torch.zeros(envs), rewards=torch.arange(envs).float() + 100 * t, dones=torch.zeros(envs),
+            next_masks=torch.ones(envs),
+            actions=torch.full((envs,), t),
+            log_probs=torch.zeros(envs),
+            values=torch.zeros(envs),
+            rewards=torch.arange(envs).float() + 100 * t,
+            dones=torch.zeros(envs),
         )
     return storage
 

@@ -19,10 +19,18 @@ POSE = Pose(1.0, 2.0, 0.0)
 
 
 def tr(*, before=0.0, after=0.0, counts=(), objects=0, landmarks=0, step=1):
-    return Transition(step=step, action=0, collided=False, estimated_pose=POSE, true_pose=POSE,
-                      seen_area_before=before, seen_area_after=after,
-                      frame_cell_counts=np.asarray(counts, dtype=np.int64), objects_visited=objects,
-                      landmarks_visited=landmarks)
+    return Transition(
+        step=step,
+        action=0,
+        collided=False,
+        estimated_pose=POSE,
+        true_pose=POSE,
+        seen_area_before=before,
+        seen_area_after=after,
+        frame_cell_counts=np.asarray(counts, dtype=np.int64),
+        objects_visited=objects,
+        landmarks_visited=landmarks,
+    )
 
 
 @pytest.mark.parametrize(("profile", "scale"), [("avd-like", 0.01), ("mp3d-like", 0.001)])
@@ -49,10 +57,13 @@ def test_scale_option_overrides_profile_and_is_checked():
         SmoothCoverageReward(scale=-1)
 
 
-@pytest.mark.parametrize(("cls", "field", "avd", "mp3d"), [
-    (ObjectsCoverageReward, "objects", 1.0, 0.3),
-    (LandmarksCoverageReward, "landmarks", 1.0, 1.0),
-])
+@pytest.mark.parametrize(
+    ("cls", "field", "avd", "mp3d"),
+    [
+        (ObjectsCoverageReward, "objects", 1.0, 0.3),
+        (LandmarksCoverageReward, "landmarks", 1.0, 1.0),
+    ],
+)
 def test_visit_coverage_rewards_count_increases_only(cls, field, avd, mp3d):
     for profile, scale in (("avd-like", avd), ("mp3d-like", mp3d)):
         reward = cls()

@@ -32,9 +32,18 @@ def test_reward_falls_on_a_repeated_transition_as_the_model_learns():
     reward = CuriosityReward(feature_dim=64, lr=1e-3, scale=1.0)
     reward.reset(context=make_context(profile="avd-like"))
     pose = Pose(0.0, 0.0, 0.0)
-    transition = Transition(step=1, action=1, collided=False, estimated_pose=pose, true_pose=pose,
-                            seen_area_before=0.0, seen_area_after=0.0, frame_cell_counts=np.zeros(0, np.int64),
-                            features=h, next_features=h_next)
+    transition = Transition(
+        step=1,
+        action=1,
+        collided=False,
+        estimated_pose=pose,
+        true_pose=pose,
+        seen_area_before=0.0,
+        seen_area_after=0.0,
+        frame_cell_counts=np.zeros(0, np.int64),
+        features=h,
+        next_features=h_next,
+    )
     before = reward(transition=transition)
     losses = [reward.update(batch=_batch(h, 1, h_next))["curiosity_loss"] for _ in range(30)]
     after = reward(transition=transition)
@@ -45,8 +54,12 @@ def test_reward_falls_on_a_repeated_transition_as_the_model_learns():
 def test_batch_rewards_are_divided_by_running_std_of_discounted_returns():
     rng = np.random.default_rng(1)
     reward = CuriosityReward(feature_dim=16, scale=1.0, gamma=0.5)
-    batch = {"features": rng.standard_normal((4, 2, 16)), "actions": rng.integers(0, 3, (4, 2)),
-             "next_features": rng.standard_normal((4, 2, 16)), "valid": np.array([[1, 1], [0, 1], [1, 1], [1, 1.0]])}
+    batch = {
+        "features": rng.standard_normal((4, 2, 16)),
+        "actions": rng.integers(0, 3, (4, 2)),
+        "next_features": rng.standard_normal((4, 2, 16)),
+        "valid": np.array([[1, 1], [0, 1], [1, 1], [1, 1.0]]),
+    }
     raw = reward._errors(batch["features"], batch["actions"], batch["next_features"]) * batch["valid"]
     returns = np.zeros_like(raw)
     running = np.zeros(2)
@@ -68,8 +81,16 @@ def test_env_side_call_without_features_is_zero_and_scales_follow_profile():
     reward.reset(context=make_context(profile="mp3d-like"))
     assert reward.scale == 0.0001
     pose = Pose(0.0, 0.0, 0.0)
-    bare = Transition(step=1, action=0, collided=False, estimated_pose=pose, true_pose=pose, seen_area_before=0.0,
-                      seen_area_after=0.0, frame_cell_counts=np.zeros(0, np.int64))
+    bare = Transition(
+        step=1,
+        action=0,
+        collided=False,
+        estimated_pose=pose,
+        true_pose=pose,
+        seen_area_before=0.0,
+        seen_area_after=0.0,
+        frame_cell_counts=np.zeros(0, np.int64),
+    )
     assert reward(transition=bare) == 0.0
     with pytest.raises(ConfigError, match="features have size 8, options.feature_dim is 512"):
         reward.batch_rewards(batch=_batch(np.zeros(8, np.float32), 0, np.zeros(8, np.float32)))

@@ -12,16 +12,26 @@ from explore_plugins.paradigms.novelty import NoveltyReward
 
 def tr(x, y, *, cell=None, true=None):
     pose = Pose(x, y, 0.0)
-    return Transition(step=1, action=0, collided=False, estimated_pose=pose, true_pose=true or pose,
-                      seen_area_before=0.0, seen_area_after=0.0, frame_cell_counts=np.zeros(0, np.int64),
-                      novelty_cell=cell)
+    return Transition(
+        step=1,
+        action=0,
+        collided=False,
+        estimated_pose=pose,
+        true_pose=true or pose,
+        seen_area_before=0.0,
+        seen_area_after=0.0,
+        frame_cell_counts=np.zeros(0, np.int64),
+        novelty_cell=cell,
+    )
 
 
 def test_grid_cells_of_estimated_position_avd():
     reward = NoveltyReward()
     reward.reset(context=make_context(profile="avd-like"))  # 0.3 m cells, scale 0.1
-    got = [reward(transition=tr(x, y, true=Pose(9.0, 9.0, 0.0)))
-           for x, y in [(0.1, 0.1), (0.25, 0.05), (0.35, 0.1), (0.2, 0.2), (0.1, -0.1)]]
+    got = [
+        reward(transition=tr(x, y, true=Pose(9.0, 9.0, 0.0)))
+        for x, y in [(0.1, 0.1), (0.25, 0.05), (0.35, 0.1), (0.2, 0.2), (0.1, -0.1)]
+    ]
     # cells: (0,0) (0,0) (0,1) (0,0) (-1,0) -- the true pose is ignored
     assert got == pytest.approx([0.1, 0.1 / math.sqrt(2), 0.1, 0.1 / math.sqrt(3), 0.1])
 

@@ -7,7 +7,13 @@ from explore_plugins.paradigms.plugin import REWARDS
 
 def test_all_paradigms_are_registered():
     registry = get_registry()
-    assert set(registry.ids("reward")) >= {"novelty", "area-coverage", "smooth-coverage", "objects-coverage",
-                                           "landmarks-coverage", "curiosity"}
+    assert set(registry.ids("reward")) >= {
+        "novelty",
+        "area-coverage",
+        "smooth-coverage",
+        "objects-coverage",
+        "landmarks-coverage",
+        "curiosity",
+    }
     for cls in (*REWARDS, CuriosityReward):
         assert registry.get("reward", cls.id) is cls
