@@ -22,15 +22,14 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from core.errors import ConfigError, UnknownComponent
+from core.profiles import DEFAULT_PROFILE, PROFILE_NAMES, get_profile
 
 if TYPE_CHECKING:
     from core.plugins import Registry
 
-PROFILES = ("avd-like", "mp3d-like")
+PROFILES = PROFILE_NAMES
 SPLITS = ("train", "val", "test")
 EXECUTORS = ("process", "serial", "ray")
-# Default exploration budget T_exp per profile at evaluation time (SPEC section 1).
-DEFAULT_MAX_STEPS = {"avd-like": 200, "mp3d-like": 1000}
 
 
 # --------------------------------------------------------------------------- dataclasses
@@ -67,8 +66,8 @@ class ScenesSpec:
 class EnvSpec:
     """Environment settings shared by every method of the experiment."""
 
-    profile: str = "mp3d-like"
-    max_steps: int = 1000
+    profile: str = DEFAULT_PROFILE
+    max_steps: int = get_profile(DEFAULT_PROFILE).t_exp_eval
     resolution: int = 84
     hfov: float = 90.0
     noise: tuple[ComponentSpec, ...] = ()
@@ -375,11 +374,11 @@ def _scenes(r: _Reader, value: Any) -> ScenesSpec:
 
 def _env(r: _Reader, value: Any) -> EnvSpec:
     raw = r.mapping(value if value is not None else {}, "env", allowed=_ENV_KEYS)
-    profile = r.string(raw.get("profile", "mp3d-like"), "env.profile", choices=PROFILES)
+    profile = r.string(raw.get("profile", DEFAULT_PROFILE), "env.profile", choices=PROFILES)
     noise = r.sequence(raw.get("noise", []), "env.noise")
     return EnvSpec(
         profile=profile,
-        max_steps=r.integer(raw.get("max_steps", DEFAULT_MAX_STEPS[profile]), "env.max_steps", minimum=1),
+        max_steps=r.integer(raw.get("max_steps", get_profile(profile).t_exp_eval), "env.max_steps", minimum=1),
         resolution=r.integer(raw.get("resolution", 84), "env.resolution", minimum=8),
         hfov=_hfov(r, raw.get("hfov", 90.0)),
         noise=tuple(r.component(n, f"env.noise[{i}]") for i, n in enumerate(noise)),

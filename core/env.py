@@ -23,7 +23,8 @@ from gymnasium import spaces
 from core.errors import ConfigError, InvalidAction
 from core.interfaces import NoiseModel, Reward, SceneBackend
 from core.landmarks import LandmarkView, mine_landmarks
-from core.occupancy import MapProfile, OccupancyMap
+from core.occupancy import OccupancyMap
+from core.profiles import DEFAULT_PROFILE, Profile, get_profile
 from core.types import (
     NUM_ACTIONS,
     CameraSpec,
@@ -35,8 +36,6 @@ from core.types import (
     Transition,
 )
 from core.visitation import ObjectsInView, landmarks_in_view
-
-NOVELTY_CELL_M = {"avd-like": 0.3, "mp3d-like": 0.5}
 
 
 def resolve_backend(
@@ -126,7 +125,7 @@ class ExplorationEnv(gymnasium.Env):
         backend: str | SceneBackend,
         backend_options: dict | None = None,
         scenes: list[str] | None = None,
-        profile: str = "mp3d-like",
+        profile: str | Profile = DEFAULT_PROFILE,
         max_steps: int = 500,
         camera: CameraSpec = CameraSpec(),
         motion: MotionSpec | None = None,
@@ -138,7 +137,8 @@ class ExplorationEnv(gymnasium.Env):
         object_depth_reference: str = "centre",
         render_mode: str | None = None,
     ) -> None:
-        self.map_profile = MapProfile.named(profile)
+        self.profile_spec = get_profile(profile)
+        self.map_profile = self.profile_spec.map
         if not isinstance(max_steps, int) or max_steps < 1:
             raise ConfigError(f"ExplorationEnv max_steps: expected a positive int, got {max_steps!r}")
         if not isinstance(map_px, int) or map_px < 8:
@@ -153,9 +153,9 @@ class ExplorationEnv(gymnasium.Env):
         for model in noise:
             if not isinstance(model, NoiseModel):
                 raise ConfigError(f"ExplorationEnv noise: expected NoiseModel instances, got {type(model).__name__}")
-        self.profile = profile
+        self.profile = self.profile_spec.name
         self.camera = camera
-        self.motion = motion or (MotionSpec.avd_like() if profile == "avd-like" else MotionSpec.mp3d_like())
+        self.motion = motion or self.profile_spec.motion
         self.backend = resolve_backend(backend=backend, options=backend_options, camera=camera, motion=self.motion)
         self.scenes = _expand_scenes(self.backend, scenes)
         self.max_steps = max_steps
@@ -179,11 +179,9 @@ class ExplorationEnv(gymnasium.Env):
                 "collision": spaces.Discrete(2),
             }
         )
-        # Optional backend capabilities beyond the SceneBackend ABC (the graph backend has both):
-        # ``visited_objects()`` -> instance ids visited in the current view by the backend's own
-        # annotation rule, and ``current_view()`` -> (node, heading index) for novelty states.
-        self._backend_visited_objects = getattr(self.backend, "visited_objects", None)
-        self._node_of = getattr(self.backend, "current_view", None)
+        # Declared backend capabilities (core.interfaces.SceneBackend): discrete views, own object rule.
+        self._current_view = self.backend.current_view if type(self.backend).has_views else None
+        self._backend_visited_objects = self.backend.visited_objects if type(self.backend).annotates_objects else None
         self._loaded_scene: str | None = None
         self._scene_cache: dict[str, tuple] = {}
         self._episode_index = -1
@@ -254,6 +252,9 @@ class ExplorationEnv(gymnasium.Env):
             sizes=np.array([o.size for o in objects], np.float64).reshape(-1, 3),
             camera=self.camera,
             floor_z=navgrid.floor_z,
+            max_distance=self.profile_spec.objects.max_distance_m,
+            max_angle_deg=self.profile_spec.objects.max_angle_deg,
+            depth_tolerance=self.profile_spec.objects.depth_tolerance_m,
             reference=self.object_depth_reference,
         )
         self._objects_visited: frozenset[int] = frozenset()
@@ -310,11 +311,7 @@ class ExplorationEnv(gymnasium.Env):
         if self._gt_map is not self.map:
             self._gt_map.update(depth=raw.depth, pose=true_pose, camera=self.camera)
         self._update_visits(raw, true_pose)
-        if self._node_of is not None:  # a graph backend: the novelty state is the node (SPEC 3)
-            novelty_cell = (int(self._node_of()[0]), 0)
-        else:
-            w = NOVELTY_CELL_M[self.profile]
-            novelty_cell = (int(math.floor(est.y / w)), int(math.floor(est.x / w)))
+        view = self._current_view() if self._current_view is not None else None
         p = self.map_profile
         depth = np.asarray(noisy.depth, np.float32)
         if self.noise:  # backends guarantee [0, max_depth]; a third-party noise model may not
@@ -336,7 +333,8 @@ class ExplorationEnv(gymnasium.Env):
             seen_area_before=seen_before,
             seen_area_after=self.map.seen_area,
             frame_cell_counts=frame.counts,
-            novelty_cell=novelty_cell,
+            view=view,
+            observation=obs,
             objects_visited=len(self._objects_visited),
             landmarks_visited=len(self._landmarks_visited),
             extras={"frame": frame},
@@ -376,7 +374,7 @@ class ExplorationEnv(gymnasium.Env):
                 pose=true_pose,
                 navgrid=self._navgrid,
                 center_depth=centre,
-                profile=self.profile,
+                profile=self.profile_spec.landmarks,
             )
             if mask.any():
                 self._landmarks_visited = self._landmarks_visited | frozenset(np.nonzero(mask)[0].tolist())

@@ -22,6 +22,7 @@ import numpy as np
 
 from core.config import ComponentSpec, EnvSpec, MethodSpec
 from core.errors import PluginValidationError
+from core.profiles import get_profile
 from core.types import CameraSpec, EpisodeContext, EpisodeSpec, MotionSpec, StepRecord
 
 if TYPE_CHECKING:
@@ -74,7 +75,7 @@ class EnvFactory:
 
     @property
     def motion(self) -> MotionSpec:
-        return MotionSpec.avd_like() if self.env.profile == "avd-like" else MotionSpec.mp3d_like()
+        return get_profile(self.env.profile).motion
 
     def build_backend(self, *, registry: Registry) -> SceneBackend:
         return registry.instantiate("backend", self.backend.id, dict(self.backend.options), "backend.options",

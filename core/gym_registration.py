@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
+from core.profiles import get_profile
+
 ENV_IDS: dict[str, dict] = {
     # Small AVD-like flats with the avd-like map/motion profile; large MP3D-like houses with mp3d-like.
     "explore/ProceduralHouse-v0": {
@@ -16,14 +18,14 @@ ENV_IDS: dict[str, dict] = {
         "backend_options": {"scene_set": "procedural-small"},
         "scenes": ["procedural-small/train-*"],
         "profile": "avd-like",
-        "max_steps": 200,
+        "max_steps": get_profile("avd-like").t_exp_train,
     },
     "explore/ProceduralHouseLarge-v0": {
         "backend": "pybullet",
         "backend_options": {"scene_set": "procedural-large"},
         "scenes": ["procedural-large/train-*"],
         "profile": "mp3d-like",
-        "max_steps": 500,
+        "max_steps": get_profile("mp3d-like").t_exp_train,
     },
 }
 

@@ -45,7 +45,18 @@ class SceneBackend(Plugin):
     Lifecycle: ``load(scene_id=...)`` once per scene, then ``reset`` / ``step`` per episode.
     Ground-truth accessors (``navigability``, ``objects``, ``true_pose``) exist for oracles and
     metrics; the environment never shows them to a policy.
+
+    Capabilities (class attributes, read by the env once at construction):
+
+    * ``has_views`` -- the backend's poses form a discrete view graph and :meth:`current_view`
+      returns ``(node, heading index)``; the env passes it on in ``Transition.view`` (the novelty
+      reward counts nodes there, paper Section 3.2).
+    * ``annotates_objects`` -- :meth:`visited_objects` applies the backend's own object rule (AVD
+      boxes, paper Appendix B.1) instead of the env's test on rendered depth.
     """
+
+    has_views: ClassVar[bool] = False
+    annotates_objects: ClassVar[bool] = False
 
     @abstractmethod
     def __init__(self, *, camera: CameraSpec, motion: MotionSpec) -> None: ...
@@ -84,6 +95,17 @@ class SceneBackend(Plugin):
     @abstractmethod
     def true_pose(self) -> Pose:
         """The agent's ground-truth pose."""
+
+    def current_view(self) -> tuple[int, int]:
+        """``(node, heading index)`` of the agent's current view; only where ``has_views``."""
+        raise NotImplementedError(f"backend {type(self).__name__} has no discrete views (has_views is False)")
+
+    def visited_objects(self) -> frozenset[int]:
+        """Instance ids of the objects visited from the current view by the backend's annotation
+        rule; only where ``annotates_objects``."""
+        raise NotImplementedError(
+            f"backend {type(self).__name__} does not annotate visits (annotates_objects is False)"
+        )
 
     def close(self) -> None:
         """Release simulator resources."""

@@ -15,7 +15,6 @@ a small window around the frame's points, so a frame's cost does not depend on t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from functools import lru_cache
 
 import cv2
@@ -23,62 +22,12 @@ import numpy as np
 
 from core._mapkernels import fuse_window, project_frame
 from core.errors import ConfigError
+from core.profiles import MapProfile
 from core.types import CameraSpec, Pose
 
 UNKNOWN = 0
 FREE = 1
 OCCUPIED = 2
-
-
-@dataclass(frozen=True)
-class MapProfile:
-    """Map parameters of one dataset profile (SPEC section 2 table)."""
-
-    name: str
-    cell_size: float  # metres per cell (s)
-    eta_l: float  # obstacle band lower height, metres above the floor
-    eta_h: float  # obstacle band upper height; points above it are not "seen"
-    s_fine: float  # fine egocentric crop side, metres
-    s_coarse: float  # coarse egocentric crop side, metres
-    extent_m: float  # side of the square allocentric map, centred on the start pose
-    max_depth: float = 3.0  # depth readings beyond this are ignored for mapping
-    free_close_px: int = 3  # closing kernel on the per-frame free mask
-    obstacle_close_px: int = 3  # closing kernel on the per-frame obstacle mask
-
-    @classmethod
-    def avd_like(cls) -> MapProfile:
-        return cls(
-            name="avd-like",
-            cell_size=0.05,
-            eta_l=0.3,
-            eta_h=1.8,
-            s_fine=3.0,
-            s_coarse=10.0,
-            extent_m=40.0,
-            obstacle_close_px=3,
-        )
-
-    @classmethod
-    def mp3d_like(cls) -> MapProfile:
-        return cls(
-            name="mp3d-like",
-            cell_size=0.1,
-            eta_l=0.5,
-            eta_h=2.0,
-            s_fine=4.0,
-            s_coarse=20.0,
-            extent_m=80.0,
-            obstacle_close_px=5,
-        )
-
-    @classmethod
-    def named(cls, name: str) -> MapProfile:
-        """The profile called ``avd-like`` or ``mp3d-like``."""
-        if name == "avd-like":
-            return cls.avd_like()
-        if name == "mp3d-like":
-            return cls.mp3d_like()
-        raise ConfigError(f"unknown map profile {name!r}: expected 'avd-like' or 'mp3d-like'")
 
 
 class FrameUpdate:

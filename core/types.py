@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -105,11 +106,15 @@ class MotionSpec:
 
     @classmethod
     def mp3d_like(cls) -> MotionSpec:
-        return cls(forward_m=0.25, turn_deg=10.0)
+        from core.profiles import get_profile
+
+        return get_profile("mp3d-like").motion
 
     @classmethod
     def avd_like(cls) -> MotionSpec:
-        return cls(forward_m=0.3, turn_deg=30.0)
+        from core.profiles import get_profile
+
+        return get_profile("avd-like").motion
 
 
 @dataclass(frozen=True)
@@ -159,13 +164,20 @@ class EpisodeContext:
     episode: EpisodeSpec
     camera: CameraSpec
     motion: MotionSpec
-    map_profile: str  # "avd-like" or "mp3d-like"
+    map_profile: str  # a profile name (core.profiles): "avd-like" or "mp3d-like"
     max_steps: int
     navgrid: Any  # core.navgrid.NavGrid
     objects: tuple[SceneObject, ...]
     landmarks: tuple[Pose, ...] = ()
     backend: Any = None  # the SceneBackend (oracles may query it)
     extras: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def profile(self) -> Any:
+        """The :class:`core.profiles.Profile` named by ``map_profile``."""
+        from core.profiles import get_profile
+
+        return get_profile(self.map_profile)
 
 
 def _values_equal(a: Any, b: Any) -> bool:
@@ -185,6 +197,10 @@ class Transition:
 
     ``frame_cell_counts`` are the observation counts n_i (after this frame's increment) of the map
     cells seen in this frame; ``seen_area_before``/``after`` the agent map's seen area in m^2.
+    ``view`` is the backend's discrete view (node, heading index) where it has one
+    (``SceneBackend.has_views``), else None. ``observation`` is the very dict the env returns to the
+    agent for this step (noisy ``rgb``, ``depth``, the ``fine_map``/``coarse_map`` crops, ``delta``,
+    ``collision``): shared, not copied, so rewards must not modify it.
     ``features``/``next_features`` carry the policy's state (e.g. the GRU hidden state) where
     a learned policy provides it, for rewards such as curiosity. The env puts this frame's
     core.occupancy.FrameUpdate in ``extras['frame']`` (its ``cells`` are the (N, 2) map rows and
@@ -199,11 +215,12 @@ class Transition:
     seen_area_before: float
     seen_area_after: float
     frame_cell_counts: np.ndarray  # (N,) int
-    novelty_cell: tuple[int, int] | None = None  # grid cell (or graph node, as (node, 0))
+    view: tuple[int, int] | None = None  # (node, heading index) on a backend with discrete views
     objects_visited: int = 0
     landmarks_visited: int = 0
     features: np.ndarray | None = None
     next_features: np.ndarray | None = None
+    observation: Mapping[str, np.ndarray] | None = None  # the agent's observation dict (not copied)
     extras: dict[str, Any] = field(default_factory=dict)
 
     def __eq__(self, other: object) -> bool:

@@ -12,13 +12,8 @@ import math
 import numpy as np
 
 from core.navgrid import NavGrid
+from core.profiles import LandmarkCriteria, Profile, get_profile
 from core.types import CameraSpec, Pose
-
-# (max angle deg, max geodesic distance m, occlusion tolerance m or None) per map profile.
-LANDMARK_CRITERIA: dict[str, tuple[float, float, float | None]] = {
-    "avd-like": (30.0, 1.0, None),
-    "mp3d-like": (20.0, 2.0, 0.5),
-}
 
 
 class ObjectsInView:
@@ -150,7 +145,12 @@ def objects_in_view(
 
 
 def landmarks_in_view(
-    *, landmarks: np.ndarray, pose: Pose, navgrid: NavGrid, center_depth: float, profile: str
+    *,
+    landmarks: np.ndarray,
+    pose: Pose,
+    navgrid: NavGrid,
+    center_depth: float,
+    profile: str | Profile | LandmarkCriteria,
 ) -> np.ndarray:
     """Boolean (L,) mask of landmark views matched by ``pose``.
 
@@ -158,9 +158,11 @@ def landmarks_in_view(
     its point of focus is ``(x, y) + depth * (cos h, sin h)``). ``theta`` is the angle between
     the agent's heading and the direction to that focus point, ``d`` the geodesic distance between
     the two viewpoints; on mp3d-like profiles ``|d1 - d2|`` compares the agent's central-ray depth
-    with its distance to the focus point, so a wall in between fails the test.
+    with its distance to the focus point, so a wall in between fails the test. ``profile`` is a
+    profile (name) or its :class:`~core.profiles.LandmarkCriteria`.
     """
-    max_angle, max_d, occl_tol = LANDMARK_CRITERIA[profile]
+    crit = profile if isinstance(profile, LandmarkCriteria) else get_profile(profile).landmarks
+    max_angle, max_d, occl_tol = crit.max_angle_deg, crit.max_distance_m, crit.occlusion_tolerance_m
     lm = np.asarray(landmarks, np.float64).reshape(-1, 4)
     if len(lm) == 0:
         return np.zeros(0, bool)

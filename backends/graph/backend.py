@@ -37,6 +37,8 @@ class GraphBackend(SceneBackend):
     """AVD-style discrete scenes: nodes ~0.3 m apart, 12 views each, hops along graph edges."""
 
     id = "graph"
+    has_views = True  # current_view() -> (node, heading index)
+    annotates_objects = True  # visited_objects(): the AVD box rule
     description = "discrete viewpoint graph (AVD-style): cached views of wrapped scenes or AVD scans"
 
     def __init__(

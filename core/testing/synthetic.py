@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 
 from core.navgrid import NavGrid
+from core.profiles import get_profile
 from core.types import (
     Action,
     CameraSpec,
     EpisodeContext,
     EpisodeSpec,
-    MotionSpec,
     Observation,
     OdometryDelta,
     Pose,
@@ -49,7 +49,7 @@ def make_context(
     *, seed: int = 0, profile: str = "avd-like", max_steps: int = 50, camera: CameraSpec | None = None
 ) -> EpisodeContext:
     """An EpisodeContext in the synthetic room with three objects and two landmark views."""
-    motion = MotionSpec.avd_like() if profile == "avd-like" else MotionSpec.mp3d_like()
+    motion = get_profile(profile).motion
     objects = (
         SceneObject(instance_id=1, category="chair", center=(1.0, 1.0, 0.45), size=(0.5, 0.5, 0.9)),
         SceneObject(instance_id=2, category="table", center=(4.5, 4.0, 0.4), size=(1.0, 0.6, 0.8)),
@@ -155,7 +155,6 @@ def make_transitions(*, count: int = 30, seed: int = 0, context: EpisodeContext 
                 seen_area_before=area,
                 seen_area_after=area + gained,
                 frame_cell_counts=rng.integers(1, 8, size=n).astype(np.int64),
-                novelty_cell=(int(pose.y // 0.3), int(pose.x // 0.3)),
                 objects_visited=objects,
                 landmarks_visited=landmarks,
                 features=features[t],
@@ -191,12 +190,12 @@ def iter_step_records(*, count: int = 30, seed: int = 0, context: EpisodeContext
     (estimated pose = true pose) and updated as the iteration advances, like the env's map, so
     consume the records in order.
     """
-    from core.occupancy import MapProfile, OccupancyMap
+    from core.occupancy import OccupancyMap
 
     context = context or make_context(seed=seed)
     start = context.episode.start_pose or Pose(1.5, 2.5, 0.0)
-    occupancy = OccupancyMap(profile=MapProfile.named(context.map_profile), center=(start.x, start.y))
-    gt = OccupancyMap(profile=MapProfile.named(context.map_profile), center=(start.x, start.y))
+    occupancy = OccupancyMap(profile=context.profile.map, center=(start.x, start.y))
+    gt = OccupancyMap(profile=context.profile.map, center=(start.x, start.y))
     transitions = make_transitions(count=count, seed=seed, context=context)
     objects: frozenset[int] = frozenset()
     landmarks: frozenset[int] = frozenset()

@@ -130,16 +130,10 @@ class FrontierPolicy(Policy):
 
     def reset(self, *, context: EpisodeContext, seed: int) -> None:
         self._motion = context.motion
-        self.t_max = (
-            self.t_max_option if self.t_max_option is not None else (20 if context.map_profile == "avd-like" else 200)
-        )
-        # Reached: PointNav's success radius (SPEC section 6), 0.5 m on the discrete avd-like graph
-        # (one hop away) and 0.25 m mp3d-like; a frontier point by a wall may have no node nearer.
-        self.reach_m = (
-            self.reach_m_option
-            if self.reach_m_option is not None
-            else (0.5 if context.map_profile == "avd-like" else 0.25)
-        )
+        self.t_max = self.t_max_option if self.t_max_option is not None else context.profile.frontier_t_max
+        # Reached: PointNav's success radius (paper Appendix A.3), 0.5 m on the discrete avd-like
+        # graph (one hop away) and 0.25 m mp3d-like; a frontier point by a wall may have no node nearer.
+        self.reach_m = self.reach_m_option if self.reach_m_option is not None else context.profile.success_radius_m
         self._navigator = MapNavigator(motion=context.motion, close_px=self.close_px, lookahead_m=self.lookahead_m)
         self._rng = np.random.default_rng(seed)
         self._target = None

@@ -107,16 +107,11 @@ class _NavGridOracle(Policy):
         self._frame = GridFrame.of(self._navgrid)
         self._motion = context.motion
         self._turn = math.radians(context.motion.turn_deg)
-        # Reached: PointNav's success radius (SPEC section 6): one hop on the avd-like graph.
-        self.reach_m = (
-            self.reach_m_option
-            if self.reach_m_option is not None
-            else (0.5 if context.map_profile == "avd-like" else 0.25)
-        )
+        # Reached: PointNav's success radius (paper Appendix A.3): one hop on the avd-like graph.
+        profile = context.profile
+        self.reach_m = self.reach_m_option if self.reach_m_option is not None else profile.success_radius_m
         self.min_separation_m = (
-            self.min_separation_option
-            if self.min_separation_option is not None
-            else (1.0 if context.map_profile == "avd-like" else 2.0)
+            self.min_separation_option if self.min_separation_option is not None else profile.oracle_min_separation_m
         )
         self._rng = np.random.default_rng(seed)
         # Collisions the true grid did not predict (its raster rounds geometry away) are marked
@@ -390,7 +385,7 @@ class ObjectsOracle(_NavGridOracle):
     def _make_goals(self, *, start, reachable):
         ctx = self._context
         frame, s = self._frame, self._frame.cell_size
-        max_d = self.max_view_option or (1.4 if ctx.map_profile == "avd-like" else 2.5)
+        max_d = self.max_view_option or ctx.profile.oracle_max_view_m
         # Occluders: the non-traversable cells minus the agent-radius inflation (real obstacles).
         blocked = (~self._navgrid.traversable).astype(np.uint8)
         radius_cells = int(math.ceil(ctx.motion.agent_radius / s))

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from core.interfaces import Reward
+from core.profiles import DEFAULT_PROFILE
 from core.types import EpisodeContext, Transition
 from explore_plugins.paradigms.scales import check_scale, scale_for
 
@@ -21,7 +22,7 @@ class _ScaledReward(Reward):
     def __init__(self, *, scale: float | None = None) -> None:
         check_scale(reward_id=self.id, scale=scale)
         self._override = scale
-        self.scale = scale_for(reward_id=self.id, profile="mp3d-like", override=scale)
+        self.scale = scale_for(reward_id=self.id, profile=DEFAULT_PROFILE, override=scale)
 
     def reset(self, *, context: EpisodeContext) -> None:
         self.scale = scale_for(reward_id=self.id, profile=context.map_profile, override=self._override)

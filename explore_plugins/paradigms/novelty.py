@@ -1,8 +1,10 @@
-"""The ``novelty`` paradigm (SPEC section 3): r = scale / sqrt(n(s_t)).
+"""The ``novelty`` paradigm (paper Section 3.2): r = scale / sqrt(n(s_t)).
 
-``s_t`` is the 2-D grid cell (width 0.3 m avd-like / 0.5 m mp3d-like) of the agent's *estimated*
-position, or on a graph backend the node the env reports in ``Transition.novelty_cell``. Counts
-include the current visit, so the first visit to a cell earns the full scale.
+``s_t`` is the 2-D grid cell of the agent's *estimated* position, of width ``cell_width`` (default:
+the profile's ``novelty_cell_m``, 0.3 m avd-like / 0.5 m mp3d-like), or, on a backend with
+discrete views (``SceneBackend.has_views``), the node of ``Transition.view``. The reward computes
+its cell itself; the env only passes the pose and the view. Counts include the current visit, so
+the first visit to a cell earns the full scale.
 """
 
 from __future__ import annotations
@@ -11,10 +13,9 @@ import math
 from collections import Counter
 
 from core.errors import ConfigError
+from core.profiles import DEFAULT_PROFILE, get_profile
 from core.types import EpisodeContext, Transition
 from explore_plugins.paradigms.coverage import _ScaledReward
-
-CELL_WIDTHS = {"avd-like": 0.3, "mp3d-like": 0.5}
 
 
 class NoveltyReward(_ScaledReward):
@@ -28,17 +29,17 @@ class NoveltyReward(_ScaledReward):
         if cell_width is not None and not (isinstance(cell_width, (int, float)) and cell_width > 0):
             raise ConfigError(f"reward 'novelty' options.cell_width: expected metres > 0 or null, got {cell_width!r}")
         self._cell_override = cell_width
-        self.cell_width = cell_width or CELL_WIDTHS["mp3d-like"]
+        self.cell_width = float(cell_width or get_profile(DEFAULT_PROFILE).novelty_cell_m)
         self.counts: Counter[tuple[int, int]] = Counter()
 
     def reset(self, *, context: EpisodeContext) -> None:
         super().reset(context=context)
-        self.cell_width = self._cell_override or CELL_WIDTHS.get(context.map_profile, CELL_WIDTHS["mp3d-like"])
+        self.cell_width = float(self._cell_override or context.profile.novelty_cell_m)
         self.counts = Counter()
 
     def cell_of(self, transition: Transition) -> tuple[int, int]:
-        if transition.novelty_cell is not None:
-            return tuple(int(v) for v in transition.novelty_cell)  # type: ignore[return-value]
+        if transition.view is not None:  # a view graph: the state is the node
+            return (int(transition.view[0]), 0)
         pose = transition.estimated_pose
         return (math.floor(pose.y / self.cell_width), math.floor(pose.x / self.cell_width))
 

@@ -7,10 +7,11 @@ profile", resolved at ``reset`` (before the first reset the mp3d-like value is u
 from __future__ import annotations
 
 from core.errors import ConfigError
+from core.profiles import PROFILE_NAMES, get_profile
 
-PROFILES = ("avd-like", "mp3d-like")
+PROFILES = PROFILE_NAMES
 
-# paradigm id -> (avd-like scale, mp3d-like scale)
+# paradigm id -> scale per profile, in the order of core.profiles.PROFILE_NAMES (avd-like, mp3d-like)
 REWARD_SCALES: dict[str, tuple[float, float]] = {
     "area-coverage": (0.01, 0.001),
     "smooth-coverage": (0.3, 0.3),
@@ -25,10 +26,11 @@ def scale_for(*, reward_id: str, profile: str, override: float | None) -> float:
     """The scale a reward uses in an episode of ``profile``."""
     if override is not None:
         return float(override)
-    if profile not in PROFILES:
-        raise ConfigError(f"reward '{reward_id}': unknown map profile {profile!r}; expected one of {list(PROFILES)}")
-    avd, mp3d = REWARD_SCALES[reward_id]
-    return avd if profile == "avd-like" else mp3d
+    try:
+        name = get_profile(profile).name
+    except ConfigError as e:
+        raise ConfigError(f"reward '{reward_id}': {e}") from None
+    return REWARD_SCALES[reward_id][PROFILES.index(name)]
 
 
 def check_scale(*, reward_id: str, scale: float | None) -> None:

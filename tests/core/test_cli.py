@@ -24,8 +24,9 @@ class CliBonus(Reward):
     def reset(self, *, context):
         self.seen = set()
     def __call__(self, *, transition):
-        new = transition.novelty_cell not in self.seen
-        self.seen.add(transition.novelty_cell)
+        cell = (round(transition.estimated_pose.x / 0.5), round(transition.estimated_pose.y / 0.5))
+        new = cell not in self.seen
+        self.seen.add(cell)
         return self.scale * float(new)
 
 class CliNaN(CliBonus):

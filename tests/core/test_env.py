@@ -234,6 +234,9 @@ def test_landmark_mining_is_lazy_unless_asked_for():
 
 def test_backend_supplied_object_visits_and_graph_nodes_are_used():
     class _GraphLike(BoxRoomBackend):
+        has_views = True
+        annotates_objects = True
+
         def visited_objects(self):
             return frozenset({99})
 
@@ -244,13 +247,20 @@ def test_backend_supplied_object_visits_and_graph_nodes_are_used():
     _, info = env.reset(seed=0, options={"start_pose": Pose(0.0, 0.0, 0.0)})
     assert info["objects_visited"] == frozenset({99})  # the backend's rule replaces the centre test
     *_, info = env.step(Action.TURN_LEFT)
-    assert info["transition"].novelty_cell == (5, 0)
+    assert info["transition"].view == (5, 2)
 
 
-def test_novelty_cell_is_the_grid_cell_of_the_estimated_position():
-    env = ExplorationEnv(backend=_backend(), profile="mp3d-like")
+def test_a_continuous_backend_gives_no_view_and_the_novelty_reward_computes_its_own_cell():
+    from explore_plugins.paradigms.novelty import NoveltyReward
+
+    reward = NoveltyReward(cell_width=0.25)
+    env = ExplorationEnv(backend=_backend(), profile="mp3d-like", reward=reward)
     _, info = env.reset(seed=0, options={"start_pose": Pose(1.2, -0.7, 0.0)})
-    assert info["transition"].novelty_cell == (math.floor(-0.7 / 0.5), math.floor(1.2 / 0.5))
+    assert info["transition"].view is None
+    assert reward.cell_width == 0.25  # the option is honoured, not replaced by the profile's 0.5 m
+    assert reward.cell_of(info["transition"]) == (math.floor(-0.7 / 0.25), math.floor(1.2 / 0.25))
+    assert info["transition"].observation is not None
+    assert info["transition"].observation["rgb"].shape == (CAM.height, CAM.width, 3)
 
 
 @pytest.mark.parametrize(

@@ -39,7 +39,9 @@ class NoveltyLike(Reward):
         self._visits = {}
 
     def __call__(self, *, transition):
-        n = self._visits[transition.novelty_cell] = self._visits.get(transition.novelty_cell, 0) + 1
+        p = transition.estimated_pose
+        cell = (math.floor(p.x / 0.3), math.floor(p.y / 0.3))
+        n = self._visits[cell] = self._visits.get(cell, 0) + 1
         return self.scale / math.sqrt(n)
 
 

@@ -21,7 +21,7 @@ def tr(x, y, *, cell=None, true=None):
         seen_area_before=0.0,
         seen_area_after=0.0,
         frame_cell_counts=np.zeros(0, np.int64),
-        novelty_cell=cell,
+        view=cell,
     )
 
 
@@ -51,3 +51,10 @@ def test_graph_node_from_transition_wins_over_position():
     assert reward(transition=tr(0.0, 0.0, cell=(17, 0))) == 1.0
     assert reward(transition=tr(5.0, 5.0, cell=(17, 0))) == pytest.approx(1 / math.sqrt(2))
     assert reward(transition=tr(0.0, 0.0)) == 1.0  # grid cell (0, 0) is a different key space
+
+
+def test_cell_width_option_is_used_instead_of_the_profile_cell():
+    reward = NoveltyReward(scale=1.0, cell_width=1.0)
+    reward.reset(context=make_context(profile="avd-like"))  # profile cell 0.3 m; the option wins
+    assert reward(transition=tr(0.1, 0.1)) == 1.0
+    assert reward(transition=tr(0.9, 0.9)) == pytest.approx(1 / math.sqrt(2))  # same 1 m cell

@@ -1,0 +1,74 @@
+"""The profile object: every profile-dependent number of the paper, pinned (docs/method.md, "Profiles")."""
+
+import pytest
+
+from core.errors import ConfigError
+from core.occupancy import MapProfile
+from core.profiles import PROFILE_NAMES, Profile, get_profile
+from core.types import MotionSpec
+
+
+def test_avd_like_numbers_from_the_paper():
+    p = get_profile("avd-like")
+    assert (p.map.cell_size, p.map.eta_l, p.map.eta_h) == (0.05, 0.3, 1.8)  # Section 2.3 map table
+    assert (p.map.s_fine, p.map.s_coarse) == (3.0, 10.0)
+    assert (p.map.free_close_px, p.map.obstacle_close_px, p.map.max_depth) == (3, 3, 3.0)
+    assert (p.motion.forward_m, p.motion.turn_deg) == (0.3, 30.0)  # Section 2.2: ~0.3 m hops, 30 deg
+    assert (p.t_exp_train, p.t_exp_eval) == (200, 200)
+    assert p.novelty_cell_m == 0.3  # Section 3.2
+    assert (p.success_radius_m, p.t_nav) == (0.5, 200)  # Appendix A.3
+    lm = p.landmarks  # Appendix B.2
+    assert (lm.max_angle_deg, lm.max_distance_m, lm.occlusion_tolerance_m) == (30.0, 1.0, None)
+    ob = p.objects  # Appendix B.1
+    assert (ob.max_distance_m, ob.max_angle_deg, ob.depth_tolerance_m) == (3.0, 60.0, 0.3)
+    assert (ob.box_min_area_px, ob.box_max_distance_m) == (70.0, 1.5)
+    le = p.learning  # Appendix C
+    assert (le.ppo_num_mini_batch, le.rollout_length, le.num_actors) == (4, 50, 32)
+    assert (le.imitation_eps_end, le.imitation_eps_every) == (0.3, 100)
+    assert p.frontier_t_max == 20  # Appendix E
+
+
+def test_mp3d_like_numbers_from_the_paper():
+    p = get_profile("mp3d-like")
+    assert (p.map.cell_size, p.map.eta_l, p.map.eta_h) == (0.1, 0.5, 2.0)
+    assert (p.map.s_fine, p.map.s_coarse) == (4.0, 20.0)
+    assert (p.map.free_close_px, p.map.obstacle_close_px) == (3, 5)
+    assert (p.motion.forward_m, p.motion.turn_deg) == (0.25, 10.0)
+    assert (p.t_exp_train, p.t_exp_eval) == (500, 1000)
+    assert p.novelty_cell_m == 0.5
+    assert (p.success_radius_m, p.t_nav) == (0.25, 500)
+    lm = p.landmarks
+    assert (lm.max_angle_deg, lm.max_distance_m, lm.occlusion_tolerance_m) == (20.0, 2.0, 0.5)
+    ob = p.objects
+    assert (ob.max_distance_m, ob.max_angle_deg, ob.depth_tolerance_m) == (3.0, 60.0, 0.3)
+    le = p.learning
+    assert (le.ppo_num_mini_batch, le.rollout_length, le.num_actors) == (2, 100, 8)
+    assert (le.imitation_eps_end, le.imitation_eps_every) == (0.5, 1000)
+    assert p.frontier_t_max == 200
+
+
+def test_profiles_are_frozen_and_the_old_constructors_read_them():
+    p = get_profile("avd-like")
+    with pytest.raises(AttributeError):
+        p.t_nav = 1  # type: ignore[misc]
+    assert get_profile(p) is p and str(p) == "avd-like" and isinstance(p, Profile)
+    assert MapProfile.avd_like() is p.map and MapProfile.named("mp3d-like") is get_profile("mp3d-like").map
+    assert MotionSpec.avd_like() == p.motion and MotionSpec.mp3d_like() == get_profile("mp3d-like").motion
+    assert PROFILE_NAMES == ("avd-like", "mp3d-like")
+
+
+@pytest.mark.parametrize(("name", "hint"), [("avd", "avd-like"), ("mp3d-lik", "mp3d-like"), ("AVD-like", "avd-like")])
+def test_unknown_profile_names_suggest_the_closest(name, hint):
+    with pytest.raises(ConfigError, match=f"unknown profile '{name}'.*did you mean '{hint}'"):
+        get_profile(name)
+
+
+def test_a_far_off_name_lists_the_profiles():
+    with pytest.raises(ConfigError, match="expected one of 'avd-like', 'mp3d-like'$"):
+        get_profile("habitat")
+
+
+def test_the_env_and_the_experiment_defaults_come_from_the_profile():
+    from core.config import EnvSpec
+
+    assert EnvSpec().max_steps == get_profile(EnvSpec().profile).t_exp_eval
