@@ -144,18 +144,6 @@ class EpisodeJob:
         }
 
 
-@dataclass(frozen=True)
-class ExplorationRecord:
-    """What a downstream task receives after exploration: the agent's map, poses and actions."""
-
-    occupancy: Any  # the agent's core.occupancy.OccupancyMap (estimated frame)
-    true_poses: np.ndarray  # (T+1, 3) x, y, heading, from the reset pose on
-    estimated_poses: np.ndarray  # (T+1, 3)
-    actions: np.ndarray  # (T,) int
-    final_info: dict[str, Any]
-    env: Any  # the ExplorationEnv, for tasks that keep acting in the scene (PointNav)
-
-
 def failed_row(*, job: EpisodeJob, error: str, wall_time_s: float, steps: int = 0) -> dict[str, Any]:
     return job.base_row() | {"step": None, "metrics": {}, "error": error, "steps_taken": steps,
                              "wall_time_s": round(wall_time_s, 3)}  # fmt: skip
@@ -238,6 +226,7 @@ class EpisodeWorker:
         true_poses = [_pose_row(info["true_pose"])]
         estimated = [_pose_row(info["estimated_pose"])]
         actions: list[int] = []
+        trace = _TaskTrace.start(tasks=tasks, observation=observation)
         values: dict[int, dict[str, float]] = {}
         returns: dict[int, float] = {}
         episode_return = 0.0
@@ -252,25 +241,18 @@ class EpisodeWorker:
             record = StepRecord(step=step, action=action, observation=observation, info=info)
             for metric in metrics:
                 metric.update(step=record)
+            if trace is not None:
+                trace.add(observation=observation, info=info, snapshot=step in intervals)
             if step in intervals:
                 values[step] = _merged_values(metrics, job)
                 returns[step] = episode_return
             if terminated or truncated:
                 break
 
-        if tasks and values:
-            record = ExplorationRecord(
-                occupancy=info.get("map"), true_poses=np.asarray(true_poses), estimated_poses=np.asarray(estimated),
-                actions=np.asarray(actions, np.int64), final_info=info, env=env,
-            )  # fmt: skip
-            final = max(values)
-            for task, spec in zip(tasks, job.tasks):
-                task_values = task.evaluate(context=context, record=record, backend=context.backend)
-                clash = set(task_values) & set(values[final])
-                if clash:
-                    raise PluginValidationError(f"task '{spec.id}' reports values {sorted(clash)} that another "
-                                                "metric or task already reports; rename them")  # fmt: skip
-                values[final].update({k: float(v) for k, v in task_values.items()})
+        if trace is not None and values:
+            # After the exploration has ended: a task may now move the agent (PointNav respawns).
+            run_tasks(job=job, tasks=tasks, env=env, trace=trace, true_poses=true_poses, estimated=estimated,
+                      actions=actions, values=values)  # fmt: skip
 
         figure_error = None
         if job.figure_path is not None and "map" in info:
@@ -293,6 +275,86 @@ class EpisodeWorker:
         for env in self._envs.values():
             env.close()
         self._envs.clear()
+
+
+class _TaskTrace:
+    """What the tasks of an episode will need, kept while it explores: a map snapshot at each
+    interval step, the collision bits and, for tasks with ``needs_views``, the RGB and depth
+    arrays of every step (references to the env's fresh per-step arrays, not copies)."""
+
+    def __init__(self, *, views: bool) -> None:
+        self.views = views
+        self.rgb: list[np.ndarray] = []
+        self.depth: list[np.ndarray] = []
+        self.collisions: list[bool] = []
+        self.maps: dict[int, Any] = {}
+
+    @classmethod
+    def start(cls, *, tasks: list[Any], observation: dict[str, np.ndarray]) -> _TaskTrace | None:
+        if not tasks:
+            return None
+        trace = cls(views=any(type(t).needs_views for t in tasks))
+        trace._keep_view(observation)
+        return trace
+
+    def _keep_view(self, observation: dict[str, np.ndarray]) -> None:
+        if self.views:
+            self.rgb.append(observation["rgb"])
+            self.depth.append(observation["depth"][..., 0])
+
+    def add(self, *, observation: dict[str, np.ndarray], info: dict[str, Any], snapshot: bool) -> None:
+        self._keep_view(observation)
+        self.collisions.append(bool(info["collided"]))
+        if snapshot:
+            self.maps[int(info["step"])] = info["map"].copy()
+
+
+def task_seed(*, episode_seed: int, task_index: int) -> int:
+    """A task's seed for one episode: fixed per (episode, task), the same at every T_exp."""
+    return int(np.random.SeedSequence([int(episode_seed), 7919, int(task_index)]).generate_state(1)[0])
+
+
+def run_tasks(
+    *, job: EpisodeJob, tasks: list[Any], env: ExplorationEnv, trace: _TaskTrace, true_poses: list,
+    estimated: list, actions: list[int], values: dict[int, dict[str, float]],
+) -> None:  # fmt: skip
+    """Evaluate every task at every interval step the episode reached, on the record cut there;
+    the values join the metrics of that step. TaskUnavailable gets the task id and the scene."""
+    from core.errors import TaskUnavailable
+    from core.tasks import Embodiment, ExplorationRecord, GatheredViews, GroundTruth, TaskScene, check_task_values
+
+    context = env.context
+    scene_id = context.episode.scene_id
+    embodiment = Embodiment(
+        backend=env.backend, noise=env.noise, camera=env.camera, start_pose=context.episode.start_pose
+    )
+    full_truth = GroundTruth(
+        true_poses=np.asarray(true_poses, np.float64), navgrid=context.navgrid, objects=tuple(context.objects),
+        landmark_views=tuple(context.extras.get("landmark_views", ())), _render=embodiment.render,
+        _agent_pose=embodiment.true_pose,
+    )  # fmt: skip
+    views = GatheredViews(rgb=tuple(trace.rgb), depth=tuple(trace.depth)) if trace.views else None
+    est = np.asarray(estimated, np.float64)
+    acts = np.asarray(actions, np.int64)
+    hits = np.asarray(trace.collisions, bool)
+    for k, (task, spec) in enumerate(zip(tasks, job.tasks)):
+        scene = TaskScene(scene_id=scene_id, episode=context.episode, profile=context.map_profile,
+                          camera=context.camera, motion=context.motion,
+                          seed=task_seed(episode_seed=job.episode.seed, task_index=k), embodiment=embodiment)  # fmt: skip
+        for t in sorted(values):
+            record = ExplorationRecord(steps=t, occupancy=trace.maps[t], estimated_poses=est[: t + 1],
+                                       actions=acts[:t], collisions=hits[:t],
+                                       views=views.truncated(t) if views is not None else None)  # fmt: skip
+            try:
+                raw = task.evaluate(record=record, scene=scene, truth=full_truth.truncated(t))
+            except TaskUnavailable as exc:
+                raise TaskUnavailable(missing=exc.missing, task=spec.id, scene=scene_id) from None
+            task_values = check_task_values(task_id=spec.id, scene_id=scene_id, values=raw)
+            clash = set(task_values) & set(values[t])
+            if clash:
+                raise PluginValidationError(f"task '{spec.id}' reports values {sorted(clash)} that another "
+                                            "metric or task already reports; rename them")  # fmt: skip
+            values[t].update(task_values)
 
 
 def _merged_values(metrics: list[Any], job: EpisodeJob) -> dict[str, float]:

@@ -50,3 +50,25 @@ class InvalidAction(ExploreError, ValueError):
 
 class ConformanceError(ExploreError):
     """A plugin failed a conformance check (see ``core.testing``)."""
+
+
+class TaskUnavailable(ExploreError):
+    """A downstream task cannot run on a scene: data or a model it needs is missing.
+
+    Raised by a task (``missing`` says what, e.g. "landmark views: the scene has no object
+    annotations"); the runner fills in the task id and the scene, so the episode fails with a
+    message naming all three instead of recording a score.
+    """
+
+    def __init__(self, *, missing: str, task: str | None = None, scene: str | None = None) -> None:
+        self.missing, self.task, self.scene = missing, task, scene
+        who = f"task '{task}'" if task else "a task"
+        where = f" on scene '{scene}'" if scene else ""
+        super().__init__(f"{who} cannot run{where}: missing {missing}")
+
+    def __reduce__(self):  # picklable across worker processes despite the keyword-only init
+        return (_task_unavailable, (self.missing, self.task, self.scene))
+
+
+def _task_unavailable(missing: str, task: str | None, scene: str | None) -> TaskUnavailable:
+    return TaskUnavailable(missing=missing, task=task, scene=scene)

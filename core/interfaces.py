@@ -27,6 +27,7 @@ from core.types import (
 
 if TYPE_CHECKING:
     from core.navgrid import NavGrid
+    from core.tasks import ExplorationRecord, GroundTruth, TaskScene
 
 
 class Plugin(ABC):
@@ -184,10 +185,26 @@ class Metric(Plugin):
 
 
 class Task(Plugin):
-    """A downstream task run after exploration on the exploration record (PointNav, ...)."""
+    """A downstream task run after exploration (PointNav, view localization, reconstruction).
+
+    ``explore run`` calls ``evaluate`` after each exploration episode once per interval step
+    T_exp, with the record cut at that step (core.tasks, docs/contracts.md "Tasks"). It returns
+    value name -> float, stored beside the metrics; names must be unique across the experiment.
+    A task that cannot run (a missing model, data the scene lacks) raises
+    ``core.errors.TaskUnavailable``; options naming files are checked in the constructor, which
+    ``explore validate`` and ``explore run`` call before any episode.
+    """
+
+    #: the record carries the RGB and depth views of every step (``ExplorationRecord.views``)
+    needs_views: ClassVar[bool] = False
+    #: the env mines landmark views of the scene (``GroundTruth.landmark_views``)
+    needs_landmarks: ClassVar[bool] = False
+    #: the range of each value the task reports (conformance checks, reports)
+    value_range: ClassVar[dict[str, tuple[float, float]]] = {}
 
     @abstractmethod
-    def evaluate(self, *, context: EpisodeContext, record: Any, backend: SceneBackend) -> dict[str, float]: ...
+    def evaluate(self, *, record: ExplorationRecord, scene: TaskScene, truth: GroundTruth) -> dict[str, float]:
+        """Run the task on what the exploration left behind; ground truth only via ``truth``."""
 
 
 class NoiseModel(Plugin):

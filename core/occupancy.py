@@ -138,6 +138,14 @@ class OccupancyMap:
 
     __hash__ = None  # mutable
 
+    def copy(self) -> OccupancyMap:
+        """An independent snapshot (grid and counts copied; camera tables shared, read-only)."""
+        other = OccupancyMap.__new__(OccupancyMap)
+        other.__dict__.update(self.__dict__)
+        other.grid = self.grid.copy()
+        other.counts = self.counts.copy()
+        return other
+
     # ------------------------------------------------------------------ coordinates
 
     def world_to_cell(self, x: float, y: float) -> tuple[int, int]:

@@ -50,6 +50,7 @@ from core.results import (
     finished_episodes,
     write_summary,
 )
+from core.tasks import check_tasks
 from core.types import EpisodeSpec
 
 if TYPE_CHECKING:
@@ -349,6 +350,8 @@ def run_experiment(experiment: Experiment, *, registry: Registry | None = None, 
             f"{experiment.source}: executor.type: a registry passed to run_experiment() is only used "
             f"with executor type 'serial', got '{experiment.executor.type}'"
         )
+    # A task that cannot be built (a missing model checkpoint) fails now, not in every episode.
+    check_tasks(specs=experiment.tasks, registry=registry, where=f"{experiment.source}: ")
     run_dir = prepare_run_dir(experiment=experiment)
     scenes = resolve_scenes(experiment=experiment, registry=registry)
     jobs = plan_jobs(experiment=experiment, scenes=scenes, run_dir=run_dir, registry=registry,

@@ -346,7 +346,7 @@ class OldTrainer(Trainer):
 class GoodTask(Task):
     id = "toy-task"
 
-    def evaluate(self, *, context, record, backend):
+    def evaluate(self, *, record, scene, truth):
         return {}
 
 
