@@ -107,14 +107,29 @@ class MethodSpec:
 
 @dataclass(frozen=True)
 class ExecutorSpec:
-    """How episodes are dispatched: ``process`` pool, ``serial`` in-process, or ``ray``;
-    ``workers`` None means one per CPU core."""
+    """How episodes (and training jobs) are dispatched: ``process`` pool, ``serial`` in-process,
+    or ``ray``; ``workers`` None means one per CPU core.
+
+    ``retries``: how many times an episode whose worker process died (killed, segfault, out of
+    memory) is run again before it is recorded as failed. Ray only: ``address`` of an existing
+    cluster (else ``RAY_ADDRESS``, else a local instance), ``connect_timeout_s`` to reach it, and
+    the resources each job asks for: ``cpus_per_episode``, ``cpus_per_training``,
+    ``gpus_per_training``.
+    """
 
     type: str = "process"
     workers: int | None = None
+    retries: int = 1
+    address: str | None = None
+    connect_timeout_s: float = 30.0
+    cpus_per_episode: float = 1.0
+    cpus_per_training: float = 2.0
+    gpus_per_training: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
-        return {"type": self.type, "workers": self.workers}
+        return {"type": self.type, "workers": self.workers, "retries": self.retries, "address": self.address,
+                "connect_timeout_s": self.connect_timeout_s, "cpus_per_episode": self.cpus_per_episode,
+                "cpus_per_training": self.cpus_per_training, "gpus_per_training": self.gpus_per_training}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -418,12 +433,34 @@ def _methods(r: _Reader, value: Any) -> tuple[MethodSpec, ...]:
     return tuple(out)
 
 
+EXECUTOR_KEYS = ("type", "workers", "retries", "address", "connect_timeout_s", "cpus_per_episode",
+                 "cpus_per_training", "gpus_per_training")  # fmt: skip
+_RAY_ONLY_KEYS = ("address", "connect_timeout_s", "cpus_per_episode", "cpus_per_training", "gpus_per_training")
+
+
 def _executor(r: _Reader, value: Any) -> ExecutorSpec:
-    raw = r.mapping(value if value is not None else {}, "executor", allowed=("type", "workers"))
+    raw = r.mapping(value if value is not None else {}, "executor", allowed=EXECUTOR_KEYS)
+    kind = r.string(raw.get("type", "process"), "executor.type", choices=EXECUTORS)
+    if kind != "ray":
+        for key in _RAY_ONLY_KEYS:
+            if key in raw:
+                raise r.error(f"executor.{key}", f"only used with executor type 'ray', got type '{kind}'")
     workers = raw.get("workers")
+    defaults = ExecutorSpec()
+
+    def number(key: str, minimum: float) -> float:
+        return r.number(raw[key], f"executor.{key}", minimum=minimum) if key in raw else getattr(defaults, key)
+
+    address = raw.get("address")
     return ExecutorSpec(
-        type=r.string(raw.get("type", "process"), "executor.type", choices=EXECUTORS),
+        type=kind,
         workers=None if workers is None else r.integer(workers, "executor.workers", minimum=1),
+        retries=r.integer(raw.get("retries", defaults.retries), "executor.retries", minimum=0),
+        address=None if address is None else r.string(address, "executor.address"),
+        connect_timeout_s=number("connect_timeout_s", 0.1),
+        cpus_per_episode=number("cpus_per_episode", 0.0),
+        cpus_per_training=number("cpus_per_training", 0.0),
+        gpus_per_training=number("gpus_per_training", 0.0),
     )
 
 

@@ -2,14 +2,14 @@
 
 ``run_experiment`` plans one job per (method, scene, seed, episode index), skips the jobs whose
 latest attempt in ``episodes.jsonl`` already finished (so re-running a file resumes), and hands the
-rest to an executor: a ``process`` pool (``spawn`` start method; one single-threaded
-simulator per worker), ``serial`` (in this process, for debugging and tests), or ``ray`` remote
-tasks. Each worker keeps one :class:`~core.env.ExplorationEnv` per env configuration across its
+rest to an executor (:mod:`core.executors`): a ``process`` pool (``spawn`` start method; one
+single-threaded simulator per worker; an episode whose worker died is retried once), ``serial``
+(in this process, for debugging and tests), or ``ray`` remote tasks. Each worker keeps one :class:`~core.env.ExplorationEnv` per env configuration across its
 episodes (see :mod:`core.episode`). Rows are appended by this process only, one fsync per
 episode; an episode that raises is recorded with its error and the run goes on. Episode specs
 are derived from (scene, seed, episode index) alone, so every method meets the same start poses.
-``train_experiment`` calls each method's trainer per seed and records the checkpoint paths the
-runner then hands to the learned policies.
+``train_experiment`` calls each method's trainer per seed (in this process, or each (method, seed)
+as its own Ray task) and records the checkpoint paths the runner then hands to the learned policies.
 """
 
 from __future__ import annotations
@@ -17,14 +17,11 @@ from __future__ import annotations
 import hashlib
 import inspect
 import json
-import multiprocessing
 import os
 import re
-import sys
 import uuid
-from collections.abc import Callable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from contextlib import contextmanager
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -34,13 +31,10 @@ from core.config import ComponentSpec, Experiment, MethodSpec, resolve
 from core.episode import (
     EnvFactory,
     EpisodeJob,
-    EpisodeWorker,
-    failed_row,
     provenance_of,
-    run_job_in_worker,
-    set_up_worker,
 )
-from core.errors import CheckpointError, ConfigError, UnknownComponent
+from core.errors import CheckpointError, ConfigError, TrainingError, UnknownComponent
+from core.executors import check_capacity, connect_ray, run_processes, run_ray, run_serial
 from core.results import (
     CONFIG_FILE,
     EPISODES_FILE,
@@ -57,10 +51,10 @@ if TYPE_CHECKING:
     from core.plugins import Registry
 
 CHECKPOINTS_FILE = "checkpoints.json"
+
 FIGURES_PER_METHOD = 2
 # Keys of config.yaml that may change between a run and its resume: how, not what, is computed.
 _RESUMABLE_KEYS = ("executor", "output")
-THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS")
 
 
 # --------------------------------------------------------------------------- planning
@@ -235,93 +229,12 @@ def _read_checkpoints(run_dir: Path) -> dict[str, dict[str, str]]:
 # --------------------------------------------------------------------------- executors
 
 
-@contextmanager
-def _single_threaded_children() -> Iterator[None]:
-    """Child processes inherit these at start: one BLAS/OpenMP thread per simulator process."""
-    saved = {k: os.environ.get(k) for k in THREAD_VARIABLES}
-    os.environ.update({k: "1" for k in THREAD_VARIABLES})
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
 def _worker_count(experiment: Experiment, n_jobs: int) -> int:
     wanted = experiment.executor.workers or os.cpu_count() or 1
     return max(1, min(wanted, n_jobs))
 
 
-def _run_serial(jobs: list[EpisodeJob], registry: Registry, on_done: Callable[[EpisodeJob, list[dict]], None]) -> None:
-    # The worker runs torch (if a method loads it) on one thread; give this process its own
-    # setting back afterwards. torch is not imported here for that: most runs never need it.
-    torch = sys.modules.get("torch")
-    threads = torch.get_num_threads() if torch is not None else None
-    worker = EpisodeWorker(registry=registry)
-    try:
-        for job in jobs:
-            on_done(job, worker.run(job))
-    finally:
-        worker.close()
-        if threads is not None:
-            torch.set_num_threads(threads)
-
-
-def _mp_context() -> multiprocessing.context.BaseContext:
-    # spawn: each worker starts clean with this process's *current* environment (the thread
-    # variables above) and sys.path. fork is unsafe with pybullet/torch state, and forkserver
-    # children inherit the server's environment from whenever it was first started.
-    return multiprocessing.get_context("spawn")
-
-
-def _run_processes(jobs: list[EpisodeJob], workers: int, on_done: Callable[[EpisodeJob, list[dict]], None]) -> None:
-    with (
-        _single_threaded_children(),
-        ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(), initializer=set_up_worker) as pool,
-    ):
-        # Keep at most 2 jobs per worker in flight so a crash loses little and results stream in.
-        pending: dict[Future, EpisodeJob] = {}
-        queue = list(jobs)
-        while queue or pending:
-            while queue and len(pending) < 2 * workers:
-                job = queue.pop(0)
-                pending[pool.submit(run_job_in_worker, job)] = job
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                job = pending.pop(future)
-                try:
-                    rows = future.result()
-                except Exception as exc:  # the worker process itself died (segfault, OOM kill)
-                    rows = [failed_row(job=job, error=f"worker process failed: {type(exc).__name__}: {exc}",
-                                       wall_time_s=0.0)]  # fmt: skip
-                on_done(job, rows)
-
-
-def _run_ray(jobs: list[EpisodeJob], workers: int, on_done: Callable[[EpisodeJob, list[dict]], None]) -> None:
-    try:
-        import ray
-    except ImportError as exc:
-        raise ConfigError(
-            "executor.type: 'ray' needs the ray package, which is not installed: "
-            "pip install 'explore-bench[ray]' (or use executor type 'process')"
-        ) from exc
-    if not ray.is_initialized():
-        # RAY_ADDRESS (if set) joins an existing cluster; otherwise a local one with `workers` CPUs.
-        ray.init(num_cpus=None if os.environ.get("RAY_ADDRESS") else workers,
-                 runtime_env={"env_vars": {k: "1" for k in THREAD_VARIABLES}})  # fmt: skip
-    remote = ray.remote(num_cpus=1)(run_job_in_worker)
-    pending = {remote.remote(job): job for job in jobs}
-    while pending:
-        done, _ = ray.wait(list(pending), num_returns=1)
-        job = pending.pop(done[0])
-        try:
-            rows = ray.get(done[0])
-        except Exception as exc:  # a ray task that died without returning rows
-            rows = [failed_row(job=job, error=f"ray task failed: {type(exc).__name__}: {exc}", wall_time_s=0.0)]
-        on_done(job, rows)
+_run_ray = run_ray  # the name older callers and tests use
 
 
 def _progress(enabled: bool) -> Any:
@@ -382,17 +295,101 @@ def run_experiment(experiment: Experiment, *, registry: Registry | None = None, 
 
         if todo:
             kind = experiment.executor.type
+            workers = _worker_count(experiment, len(todo))
             if kind == "serial":
-                _run_serial(todo, registry, on_done)
+                run_serial(todo, registry, on_done)
             elif kind == "ray":
-                _run_ray(todo, _worker_count(experiment, len(todo)), on_done)
+                run_ray(todo, workers, on_done, spec=experiment.executor)
             else:
-                _run_processes(todo, _worker_count(experiment, len(todo)), on_done)
+                run_processes(todo, workers, on_done, retries=experiment.executor.retries)
 
     markdown = write_summary(run_dir=run_dir, rows=log.read(), method_order=[m.name for m in experiment.methods])
     if progress:
         print(markdown)
     return run_dir
+
+
+@dataclass(frozen=True)
+class TrainingJob:
+    """One (method, seed) training run, picklable: a Ray task builds its trainer from it."""
+
+    method: MethodSpec
+    seed: int
+    make_env: EnvFactory
+    output_dir: Path
+    where: str  # the method's key path in the experiment file, for option errors
+
+
+def run_training_job(job: TrainingJob, *, registry: Registry | None = None) -> Path:
+    """Build the job's trainer (and reward) from ``registry`` (this process's installed plugins
+    by default) and train; trainers resume from what ``output_dir`` already holds."""
+    from core.plugins import get_registry
+
+    registry = registry if registry is not None else get_registry()
+    method = job.method
+    assert method.trainer is not None
+    trainer = registry.instantiate("trainer", method.trainer.id, dict(method.trainer.options),
+                                   f"{job.where}.trainer.options")  # fmt: skip
+    reward = None
+    if method.reward is not None:
+        reward = registry.instantiate("reward", method.reward.id, dict(method.reward.options),
+                                      f"{job.where}.reward.options")  # fmt: skip
+    return Path(trainer.train(make_env=job.make_env, policy_options=dict(method.policy.options), reward=reward,
+                              output_dir=job.output_dir, seed=job.seed))  # fmt: skip
+
+
+def plan_training(*, experiment: Experiment, registry: Registry, run_dir: Path) -> list[TrainingJob]:
+    """One job per (method with a trainer, seed), on the train split of the scene set."""
+    methods = [m for m in experiment.methods if m.trainer is not None]
+    if not methods:
+        raise ConfigError(f"{experiment.source}: methods: no method names a 'trainer'; nothing to train")
+    split = None if experiment.scenes.ids is not None else "train"
+    scenes = resolve_scenes(experiment=experiment, registry=registry, split=split)
+    jobs = []
+    for method in methods:
+        assert method.trainer is not None
+        # Mine landmark views only if what trains needs them (a landmarks oracle as expert).
+        refs = [("policy", method.policy.id), ("trainer", method.trainer.id)]
+        refs += [("reward", method.reward.id)] if method.reward else []
+        landmarks = any(bool(getattr(registry.get(k, i), "needs_landmarks", False)) for k, i in refs)
+        for seed in experiment.seeds:
+            make_env = EnvFactory(backend=experiment.backend, env=experiment.env, reward=method.reward,
+                                  scenes=tuple(scenes), seed=seed, landmarks=landmarks, registry=registry)  # fmt: skip
+            jobs.append(TrainingJob(method=method, seed=seed, make_env=make_env,
+                                    output_dir=run_dir / "checkpoints" / _safe_name(method.name) / f"seed-{seed}",
+                                    where=f"{experiment.source}: methods[{experiment.methods.index(method)}]"))  # fmt: skip
+    return jobs
+
+
+def _train_on_ray(
+    jobs: list[TrainingJob], experiment: Experiment, on_done: Callable[[TrainingJob, Path], None]
+) -> None:
+    """Every training job as its own Ray task with the experiment's per-job CPU/GPU request. A
+    task whose worker dies is re-run ``executor.retries`` times: the trainer resumes from its last
+    checkpoint. Checkpoints are written by the task where it runs: on a multi-node cluster
+    ``output`` must be on storage every node mounts at the same path."""
+    spec = experiment.executor
+    ray = connect_ray(spec, local_cpus=_worker_count(experiment, len(jobs)) * max(1, int(spec.cpus_per_training)),
+                      source=str(experiment.source))  # fmt: skip
+    check_capacity(ray, cpus=spec.cpus_per_training, gpus=spec.gpus_per_training, what="training job")
+    remote = ray.remote(num_cpus=spec.cpus_per_training, num_gpus=spec.gpus_per_training,
+                        max_retries=spec.retries)(run_training_job)  # fmt: skip
+    pending = {remote.remote(job): job for job in jobs}
+    errors = []
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1)
+        job = pending.pop(done[0])
+        try:
+            on_done(job, ray.get(done[0]))
+        except Exception as exc:
+            first = (str(exc).strip().splitlines() or [""])[0]
+            errors.append(f"{job.method.name} seed {job.seed}: {type(exc).__name__}: {first}")
+    if errors:
+        raise TrainingError(
+            f"{experiment.source}: {len(errors)} of {len(jobs)} training jobs failed (the others' checkpoints are "
+            "recorded; rerun `explore train` to resume the failed ones from their last checkpoint):\n  "
+            + "\n  ".join(errors)
+        )
 
 
 def train_experiment(
@@ -401,46 +398,37 @@ def train_experiment(
     """Train every method that names a trainer, once per seed, on the ``train`` split of the
     experiment's scene set (explicit scene ids are used as given). Checkpoints live in
     ``RUN_DIR/checkpoints/<method>/seed-<seed>/``; their paths are recorded in
-    ``RUN_DIR/checkpoints.json``, where ``run_experiment`` finds them. Trainers resume."""
+    ``RUN_DIR/checkpoints.json``, where ``run_experiment`` finds them. Trainers resume. With
+    ``executor: ray`` the (method, seed) jobs run in parallel as Ray tasks; otherwise one after
+    another in this process (each trainer spreads its own envs over worker processes)."""
     from core.plugins import get_registry
 
+    custom_registry = registry is not None and registry is not get_registry()
     registry = registry if registry is not None else get_registry()
     resolve(experiment, registry)
+    if custom_registry and experiment.executor.type == "ray":
+        raise ConfigError(f"{experiment.source}: executor.type: a registry passed to train_experiment() "
+                          "cannot reach Ray workers; use executor type 'serial' or 'process'")  # fmt: skip
     run_dir = prepare_run_dir(experiment=experiment)
-    methods = [m for m in experiment.methods if m.trainer is not None]
-    if not methods:
-        raise ConfigError(f"{experiment.source}: methods: no method names a 'trainer'; nothing to train")
-    split = None if experiment.scenes.ids is not None else "train"
-    scenes = resolve_scenes(experiment=experiment, registry=registry, split=split)
+    jobs = plan_training(experiment=experiment, registry=registry, run_dir=run_dir)
     trained: dict[str, dict[int, Path]] = {}
     record = _read_checkpoints(run_dir)
     with _progress(progress) as bar:
-        task = bar.add_task(f"train {experiment.name}", total=len(methods) * len(experiment.seeds), status="")
-        for method in methods:
-            # Mine landmark views only if what trains needs them (a landmarks oracle as expert).
-            refs = [("policy", method.policy.id), ("trainer", method.trainer.id)]
-            refs += [("reward", method.reward.id)] if method.reward else []
-            landmarks = any(bool(getattr(registry.get(k, i), "needs_landmarks", False)) for k, i in refs)
-            for seed in experiment.seeds:
-                bar.update(task, status=f"{method.name} seed {seed}")
-                where = f"{experiment.source}: methods[{experiment.methods.index(method)}]"
-                trainer = registry.instantiate("trainer", method.trainer.id, dict(method.trainer.options),
-                                               f"{where}.trainer.options")  # fmt: skip
-                reward = None
-                if method.reward is not None:
-                    reward = registry.instantiate("reward", method.reward.id, dict(method.reward.options),
-                                                  f"{where}.reward.options")  # fmt: skip
-                make_env = EnvFactory(backend=experiment.backend, env=experiment.env, reward=method.reward,
-                                      scenes=tuple(scenes), seed=seed, landmarks=landmarks,
-                                      registry=registry)  # fmt: skip
-                output_dir = run_dir / "checkpoints" / _safe_name(method.name) / f"seed-{seed}"
-                checkpoint = Path(trainer.train(make_env=make_env, policy_options=dict(method.policy.options),
-                                                reward=reward, output_dir=output_dir, seed=seed))  # fmt: skip
-                trained.setdefault(method.name, {})[seed] = checkpoint
-                record.setdefault(method.name, {})[str(seed)] = str(checkpoint)
-                # Written after every seed so an interrupted training keeps what finished.
-                atomic_write_text(path=run_dir / CHECKPOINTS_FILE, text=json.dumps(record, indent=2, sort_keys=True))
-                bar.update(task, advance=1)
+        task = bar.add_task(f"train {experiment.name}", total=len(jobs), status="")
+
+        def on_done(job: TrainingJob, checkpoint: Path) -> None:
+            trained.setdefault(job.method.name, {})[job.seed] = checkpoint
+            record.setdefault(job.method.name, {})[str(job.seed)] = str(checkpoint)
+            # Written after every job so an interrupted training keeps what finished.
+            atomic_write_text(path=run_dir / CHECKPOINTS_FILE, text=json.dumps(record, indent=2, sort_keys=True))
+            bar.update(task, advance=1, status=f"{job.method.name} seed {job.seed} done")
+
+        if experiment.executor.type == "ray":
+            _train_on_ray(jobs, experiment, on_done)
+        else:
+            for job in jobs:
+                bar.update(task, status=f"{job.method.name} seed {job.seed}")
+                on_done(job, run_training_job(job, registry=registry))
     return trained
 
 

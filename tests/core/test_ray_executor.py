@@ -1,0 +1,164 @@
+"""The Ray executor against a real local Ray (2 CPUs, started once for this module): the same
+summary as the process executor, a killed worker retried then recorded, training jobs as Ray
+tasks that resume after a death, and the clear errors (no answer at an address, a cluster too
+small for the per-job request)."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+from fault_plugins import install_fake_distribution
+
+from core.cli import EXIT_USAGE
+from core.config import ExecutorSpec, load_experiment
+from core.errors import ConfigError
+from core.executors import _probe, check_capacity
+from core.plugins import get_registry
+from core.results import EpisodeLog
+from core.runner import run_experiment, train_experiment
+
+ray = pytest.importorskip("ray", reason="the ray extra: pip install -e '.[test,ray]'")
+TESTS_CORE = Path(__file__).parent
+
+
+@pytest.fixture(scope="module")
+def local_ray(tmp_path_factory):
+    """One local Ray instance (2 CPUs) whose workers find the fault plugins' fake distribution."""
+    site = tmp_path_factory.mktemp("site")
+    install_fake_distribution(site)
+    saved_path, saved_env = list(sys.path), os.environ.get("PYTHONPATH")
+    sys.path[:0] = [str(site), str(TESTS_CORE)]
+    os.environ["PYTHONPATH"] = os.pathsep.join([str(site), str(TESTS_CORE)] + ([saved_env] if saved_env else []))
+    get_registry(refresh=True)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "PYTHONPATH": os.environ["PYTHONPATH"]}})  # fmt: skip
+    try:
+        yield ray
+    finally:
+        ray.shutdown()
+        sys.path[:] = saved_path
+        if saved_env is None:
+            os.environ.pop("PYTHONPATH", None)
+        else:
+            os.environ["PYTHONPATH"] = saved_env
+        get_registry(refresh=True)
+
+
+def experiment_file(folder: Path, **overrides) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    config = {
+        "name": "ray-tiny",
+        "backend": {"id": "fake-box-room", "options": {"half_x": 2.0, "half_y": 1.5}},
+        "scenes": {"ids": ["box/test-000"]},
+        "env": {"profile": "mp3d-like", "max_steps": 10, "resolution": 32},
+        "methods": [
+            {"name": "random", "policy": "random-actions"},
+            {"name": "forward+", "policy": "forward-action-plus"},
+        ],  # fmt: skip
+        "metrics": [{"id": "area-visited", "options": {"normaliser": "reachable"}}, "objects-visited"],
+        "seeds": [0, 1],
+        "episodes": 2,
+        "interval_steps": [5, 10],
+        "output": str(folder / "run"),
+        "executor": {"type": "ray"},
+    }
+    config.update(overrides)
+    path = folder / "experiment.yaml"
+    path.write_text(yaml.safe_dump(config))
+    return path
+
+
+@pytest.mark.slow  # a local Ray starts (~5-15 s), then a process pool for the comparison
+def test_ray_summary_equals_the_process_executors(tmp_path, local_ray):
+    ray_run = run_experiment(load_experiment(experiment_file(tmp_path / "ray")), progress=False)
+    rows = EpisodeLog(path=ray_run / "episodes.jsonl").read()
+    assert len(rows) == 2 * 2 * 2 * 2 and all(r["error"] is None for r in rows)
+    process = experiment_file(tmp_path / "process", executor={"type": "process", "workers": 2})
+    process_run = run_experiment(load_experiment(process), progress=False)
+    assert (ray_run / "summary.csv").read_text() == (process_run / "summary.csv").read_text()
+    assert len((ray_run / "summary.csv").read_text().splitlines()) > 1
+
+
+@pytest.mark.slow  # Ray restarts a killed worker process twice
+def test_ray_retries_a_killed_worker_once_then_records_the_failure(tmp_path, local_ray):
+    methods = [
+        {"name": "dies-once", "policy": {"id": "killer-policy", "options": {"marker": str(tmp_path / "once")}}},
+        {"name": "dies-always", "policy": {"id": "killer-policy", "options": {"marker": str(tmp_path / "always"),
+                                                                              "kill_times": 99}}},
+    ]  # fmt: skip
+    path = experiment_file(tmp_path, methods=methods, seeds=[0], episodes=1)
+    rows = EpisodeLog(path=run_experiment(load_experiment(path), progress=False) / "episodes.jsonl").read()
+    once = [r for r in rows if r["method"] == "dies-once"]
+    assert [r["step"] for r in once] == [5, 10] and all(r["error"] is None for r in once)
+    (always,) = [r for r in rows if r["method"] == "dies-always"]
+    assert always["error"].startswith("ray task failed after 2 tries:")
+    assert (tmp_path / "always").read_text() == "2" and (tmp_path / "once").read_text() == "2"
+
+
+@pytest.mark.slow  # two training tasks, one killed and re-run
+def test_ray_training_jobs_run_as_tasks_and_resume_after_a_death(tmp_path, local_ray):
+    trainer = {"id": "resuming-trainer", "options": {"steps": 4, "die_after": 2, "marker": str(tmp_path / "m")}}
+    methods = [{"name": "learned", "policy": "random-actions", "trainer": trainer}]
+    path = experiment_file(tmp_path, methods=methods, seeds=[0, 1],
+                           executor={"type": "ray", "cpus_per_training": 1})  # fmt: skip
+    trained = train_experiment(load_experiment(path), progress=False)
+    ckpts = tmp_path / "run" / "checkpoints" / "learned"
+    assert trained == {"learned": {0: ckpts / "seed-0" / "final.ckpt", 1: ckpts / "seed-1" / "final.ckpt"}}
+    record = json.loads((tmp_path / "run" / "checkpoints.json").read_text())
+    assert record == {"learned": {"0": str(ckpts / "seed-0" / "final.ckpt"), "1": str(ckpts / "seed-1" / "final.ckpt")}}
+    # Exactly one job was killed after its step-2 checkpoint; Ray re-ran it and it resumed there.
+    starts = {s: [int(line.split()[0]) for line in (ckpts / f"seed-{s}" / "starts.txt").read_text().splitlines()]
+              for s in (0, 1)}  # fmt: skip
+    assert sorted(starts.values()) == [[0], [0, 2]]
+    resumed = next(s for s, v in starts.items() if v == [0, 2])
+    assert (ckpts / f"seed-{resumed}" / "final.ckpt").read_text() == f"seed={resumed} resumed_from=2"
+    # The two jobs ran in different worker processes, in parallel on the 2 CPUs.
+    pids = {
+        line.split("pid=")[1] for s in (0, 1) for line in (ckpts / f"seed-{s}" / "starts.txt").read_text().splitlines()
+    }
+    assert len(pids) >= 2
+
+
+def test_a_request_larger_than_the_cluster_is_refused(tmp_path, local_ray):
+    with pytest.raises(ConfigError, match=r"each episode asks for 3 CPUs and 0 GPUs, but the Ray cluster has 2 CPUs"):
+        run_experiment(load_experiment(experiment_file(tmp_path, executor={"type": "ray", "cpus_per_episode": 3})),
+                       progress=False)  # fmt: skip
+    with pytest.raises(ConfigError, match=r"each training job asks for 1 CPUs and 1 GPUs"):
+        check_capacity(local_ray, cpus=1, gpus=1, what="training job")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_an_address_that_does_not_answer_fails_fast_with_a_clear_message():
+    port = _free_port()
+    spec = ExecutorSpec(type="ray", address=f"127.0.0.1:{port}", connect_timeout_s=2)
+    started = time.monotonic()
+    with pytest.raises(ConfigError, match=rf"no Ray cluster answers at 127\.0\.0\.1:{port} within 2 s"):
+        _probe(spec.address, spec.connect_timeout_s)
+    assert time.monotonic() - started < 10
+
+
+def test_explore_run_with_a_dead_ray_address_fails_quickly_with_a_config_error(tmp_path):
+    port = _free_port()
+    path = experiment_file(tmp_path, backend={"id": "graph", "options": {}}, scenes={"ids": ["x/y"]},
+                           metrics=["area-visited"],
+                           executor={"type": "ray", "address": f"10.255.255.1:{port}", "connect_timeout_s": 2})  # fmt: skip
+    started = time.monotonic()
+    result = subprocess.run([sys.executable, "-m", "core.cli", "run", str(path), "--no-progress"],
+                            capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert result.returncode == EXIT_USAGE, result.stderr  # a ConfigError: the file's address is wrong
+    assert f"no Ray cluster answers at 10.255.255.1:{port} within 2 s" in result.stderr + result.stdout
+    assert "Traceback" not in result.stderr
+    assert time.monotonic() - started < 60
