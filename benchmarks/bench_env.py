@@ -12,6 +12,8 @@ Measures, each printed as a ratio against a named baseline:
   render rate is close to the ~200 FPS the issue assumed);
 * the cost of the map update and of the two crops per step (CPU ms), warm, and the wall time of
   each part of a step measured inside the env loop, right after the renderer;
+* the ratio counting resets: 200-step episodes, each reset moving to another house (the
+  backend keeps up to 4 built scenes; the same without that cache, ``scene_cache: 1``);
 * two processes (one env each, ``multiprocessing`` spawn) against one (target >= 1.7x);
 * peak resident memory of one env process (``ru_maxrss``; target < 300 MB) and its private
   anonymous part (``/proc/self/smaps_rollup``).
@@ -35,7 +37,9 @@ from pathlib import Path
 import numpy as np
 
 
-def _make_env(scene: str, semantic: bool = True):
+def _make_env(
+    scene: str, semantic: bool = True, scenes: list[str] | None = None, scene_cache: int = 4, max_steps=10**9
+):
     # Direct imports (not the plugin registry) so the process does not import torch via other
     # plugins: this measures what one env process itself costs.
     import cv2
@@ -49,10 +53,11 @@ def _make_env(scene: str, semantic: bool = True):
     # same): OpenCV's thread pool on 84x84 frames only adds wake-ups and contention.
     cv2.setNumThreads(1)
     backend = PyBulletBackend(
-        camera=CameraSpec(), motion=MotionSpec.mp3d_like(), scene_set=scene.split("/")[0], semantic=semantic
-    )
+        camera=CameraSpec(), motion=MotionSpec.mp3d_like(), scene_set=scene.split("/")[0], semantic=semantic,
+        scene_cache=scene_cache,
+    )  # fmt: skip
     return ExplorationEnv(
-        backend=backend, scenes=[scene], profile="mp3d-like", max_steps=10**9, reward=AreaCoverageReward()
+        backend=backend, scenes=scenes or [scene], profile="mp3d-like", max_steps=max_steps, reward=AreaCoverageReward()
     )
 
 
@@ -135,6 +140,61 @@ def _run_env(
         out["crops_ms"] = (time.process_time() - c0) / n * 1e3
     env.close()
     return out
+
+
+def _run_with_resets(scenes: list[str], *, episode_steps: int, episodes: int, scene_cache: int, seed: int = 0) -> dict:
+    """Env steps/s counting resets: ``episodes`` episodes of ``episode_steps`` random-action steps,
+    each on the next of ``scenes`` (so every reset changes the house), against the raw camera at
+    the same poses. CPU time; the first pass over the scenes (building them) is not counted."""
+    env = _make_env(scenes[0], scenes=scenes, scene_cache=scene_cache, max_steps=episode_steps)
+    rng = np.random.default_rng(seed)
+    env_cpu = raw_cpu = 0.0
+    resets = []
+    steps = 0
+    for episode in range(len(scenes) + episodes):
+        scene = scenes[episode % len(scenes)]
+        actions = rng.choice(3, size=episode_steps, p=[0.6, 0.2, 0.2])
+        c0 = time.process_time()
+        env.reset(seed=seed * 1000 + episode, options={"scene_id": scene})
+        reset_s = time.process_time() - c0
+        poses = []
+        for a in actions:
+            *_, info = env.step(int(a))
+            poses.append(info["true_pose"])
+        total = time.process_time() - c0
+        capture = _raw_capture_fn(env.backend, semantic=True)
+        c0 = time.process_time()
+        for pose in poses:
+            capture(pose)
+        raw = time.process_time() - c0
+        if episode >= len(scenes):  # warm: every scene built once
+            env_cpu, raw_cpu, steps = env_cpu + total, raw_cpu + raw, steps + len(poses)
+            resets.append(reset_s * 1e3)
+    env.close()
+    return {"env_cpu": steps / env_cpu, "raw_cpu": steps / raw_cpu, "reset_ms": float(np.median(resets))}
+
+
+def _resets(args) -> list[tuple[str, str, str]]:
+    """Rows: the env/raw ratio counting resets, with the scene cache (default) and without (1)."""
+    scenes = [f"procedural-small/test-{i:03d}" for i in range(args.reset_scenes)]
+    cached, uncached = [], []
+    for k in range(args.repeats):  # interleaved, so load changes hit both
+        cached.append(_run_with_resets(scenes, episode_steps=200, episodes=args.reset_episodes, scene_cache=4, seed=k))
+        uncached.append(
+            _run_with_resets(scenes, episode_steps=200, episodes=args.reset_episodes, scene_cache=1, seed=k)
+        )
+
+    def ratio(runs):
+        rs = [r["env_cpu"] / r["raw_cpu"] for r in runs]
+        return float(np.median(rs)), min(rs), max(rs), float(np.median([r["reset_ms"] for r in runs]))
+
+    (rc, lo_c, hi_c, ms_c), (ru, lo_u, hi_u, ms_u) = ratio(cached), ratio(uncached)
+    where = f"200-step episodes cycling over {len(scenes)} procedural-small houses, CPU time, median of {args.repeats}"
+    return [
+        (f"env / raw camera counting resets, scene cache 4 ({where}, range {lo_c:.3f}-{hi_c:.3f})", f"{rc:.3f}", ">= 0.85"),
+        (f"the same without the scene cache (scene_cache: 1; range {lo_u:.3f}-{hi_u:.3f})", f"{ru:.3f}", ""),
+        ("reset that changes the house, ms CPU: kept scene / rebuilt scene", f"{ms_c:.1f} / {ms_u:.1f}", ""),
+    ]  # fmt: skip
 
 
 def _anonymous_mb() -> float:
@@ -249,8 +309,19 @@ def main() -> None:
         default=["procedural-large/test-000"],
         help="further scenes for the env/raw ratio (single-process runs only)",
     )
+    ap.add_argument("--reset-scenes", type=int, default=4, help="houses cycled by the counting-resets figure")
+    ap.add_argument("--reset-episodes", type=int, default=8, help="warm 200-step episodes per counting-resets run")
+    ap.add_argument("--resets-only", action="store_true", help="print only the counting-resets rows")
     ap.add_argument("--write", type=Path, default=None, help="markdown file whose 'Environment' section to replace")
     args = ap.parse_args()
+    if args.resets_only:
+        steady = [_run_env(args.scene, args.steps, raw=True, seed=k) for k in range(args.repeats)]
+        ratio = float(np.median([run["env_cpu"] / run["raw_cpu"] for run in steady]))
+        print(f"env / raw camera, steady state (no resets; {args.scene}, CPU time)  {ratio:.3f}  >= 0.85")
+        for name, value, target in _resets(args):
+            print(f"{name}  {value}  {target}")
+        print(f"1-min load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+        return
 
     # Repeated single-process runs; each figure is the median over repeats (ratios per repeat).
     runs = [_run_env(args.scene, args.steps, raw=True, seed=k) for k in range(args.repeats)]
@@ -268,6 +339,7 @@ def main() -> None:
             [run["env_cpu"] / run["raw_cpu"] for run in extra],
             float(np.median([run["raw_cpu"] for run in extra])),
         )
+    reset_rows = _resets(args)
     costs = [_in_loop_costs(args.scene, args.steps, seed=k) for k in range(args.repeats)]
     cost = {key: float(np.median([c[key] for c in costs])) for key in costs[0]}
     load_start = os.getloadavg()[0]
@@ -301,6 +373,7 @@ def main() -> None:
             )
             for scene, (rs, raw_fps) in also.items()
         ],
+        *reset_rows,
         ("map update per step, warm: one frame fused repeatedly (ms CPU)", f"{r['update_ms']:.3f}", "well under 1"),
         ("fine + coarse crops per step, warm (ms CPU)", f"{r['crops_ms']:.3f}", ""),
         *[

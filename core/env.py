@@ -35,6 +35,7 @@ from core.types import (
     Pose,
     Transition,
 )
+from core.viewcache import ViewFrameCache, ViewResultCache
 from core.visitation import ObjectsInView, landmarks_in_view
 
 
@@ -184,6 +185,9 @@ class ExplorationEnv(gymnasium.Env):
         self._backend_visited_objects = self.backend.visited_objects if type(self.backend).annotates_objects else None
         self._loaded_scene: str | None = None
         self._scene_cache: dict[str, tuple] = {}
+        # Fixed views and no noise: a view's map contribution and landmark test are cached.
+        self._view_frames = ViewFrameCache() if self._current_view is not None and not self.noise else None
+        self._view_landmarks = ViewResultCache()
         self._episode_index = -1
         self.context: EpisodeContext | None = None
         self._needs_reset = True
@@ -194,6 +198,7 @@ class ExplorationEnv(gymnasium.Env):
         if scene_id != self._loaded_scene:
             self.backend.load(scene_id=scene_id)
             self._loaded_scene = scene_id
+            self._clear_view_caches()
         if scene_id not in self._scene_cache:
             navgrid = self.backend.navigability()
             objects = tuple(self.backend.objects())
@@ -261,7 +266,10 @@ class ExplorationEnv(gymnasium.Env):
         self._landmarks: tuple[LandmarkView, ...] = ()
         if self.use_landmarks:
             self._landmarks = mine_landmarks(backend=self.backend, navgrid=navgrid, scene_id=scene_id, seed=0)
-        self._landmark_rows = np.array([lm.as_row() for lm in self._landmarks], np.float64).reshape(-1, 4)
+        rows = np.array([lm.as_row() for lm in self._landmarks], np.float64).reshape(-1, 4)
+        if not np.array_equal(rows, getattr(self, "_landmark_rows", None)):
+            self._view_landmarks.clear()  # per-view landmark tests hold for these landmarks only
+        self._landmark_rows = rows
         self._landmarks_visited: frozenset[int] = frozenset()
         self.context = EpisodeContext(
             episode=EpisodeSpec(
@@ -304,14 +312,16 @@ class ExplorationEnv(gymnasium.Env):
         for model in self.noise:
             noisy = model.apply(observation=noisy)
         if action is not None:
-            self._est = self._est.compose(noisy.delta)
+            # Without noise the estimate is the true pose (composing the true deltas would only
+            # add rounding error); with noise it integrates the noisy odometry.
+            self._est = self._est.compose(noisy.delta) if self.noise else true_pose
         est = self._est
         seen_before = self.map.seen_area
-        frame = self.map.update(depth=noisy.depth, pose=est, camera=self.camera)
+        view = self._current_view() if self._current_view is not None else None
+        frame = self._fuse_frame(noisy.depth, est, view)
         if self._gt_map is not self.map:
             self._gt_map.update(depth=raw.depth, pose=true_pose, camera=self.camera)
-        self._update_visits(raw, true_pose)
-        view = self._current_view() if self._current_view is not None else None
+        self._update_visits(raw, true_pose, view)
         p = self.map_profile
         depth = np.asarray(noisy.depth, np.float32)
         if self.noise:  # backends guarantee [0, max_depth]; a third-party noise model may not
@@ -355,7 +365,20 @@ class ExplorationEnv(gymnasium.Env):
         }
         return obs, info, transition
 
-    def _update_visits(self, raw: Observation, true_pose: Pose) -> None:
+    # ------------------------------------------------------------------ per-view caches (fixed views)
+
+    def _clear_view_caches(self) -> None:
+        if self._view_frames is not None:
+            self._view_frames.clear()
+        self._view_landmarks.clear()
+
+    def _fuse_frame(self, depth: np.ndarray, est: Pose, view: tuple[int, int] | None):
+        """The map update of this step; from the per-view cache where views are fixed."""
+        if self._view_frames is None or view is None:
+            return self.map.update(depth=depth, pose=est, camera=self.camera)
+        return self._view_frames.update(occupancy=self.map, view=view, depth=depth, pose=est, camera=self.camera)
+
+    def _update_visits(self, raw: Observation, true_pose: Pose, view: tuple[int, int] | None = None) -> None:
         if self._backend_visited_objects is not None:
             # The backend annotates objects per view (AVD-style boxes: area > 70 px^2 AND < 1.5 m).
             seen = self._backend_visited_objects()
@@ -367,15 +390,20 @@ class ExplorationEnv(gymnasium.Env):
                 ids = self._object_ids
                 self._objects_visited = self._objects_visited | frozenset(ids[i] for i in seen)
         if len(self._landmark_rows):
-            d = raw.depth
-            centre = float(d[d.shape[0] // 2, d.shape[1] // 2])
-            mask = landmarks_in_view(
-                landmarks=self._landmark_rows,
-                pose=true_pose,
-                navgrid=self._navgrid,
-                center_depth=centre,
-                profile=self.profile_spec.landmarks,
-            )
+
+            def test() -> np.ndarray:
+                d = raw.depth
+                centre = float(d[d.shape[0] // 2, d.shape[1] // 2])
+                return landmarks_in_view(
+                    landmarks=self._landmark_rows,
+                    pose=true_pose,
+                    navgrid=self._navgrid,
+                    center_depth=centre,
+                    profile=self.profile_spec.landmarks,
+                )
+
+            # A fixed view's landmark test depends on the view alone (landmarks are mined once per scene).
+            mask = test() if view is None else self._view_landmarks.get(view, test)
             if mask.any():
                 self._landmarks_visited = self._landmarks_visited | frozenset(np.nonzero(mask)[0].tolist())
 

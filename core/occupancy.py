@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -96,6 +97,15 @@ def _kernel(size: int) -> np.ndarray:
 def _empty_update() -> FrameUpdate:
     empty = np.zeros(0, np.intp)
     return FrameUpdate(counts=np.zeros(0, np.int32), rows=empty, cols=empty)
+
+
+class FrameWindows(NamedTuple):
+    """One frame's closed label windows (0/1 free, 0/2 obstacle) and their top-left map cell."""
+
+    free: np.ndarray
+    obstacle: np.ndarray
+    row0: int
+    col0: int
 
 
 class _CameraTables:
@@ -190,6 +200,13 @@ class OccupancyMap:
 
     def update(self, *, depth: np.ndarray, pose: Pose, camera: CameraSpec) -> FrameUpdate:
         """Fuse one depth frame seen from ``pose``; returns this frame's cells and their counts."""
+        return self.fuse_windows(self.frame_windows(depth=depth, pose=pose, camera=camera))
+
+    def frame_windows(self, *, depth: np.ndarray, pose: Pose, camera: CameraSpec) -> FrameWindows | None:
+        """What one frame contributes, before fusion: its closed free and obstacle windows and
+        where they lie in this map (None: no point of the frame is seen). A function of the
+        depth, the pose and the map's origin and shape only, so a caller that sees the same
+        frame from the same pose again (a graph backend's fixed views) may keep and reuse it."""
         p = self.profile
         tables = self._tables(camera)
         d = np.asarray(depth, dtype=np.float32).reshape(-1)
@@ -226,13 +243,21 @@ class OccupancyMap:
             max(p.free_close_px, p.obstacle_close_px),
         )
         if n == 0:
-            return _empty_update()
+            return None
         # Closing (max then min filters) keeps the values 0/1 and 0/2; the frame's label is
         # max(closed free, closed obstacle).
         if p.free_close_px > 1:
             free_win = cv2.morphologyEx(free_win, cv2.MORPH_CLOSE, _kernel(p.free_close_px))
         if p.obstacle_close_px > 1:
             obst_win = cv2.morphologyEx(obst_win, cv2.MORPH_CLOSE, _kernel(p.obstacle_close_px))
+        return FrameWindows(free_win, obst_win, r0, c0)
+
+    def fuse_windows(self, windows: FrameWindows | None) -> FrameUpdate:
+        """Write a frame's windows (from :meth:`frame_windows`, of this map or one with the same
+        origin and shape) into the map; returns the frame's cells and their counts."""
+        if windows is None:
+            return _empty_update()
+        free_win, obst_win, r0, c0 = windows
         wh, ww = free_win.shape
         # Newest frame wins: this frame's labels overwrite whatever the cells held before.
         known, rows, cols, counts = fuse_window(

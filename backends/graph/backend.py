@@ -93,6 +93,7 @@ class GraphBackend(SceneBackend):
         self.forward_cone_deg, self.jitter = float(forward_cone_deg), float(jitter)
         self.rebuild, self.max_cached_views, self.progress = rebuild, int(max_cached_views), bool(progress)
         self._cache: SceneCache | None = None
+        self._visited_by_view: dict[int, frozenset[int]] = {}
         self.scene_id: str | None = None
         self._node = self._k = 0
         self._rng = np.random.default_rng(0)
@@ -201,6 +202,7 @@ class GraphBackend(SceneBackend):
         if self._cache is not None:
             self._cache.close()
         self._cache = cache
+        self._visited_by_view: dict[int, frozenset[int]] = {}
         self.scene_id = cache.scene_id
         graph = cache.graph
         self._fwd_node, self._fwd_k = graph.forward_table(cone_deg=self.forward_cone_deg)
@@ -305,9 +307,13 @@ class GraphBackend(SceneBackend):
         cache = self._loaded()
         node = self._node if node is None else node
         heading = self._k if heading is None else heading
-        rows = cache.boxes(cache.graph.view_index(node, heading))
-        mask = visited_mask(rows=rows, width=cache.camera.width, height=cache.camera.height)
-        return frozenset(int(i) for i in rows[mask, 0])
+        index = cache.graph.view_index(node, heading)
+        visited = self._visited_by_view.get(index)
+        if visited is None:  # a view's boxes are fixed: test each view once per loaded scene
+            rows = cache.boxes(index)
+            mask = visited_mask(rows=rows, width=cache.camera.width, height=cache.camera.height)
+            visited = self._visited_by_view[index] = frozenset(int(i) for i in rows[mask, 0])
+        return visited
 
     def networkx_graph(self):
         """The node graph as a ``networkx.Graph`` with edge ``weight`` = hop length (for oracles)."""

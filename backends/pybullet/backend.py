@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import tempfile
 import weakref
+from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,9 @@ from core.navgrid import NavGrid
 from core.types import Action, CameraSpec, MotionSpec, Observation, OdometryDelta, Pose, SceneObject
 
 _ZERO = OdometryDelta()
+# What one built scene is made of (see PyBulletBackend._save_slot).
+_SLOT_FIELDS = ("_client", "_cid", "_finalizer", "_camera", "_scene_id", "_layout", "_built", "_navgrid",
+                "_region", "_objects", "_agent", "_eye_z")  # fmt: skip
 _VALID_ACTIONS = frozenset(int(a) for a in Action)
 
 
@@ -54,13 +58,16 @@ class PyBulletBackend(SceneBackend):
         textures: bool = True,
         mesh_scale: float = 1.0,
         mesh_up_axis: str = "auto",
+        scene_cache: int = 4,
     ) -> None:
         """Options (YAML ``backend_options``): ``scene_set`` whose ids ``scenes()`` lists;
         ``renderer`` ``tiny`` | ``egl``; ``semantic`` instance masks on/off; ``agent_height``
         (m) the top of the obstacle band for navigability; ``on_collision`` ``stay`` |
         ``last-free``; ``texture_dir`` cache of procedural textures; ``textures`` off for flat mean
         colours (faster TinyRenderer); ``mesh_scale`` and ``mesh_up_axis`` (``auto`` | ``y`` |
-        ``z``) for ``mesh:`` scenes. See docs/pybullet_backend.md."""
+        ``z``) for ``mesh:`` scenes; ``scene_cache`` how many built scenes this backend keeps, each in
+        its own PyBullet client, so loading one of them again is a switch, not a rebuild (1: only
+        the current scene, as before). See docs/pybullet_backend.md."""
         check_scene_set(scene_set)
         if renderer not in RENDERERS:
             raise ConfigError(f"pybullet backend option 'renderer' must be one of {RENDERERS}, got {renderer!r}")
@@ -76,6 +83,8 @@ class PyBulletBackend(SceneBackend):
             raise ConfigError(
                 f"pybullet backend option 'mesh_up_axis' must be 'auto', 'y' or 'z', got {mesh_up_axis!r}"
             )
+        if isinstance(scene_cache, bool) or not isinstance(scene_cache, int) or scene_cache < 1:
+            raise ConfigError(f"pybullet backend option 'scene_cache' must be an integer >= 1, got {scene_cache!r}")
         if not (mesh_scale > 0 and math.isfinite(mesh_scale)):
             raise ConfigError(f"pybullet backend option 'mesh_scale' must be a positive number, got {mesh_scale}")
         self.camera_spec = camera
@@ -88,12 +97,12 @@ class PyBulletBackend(SceneBackend):
         self.textures = bool(textures)
         self.mesh_scale = float(mesh_scale)
         self.mesh_up_axis = mesh_up_axis
-        self._client = bullet_client.BulletClient(connection_mode=p.DIRECT)
-        self._cid = self._client._client
-        # Disconnect at the latest when the interpreter exits, while modules still exist:
-        # BulletClient.__del__ run during shutdown fails noisily ('NoneType' has no 'getpid').
-        self._finalizer = weakref.finalize(self, _disconnect, self._client)
-        self._camera = AgentCamera(client_id=self._cid, spec=camera, renderer=renderer, semantic=semantic)
+        self.scene_cache = scene_cache
+        self._semantic = semantic
+        self._new_client()
+        # Built scenes kept besides the current one: scene id -> the state _save_slot() holds,
+        # in least-recently-used order. Every slot owns its own client.
+        self._slots: OrderedDict[str, dict] = OrderedDict()
         self._scene_id: str | None = None
         self._layout: HouseLayout | None = None
         self._built = BuiltScene()
@@ -110,10 +119,47 @@ class PyBulletBackend(SceneBackend):
     def scenes(self, *, split: str) -> list[str]:
         return scene_ids(scene_set=self.scene_set, split=split)
 
+    def _new_client(self) -> None:
+        self._client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        self._cid = self._client._client
+        # Disconnect at the latest when the interpreter exits, while modules still exist:
+        # BulletClient.__del__ run during shutdown fails noisily ('NoneType' has no 'getpid').
+        self._finalizer = weakref.finalize(self, _disconnect, self._client)
+        self._camera = AgentCamera(client_id=self._cid, spec=self.camera_spec, renderer=self.renderer,
+                                   semantic=self._semantic)  # fmt: skip
+
+    def _save_slot(self) -> dict:
+        return {k: getattr(self, k) for k in _SLOT_FIELDS}
+
+    def _switch_scene(self, scene_id: str) -> bool:
+        """Keep the current scene in its slot; make ``scene_id`` current if a slot holds it
+        (True). Otherwise pick the client to build it in: a new one, or, with ``scene_cache``
+        slots in use, the least recently used slot's (False)."""
+        if self.scene_cache == 1 or self._scene_id is None:
+            return False  # build into the current client
+        self._slots[self._scene_id] = self._save_slot()
+        self._slots.move_to_end(self._scene_id)
+        cached = self._slots.get(scene_id)
+        if cached is not None:
+            for k, v in cached.items():
+                setattr(self, k, v)
+            self._slots.move_to_end(scene_id)
+            self._pose = None
+            return True
+        if len(self._slots) >= self.scene_cache:
+            _, oldest = self._slots.popitem(last=False)
+            for k, v in oldest.items():
+                setattr(self, k, v)
+        else:
+            self._new_client()
+        return False
+
     def load(self, *, scene_id: str) -> None:
         ref = parse_scene_id(scene_id)
         if ref.scene_id == self._scene_id:
             return  # already built: loading is idempotent and cheap to repeat per episode
+        if self._switch_scene(ref.scene_id):
+            return
         c = self._client
         c.resetSimulation()
         self._scene_id, self._pose = None, None
@@ -318,6 +364,11 @@ class PyBulletBackend(SceneBackend):
         return np.ascontiguousarray(img[::-1]), (x0, x1, y0, y1)  # row 0 = lowest y, like the grids
 
     def close(self) -> None:
+        for state in list(self._slots.values()):
+            if state["_client"] is not self._client:
+                state["_camera"].close()
+                state["_finalizer"]()
+        self._slots.clear()
         if self._client is not None:
             self._camera.close()
             self._finalizer()  # disconnects, once

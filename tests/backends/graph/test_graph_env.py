@@ -47,3 +47,45 @@ def test_exploration_env_on_graph(backend):
         assert obs["depth"].shape == (24, 32, 1) and np.isfinite(reward)
     assert truncated and info["gt_seen_area"] > 0
     env.close()
+
+
+def _episodes(backend, *, cached: bool, seeds=(3, 3, 5), steps=120):
+    """Maps, counts, rewards and visits of a few episodes (two from the same start)."""
+    from explore_plugins.paradigms.coverage import SmoothCoverageReward
+
+    env = ExplorationEnv(backend=backend, scenes=[SCENE], profile="avd-like", camera=CAM, max_steps=steps,
+                         reward=SmoothCoverageReward())  # fmt: skip
+    if not cached:
+        env._view_frames = None  # the uncached path: every frame projected and closed anew
+    out = []
+    actions = np.random.default_rng(0).choice(3, size=steps, p=[0.5, 0.25, 0.25])
+    for seed in seeds:
+        env.reset(seed=seed)
+        rewards, visited = [], []
+        for a in actions:
+            obs, reward, _, _, info = env.step(int(a))
+            rewards.append(reward)
+            visited.append(sorted(info["objects_visited"]))
+        out.append((env.map.grid.copy(), env.map.counts.copy(), obs["fine_map"].copy(), rewards, visited))
+    hits = env._view_frames.hits if env._view_frames is not None else 0
+    return out, hits
+
+
+def test_per_view_frame_cache_gives_bit_identical_maps(backend):
+    cached, hits = _episodes(backend, cached=True)
+    uncached, _ = _episodes(backend, cached=False)
+    assert hits > 100  # views are revisited: turning in place and the repeated start
+    for (g1, n1, f1, r1, v1), (g2, n2, f2, r2, v2) in zip(cached, uncached):
+        np.testing.assert_array_equal(g1, g2)
+        np.testing.assert_array_equal(n1, n2)
+        np.testing.assert_array_equal(f1, f2)
+        assert r1 == r2 and v1 == v2
+    assert (cached[0][0] > 0).sum() > 50  # the episodes did map something
+
+
+def test_no_view_cache_with_noise(backend):
+    from explore_plugins.noise.odometry import TruncatedGaussianOdometryNoise
+
+    env = ExplorationEnv(backend=backend, scenes=[SCENE], profile="avd-like", camera=CAM, max_steps=5,
+                         noise=[TruncatedGaussianOdometryNoise()])  # fmt: skip
+    assert env._view_frames is None  # a noisy pose or depth is not the view's: nothing to reuse

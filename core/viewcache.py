@@ -1,0 +1,70 @@
+"""Per-view caches for backends whose views are fixed (``has_views``: a graph of pre-rendered
+views): what a view contributes to the map and which landmarks it sees depend on the view alone
+(and the map's placement), so they are computed on the first visit and reused after.
+
+Used by :class:`~core.env.ExplorationEnv` only where that holds exactly: the backend declares
+``has_views`` and the env applies no noise model (the depth is the view's stored frame and the
+pose is the view's pose). The cached path gives bit-identical maps (tests compare it with the
+uncached one); the env clears the caches when the scene changes.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from core.occupancy import FrameWindows, OccupancyMap
+from core.types import CameraSpec, Pose
+
+
+class ViewFrameCache:
+    """A bounded map from (view, map origin, map shape) to that view's :class:`FrameWindows`.
+
+    The map is placed around the episode's start pose, so a view's windows are shared by the
+    episodes that start at the same place, and always within an episode. Oldest entries go
+    first once ``max_entries`` are kept (a window pair of an 84x84 AVD frame is a few kB).
+    """
+
+    def __init__(self, *, max_entries: int = 4096) -> None:
+        self.max_entries = max_entries
+        self._windows: dict[tuple, FrameWindows | None] = {}
+        self.hits = self.misses = 0
+
+    def update(self, *, occupancy: OccupancyMap, view: tuple[int, int], depth: np.ndarray, pose: Pose,
+               camera: CameraSpec) -> Any:  # fmt: skip
+        """``occupancy.update(depth=, pose=, camera=)``, with the frame's windows from the cache."""
+        key = (view, occupancy.origin, occupancy.shape)
+        windows = self._windows.get(key, _MISSING)
+        if windows is _MISSING:
+            self.misses += 1
+            windows = occupancy.frame_windows(depth=depth, pose=pose, camera=camera)
+            if len(self._windows) >= self.max_entries:
+                del self._windows[next(iter(self._windows))]
+            self._windows[key] = windows
+        else:
+            self.hits += 1
+        return occupancy.fuse_windows(windows)  # type: ignore[arg-type]
+
+    def clear(self) -> None:
+        self._windows.clear()
+
+
+_MISSING: Any = object()
+
+
+class ViewResultCache:
+    """Results of a per-view test (e.g. which landmarks a view sees), keyed by view; unbounded:
+    a scene has a fixed, finite set of views."""
+
+    def __init__(self) -> None:
+        self._results: dict[tuple[int, int], Any] = {}
+
+    def get(self, view: tuple[int, int], compute: Any) -> Any:
+        result = self._results.get(view, _MISSING)
+        if result is _MISSING:
+            result = self._results[view] = compute()
+        return result
+
+    def clear(self) -> None:
+        self._results.clear()
