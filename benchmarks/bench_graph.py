@@ -61,7 +61,16 @@ def _actions(n: int, seed: int) -> np.ndarray:
     return np.random.default_rng(seed).choice(3, size=n, p=[0.6, 0.2, 0.2])
 
 
-def _env_steps_per_s(backend, scene: str, steps: int, profile: str = "avd-like") -> float:
+class _NoStore(dict):
+    """A dict that keeps nothing: the graph backend's per-view visited-objects cache, disabled."""
+
+    def __setitem__(self, key, value) -> None:
+        pass
+
+
+def _env_steps_per_s(backend, scene: str, steps: int, profile: str = "avd-like", cached: bool = True, maps=None):
+    """Env steps/s (CPU, wall); ``cached`` False turns the per-view caches off (the path before
+    them); ``maps`` (a list) receives the final map grid and counts."""
     from core.env import ExplorationEnv
     from core.types import CameraSpec
     from explore_plugins.paradigms.coverage import SmoothCoverageReward
@@ -75,13 +84,25 @@ def _env_steps_per_s(backend, scene: str, steps: int, profile: str = "avd-like")
         reward=SmoothCoverageReward(),
     )
     env.reset(seed=0)
+    saved = getattr(backend, "_visited_by_view", None)
+    if not cached:
+        env._view_frames = None
+        if saved is not None:
+            backend._visited_by_view = _NoStore()
     acts = _actions(steps + 20, 1)
-    for a in acts[:20]:
-        env.step(int(a))
-    t0, c0 = time.perf_counter(), time.process_time()
-    for a in acts[20:]:
-        env.step(int(a))
-    return steps / (time.process_time() - c0), steps / (time.perf_counter() - t0)
+    try:
+        for a in acts[:20]:
+            env.step(int(a))
+        t0, c0 = time.perf_counter(), time.process_time()
+        for a in acts[20:]:
+            env.step(int(a))
+        out = steps / (time.process_time() - c0), steps / (time.perf_counter() - t0)
+    finally:
+        if saved is not None:
+            backend._visited_by_view = saved
+    if maps is not None:
+        maps.append((env.map.grid.copy(), env.map.counts.copy()))
+    return out
 
 
 def main() -> None:
@@ -95,6 +116,7 @@ def main() -> None:
         default="procedural-large/train-010",
         help="a >= 100 m^2 house whose full build is timed (train-010: 129 m^2, the smallest large one); '' skips",
     )
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved cached/uncached env runs")
     parser.add_argument("--write", default=None)
     args = parser.parse_args()
     warnings.simplefilter("ignore")
@@ -147,7 +169,16 @@ def main() -> None:
         hb.close()
 
     # ---- the full env on the graph backend, then on PyBullet -----------------------------
-    env_graph_sps, env_graph_wall = _env_steps_per_s(backend, graph_scene, args.steps)
+    # Per-view caches on and off, interleaved (load changes hit both); same actions, so the
+    # maps must come out bit-identical.
+    on, off, maps = [], [], []
+    for _ in range(args.rounds):
+        off.append(_env_steps_per_s(backend, graph_scene, args.steps, cached=False, maps=maps))
+        on.append(_env_steps_per_s(backend, graph_scene, args.steps, cached=True, maps=maps))
+    identical = all(np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) for a, b in zip(maps[::2], maps[1::2]))
+    env_graph_sps, env_graph_wall = float(np.median([x[0] for x in on])), float(np.median([x[1] for x in on]))
+    env_off_sps = float(np.median([x[0] for x in off]))
+    speedups = [a[0] / b[0] for a, b in zip(on, off)]
     from backends.pybullet.backend import PyBulletBackend
     from core.types import CameraSpec, MotionSpec
 
@@ -157,7 +188,8 @@ def main() -> None:
     lines = [
         f"Scene `{graph_scene}` at 84x84, avd-like motion (0.3 m hops, 30 deg turns): "
         f"{g.num_nodes} nodes, {g.num_views} views, {g.edges.shape[0]} edges; "
-        f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs (shared: timings are under contention).",
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs (shared: timings are under contention; 1-min load average "
+        f"{os.getloadavg()[0]:.1f} at the end).",
         "",
         "Steps/s are per second of this process's CPU time (robust to the shared machine), wall-clock in brackets.",
         "",
@@ -165,7 +197,10 @@ def main() -> None:
         "|---|---|---|",
         f"| bare `GraphBackend.step` | {bare_sps:,.0f} steps/s ({bare_wall:,.0f} wall) | views from the lzf HDF5 cache + LRU |",
         f"| ExplorationEnv on `graph` (RGB-D + map + crops + smooth-coverage) | {env_graph_sps:,.0f} steps/s "
-        f"({env_graph_wall:,.0f} wall) | target >= 3,000 |",
+        f"({env_graph_wall:,.0f} wall) | target >= 8,000 (median of {args.rounds}) |",
+        f"| the same without the per-view caches (map windows, visited objects, landmark tests) | {env_off_sps:,.0f} "
+        f"steps/s | cached / uncached {float(np.median(speedups)):.2f}x (per round {', '.join(f'{x:.2f}' for x in speedups)}); "
+        f"maps bit-identical: {'yes' if identical else 'NO'} |",
         f"| ExplorationEnv on `pybullet`, same scene and profile | {env_pb_sps:,.0f} steps/s ({env_pb_wall:,.0f} wall) "
         f"| ratio graph/pybullet = {env_graph_sps / env_pb_sps:.1f}x |",
         f"| graph backend's share of one env step | {100 * env_graph_sps / bare_sps:.0f}% | the rest is map update, crops, "
