@@ -6,8 +6,10 @@ rest to an executor (:mod:`core.executors`): a ``process`` pool (``spawn`` start
 single-threaded simulator per worker; an episode whose worker died is retried once), ``serial``
 (in this process, for debugging and tests), or ``ray`` remote tasks. Each worker keeps one :class:`~core.env.ExplorationEnv` per env configuration across its
 episodes (see :mod:`core.episode`). Rows are appended by this process only, one fsync per
-episode; an episode that raises is recorded with its error and the run goes on. Episode specs
-are derived from (scene, seed, episode index) alone, so every method meets the same start poses.
+episode; an episode that raises is recorded with its error and the run goes on. Test episodes
+are fixed: an episode's start pose is derived from (scene, episode index) alone, so every method
+and every seed meets the same start poses; the seeds vary the agent only (its policy seed,
+training). The start poses are stored in the run folder (``test_episodes.json``).
 ``train_experiment`` calls each method's trainer per seed (in this process, or each (method, seed)
 as its own Ray task) and records the checkpoint paths the runner then hands to the learned policies.
 """
@@ -35,6 +37,7 @@ from core.episode import (
 )
 from core.errors import CheckpointError, ConfigError, TrainingError, UnknownComponent
 from core.executors import check_capacity, connect_ray, run_processes, run_ray, run_serial
+from core.protocol import write_test_episodes
 from core.results import (
     CONFIG_FILE,
     EPISODES_FILE,
@@ -66,9 +69,10 @@ def derive_seed(*parts: object) -> int:
     return int.from_bytes(digest, "little") & 0x7FFFFFFF
 
 
-def episode_spec(*, scene_id: str, seed: int, episode_index: int) -> EpisodeSpec:
-    """The episode every method meets for this (scene, seed, index): its seed fixes the start."""
-    return EpisodeSpec(scene_id=scene_id, seed=derive_seed("episode", scene_id, seed, episode_index),
+def episode_spec(*, scene_id: str, episode_index: int) -> EpisodeSpec:
+    """The fixed test episode (scene, index): the env seed, hence the start pose, is a function
+    of the scene and the index only, never of the experiment seed or the method."""
+    return EpisodeSpec(scene_id=scene_id, seed=derive_seed("episode", scene_id, episode_index),
                        episode_index=episode_index)  # fmt: skip
 
 
@@ -122,7 +126,7 @@ def plan_jobs(
     for seed in experiment.seeds:
         for scene_id in scenes:
             for index in range(experiment.episodes):
-                spec = episode_spec(scene_id=scene_id, seed=seed, episode_index=index)
+                spec = episode_spec(scene_id=scene_id, episode_index=index)
                 for method in experiment.methods:
                     figure = None
                     if figures_left[method.name] > 0:
@@ -303,7 +307,9 @@ def run_experiment(experiment: Experiment, *, registry: Registry | None = None, 
             else:
                 run_processes(todo, workers, on_done, retries=experiment.executor.retries)
 
-    markdown = write_summary(run_dir=run_dir, rows=log.read(), method_order=[m.name for m in experiment.methods])
+    rows = log.read()
+    write_test_episodes(run_dir=run_dir, rows=rows)
+    markdown = write_summary(run_dir=run_dir, rows=rows, method_order=[m.name for m in experiment.methods])
     if progress:
         print(markdown)
     return run_dir

@@ -179,9 +179,13 @@ def test_serial_run_writes_rows_summary_config_and_figures(tmp_path, registry):
     for r in rows:
         by_ep.setdefault((r["method"], r["seed"]), {})[r["step"]] = r["metrics"]["area_visited_m2"]
     assert all(v[6] <= v[12] for v in by_ep.values())
-    # Every method meets the same start pose for a given (scene, seed, episode).
+    # Fixed test episodes: every method and every seed meets the same start pose, and the run
+    # folder stores it.
     starts = {(r["seed"], r["method"]): tuple(r["start_pose"]) for r in rows}
-    assert starts[(0, "random")] == starts[(0, "forward+")] != starts[(1, "random")]
+    assert len(set(starts.values())) == 1 and len(starts) == 4
+    assert len({r["episode_seed"] for r in rows}) == 1 and len({r["policy_seed"] for r in rows}) == 2
+    stored = json.loads((run_dir / "test_episodes.json").read_text())
+    assert tuple(stored["box/test-000"]["0"]["start_pose"]) == pytest.approx(next(iter(starts.values())), abs=1e-6)
     config = yaml.safe_load((run_dir / "config.yaml").read_text())
     assert config["env"]["max_steps"] == 12 and [m["name"] for m in config["methods"]] == ["random", "forward+"]
     md = (run_dir / "summary.md").read_text()
@@ -291,20 +295,11 @@ def test_train_then_run_hands_the_checkpoint_to_the_policy(tmp_path, registry):
     assert len(rows) == 2 and rows[0]["plugins"]["trainer"]["id"] == "file-trainer"
 
 
-def test_episode_specs_depend_only_on_scene_seed_and_index():
-    a = episode_spec(scene_id="s/x", seed=1, episode_index=0)
-    assert a == episode_spec(scene_id="s/x", seed=1, episode_index=0)
-    assert (
-        len(
-            {
-                a.seed,
-                episode_spec(scene_id="s/x", seed=2, episode_index=0).seed,
-                episode_spec(scene_id="s/x", seed=1, episode_index=1).seed,
-                episode_spec(scene_id="s/y", seed=1, episode_index=0).seed,
-            }
-        )
-        == 4
-    )
+def test_episode_specs_depend_only_on_scene_and_index():
+    a = episode_spec(scene_id="s/x", episode_index=0)
+    assert a == episode_spec(scene_id="s/x", episode_index=0)
+    others = {episode_spec(scene_id="s/x", episode_index=1).seed, episode_spec(scene_id="s/y", episode_index=0).seed}
+    assert len({a.seed} | others) == 3
     assert 0 <= derive_seed("a", 1) < 2**31
     # Stable across processes (Python's hash() is salted per process; the seeds must not be).
     other = subprocess.run(
