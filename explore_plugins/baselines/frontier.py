@@ -1,4 +1,9 @@
-"""The ``frontier`` baseline: frontier-based exploration (paper appendix, Algorithm 2; SPEC section 5).
+"""Frontier-based exploration (paper appendix, Algorithm 2): ``frontier`` is the paper's agent
+(:class:`FrontierPolicy`, frontiers of the egocentric coarse crop); ``frontier-plus``
+(:class:`FrontierPlusPolicy`) is this project's stronger extension, described below and in
+docs/method.md.
+
+``frontier-plus``:
 
 Frontiers are FREE cells of the agent's occupancy map that are 4-adjacent to UNKNOWN cells; they
 are grouped with OpenCV contours and sorted by length; a target is a random point of one of the
@@ -29,9 +34,9 @@ from core.planning import GridFrame, MapNavigator
 from core.types import Action, EpisodeContext, Pose
 
 
-def _require(ok: bool, option: str, expected: str, value: Any) -> None:
+def _require(ok: bool, option: str, expected: str, value: Any, policy: str = "frontier-plus") -> None:
     if not ok:
-        raise ConfigError(f"policy 'frontier': option {option!r} must be {expected}, got {value!r}")
+        raise ConfigError(f"policy '{policy}': option {option!r} must be {expected}, got {value!r}")
 
 
 _CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)
@@ -68,11 +73,14 @@ def detect_frontiers(grid: np.ndarray, *, min_cells: int = 1, exclude: np.ndarra
     return frontiers
 
 
-class FrontierPolicy(Policy):
-    """Frontier-based exploration with A* navigation on the agent's own occupancy map."""
+class FrontierPlusPolicy(Policy):
+    """``frontier-plus``: an extension of the paper's frontier agent (docs/method.md): frontiers
+    of the whole allocentric map, cells in reach excluded, a trail that keeps the passages the
+    agent came through open, a full turn before falling back to forward-action-plus when no
+    frontier is left, and (optionally) only frontiers the planner can reach."""
 
-    id = "frontier"
-    description = "Visit random points of the 3 longest frontiers with A* (Yamauchi 1997 variant)."
+    id = "frontier-plus"
+    description = "Frontier exploration on the whole allocentric map with extra robustness heuristics (extension)."
 
     def __init__(
         self,
@@ -182,7 +190,7 @@ class FrontierPolicy(Policy):
 
     def act(self, *, observation: dict[str, np.ndarray], info: dict[str, Any]) -> int:
         if self._navigator is None:
-            raise RuntimeError("FrontierPolicy.act() called before reset()")
+            raise RuntimeError(f"{type(self).__name__}.act() called before reset()")
         occupancy = info["map"]
         pose: Pose = info["estimated_pose"]
         grid = occupancy.grid
@@ -222,6 +230,157 @@ class FrontierPolicy(Policy):
         return int(nav.action)
 
 
+def crop_mask(*, shape: tuple[int, int], frame: GridFrame, pose: Pose, size_m: float) -> np.ndarray:
+    """Cells of a map whose centres lie in the agent's egocentric square crop of side ``size_m``
+    (heading up: the square is rotated with the agent), i.e. what the coarse map input shows."""
+    mask = np.zeros(shape, bool)
+    half = size_m / 2.0
+    reach = int(math.ceil(half * math.sqrt(2.0) / frame.cell_size)) + 1
+    r, c = frame.to_cell(pose.x, pose.y)
+    r0, r1 = max(r - reach, 0), min(r + reach + 1, shape[0])
+    c0, c1 = max(c - reach, 0), min(c + reach + 1, shape[1])
+    if r0 >= r1 or c0 >= c1:
+        return mask
+    rows, cols = np.mgrid[r0:r1, c0:c1]
+    xs = frame.origin[0] + (cols + 0.5) * frame.cell_size - pose.x
+    ys = frame.origin[1] + (rows + 0.5) * frame.cell_size - pose.y
+    ch, sh = math.cos(pose.heading), math.sin(pose.heading)
+    fwd, left = ch * xs + sh * ys, -sh * xs + ch * ys
+    mask[r0:r1, c0:c1] = (np.abs(fwd) <= half) & (np.abs(left) <= half)
+    return mask
+
+
+class FrontierPolicy(Policy):
+    """The paper's frontier-exploration (appendix, Algorithm 2).
+
+    DetectFrontiers on the egocentric coarse crop of the agent's map (side S_coarse: 10 m
+    avd-like, 20 m mp3d-like; FREE cells 4-adjacent to UNKNOWN, grouped by OpenCV contours);
+    SampleTarget: one of the ``top_k`` = 3 longest at random, a random cell of it; navigate with
+    A* on the processed map (:class:`core.planning.MapNavigator`, no trail), replanning every
+    step; a failed plan is a random action and one failure; a new target after more than
+    ``n_fail`` = 2 failures, after ``t_max`` steps (20 avd-like, 200 mp3d-like) or once within
+    ``reach_m`` of it. A refused move (the collision bit: a wall the map does not show, or on a
+    graph backend a node with no edge in that heading) is a failure too, the cells ahead are
+    marked blocked for planning, and the next action is never a forward move from the same
+    pose, so the agent cannot stay stuck pushing forward. With no frontier in the crop it takes
+    random actions (a turn right after a refused move). Reads only ``info['map']``,
+    ``info['estimated_pose']`` and the collision bit.
+    """
+
+    id = "frontier"
+    description = "The paper's frontier exploration: one of the 3 longest frontiers of the coarse crop, A*."
+
+    def __init__(
+        self,
+        *,
+        n_fail: int = 2,
+        t_max: int | None = None,
+        top_k: int = 3,
+        crop_m: float | None = None,
+        reach_m: float | None = None,
+        close_px: int = 3,
+    ) -> None:
+        """``t_max`` defaults by profile (avd-like 20, mp3d-like 200), ``crop_m`` to the profile's
+        S_coarse, ``reach_m`` to PointNav's success radius (0.5 m avd-like, 0.25 m mp3d-like)."""
+        for name, value, low in (("n_fail", n_fail, 0), ("top_k", top_k, 1), ("close_px", close_px, 1)):
+            ok = isinstance(value, int) and not isinstance(value, bool) and value >= low
+            _require(ok, name, f"an integer >= {low}", value, "frontier")
+        ok = t_max is None or (isinstance(t_max, int) and not isinstance(t_max, bool) and t_max >= 1)
+        _require(ok, "t_max", "a positive integer or null", t_max, "frontier")
+        for name, value in (("crop_m", crop_m), ("reach_m", reach_m)):
+            ok = value is None or (isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0)
+            _require(ok, name, "a positive number or null", value, "frontier")
+        self.n_fail, self.t_max_option, self.top_k = n_fail, t_max, top_k
+        self.crop_m_option, self.reach_m_option, self.close_px = crop_m, reach_m, close_px
+        self._navigator: MapNavigator | None = None
+        self.failures_total = 0  # refused moves + failed plans over the episode (diagnostics)
+        self.last_status = "idle"
+
+    def reset(self, *, context: EpisodeContext, seed: int) -> None:
+        from core.occupancy import MapProfile
+
+        avd = context.map_profile == "avd-like"
+        self._motion = context.motion
+        self.t_max = self.t_max_option if self.t_max_option is not None else (20 if avd else 200)
+        self.crop_m = self.crop_m_option or MapProfile.named(context.map_profile).s_coarse
+        self.reach_m = self.reach_m_option if self.reach_m_option is not None else (0.5 if avd else 0.25)
+        self._navigator = MapNavigator(motion=context.motion, close_px=self.close_px, use_trail=False)
+        self._rng = np.random.default_rng(seed)
+        self._target: tuple[float, float] | None = None
+        self._failures = 0
+        self._time_spent = 0
+        self.failures_total = 0
+        self.targets_sampled = 0
+        self.last_status = "idle"
+
+    @property
+    def target(self) -> tuple[float, float] | None:
+        """The current frontier target in world (estimated-frame) coordinates."""
+        return self._target
+
+    def frontiers(self, *, grid: np.ndarray, frame: GridFrame, pose: Pose) -> list[np.ndarray]:
+        """Frontiers of the egocentric coarse crop, longest first (cells in reach left out)."""
+        inside = crop_mask(shape=grid.shape, frame=frame, pose=pose, size_m=self.crop_m)
+        # Outside the crop is neither FREE nor UNKNOWN: the crop's own border is no frontier.
+        cropped = np.where(inside, grid, np.uint8(255)).astype(grid.dtype)
+        exclude = np.zeros(grid.shape, bool)
+        cell = frame.to_cell(pose.x, pose.y)
+        radius = int(math.ceil(self.reach_m / frame.cell_size))
+        exclude[max(cell[0] - radius, 0) : max(cell[0] + radius + 1, 0),
+                max(cell[1] - radius, 0) : max(cell[1] + radius + 1, 0)] = True  # fmt: skip
+        return detect_frontiers(cropped, exclude=exclude)
+
+    def _sample_target(self, *, grid: np.ndarray, frame: GridFrame, pose: Pose) -> tuple[float, float] | None:
+        frontiers = self.frontiers(grid=grid, frame=frame, pose=pose)
+        self.targets_sampled += 1
+        if not frontiers:
+            return None
+        chosen = frontiers[int(self._rng.integers(min(self.top_k, len(frontiers))))]
+        r, c = chosen[int(self._rng.integers(len(chosen)))]
+        x, y = frame.to_world(np.array([[r, c]]))[0]
+        return float(x), float(y)
+
+    def act(self, *, observation: dict[str, np.ndarray], info: dict[str, Any]) -> int:
+        if self._navigator is None:
+            raise RuntimeError("FrontierPolicy.act() called before reset()")
+        occupancy = info["map"]
+        pose: Pose = info["estimated_pose"]
+        grid = occupancy.grid
+        frame = GridFrame.of(occupancy)
+        refused = bool(int(np.asarray(observation.get("collision", 0))))
+        if refused:  # a refused move is a collision: a failure of the current plan
+            self._navigator.notify_collision(frame=frame, pose=pose)
+            self._failures += 1
+            self.failures_total += 1
+        target = self._target
+        reached = target is not None and math.hypot(target[0] - pose.x, target[1] - pose.y) <= self.reach_m
+        if target is None or reached or self._failures > self.n_fail or self._time_spent > self.t_max:
+            self._target = self._sample_target(grid=grid, frame=frame, pose=pose)
+            self._failures = 0
+            self._time_spent = 0
+        if self._target is None:
+            self.last_status = "no-frontier"
+            action = int(self._rng.integers(3))
+        else:
+            nav = self._navigator.step(grid=grid, frame=frame, pose=pose, goal=self._target)
+            self._time_spent += 1
+            if nav.action is None:
+                self._failures += 1
+                self.failures_total += 1
+                self.last_status = nav.status
+                action = int(self._rng.integers(3))
+            else:
+                self.last_status = "ok"
+                action = int(nav.action)
+        if refused and action == Action.MOVE_FORWARD:
+            # Never push forward again from where a move was just refused (a graph node with no
+            # edge in this heading refuses it forever): turn instead.
+            action = int(self._rng.choice([Action.TURN_LEFT, Action.TURN_RIGHT]))
+            self.last_status = "refused-turn"
+        return action
+
+
 @hookimpl
 def explore_register_policies(register):
     register(FrontierPolicy)
+    register(FrontierPlusPolicy)

@@ -13,7 +13,7 @@ from core.errors import ConfigError
 from core.navgrid import NavGrid
 from core.occupancy import FREE, OCCUPIED, UNKNOWN
 from core.types import Action, CameraSpec, EpisodeContext, EpisodeSpec, MotionSpec, Pose
-from explore_plugins.baselines.frontier import FrontierPolicy, detect_frontiers, frontier_mask
+from explore_plugins.baselines.frontier import FrontierPlusPolicy, FrontierPolicy, detect_frontiers, frontier_mask
 
 
 def _map(rows: list[str]) -> np.ndarray:
@@ -133,7 +133,7 @@ def test_targets_lie_on_the_three_longest_frontiers_and_are_seeded():
     west = {(r, 10) for r in (25, 26)}
     targets = []
     for seed in range(20):
-        policy = FrontierPolicy(min_frontier_cells=1)
+        policy = FrontierPlusPolicy(min_frontier_cells=1)
         policy.reset(context=_context(), seed=seed)
         action = policy.act(observation=_obs(), info={"map": fmap, "estimated_pose": Pose(3.0, 3.0, 0.0)})
         assert action in (0, 1, 2) and policy.last_status == "ok"
@@ -141,7 +141,7 @@ def test_targets_lie_on_the_three_longest_frontiers_and_are_seeded():
         assert cell in top3 and cell not in west
         targets.append(policy.target)
     assert len({(round(x, 3), round(y, 3)) for x, y in targets}) > 5  # random points, not one fixed
-    again = FrontierPolicy(min_frontier_cells=1)
+    again = FrontierPlusPolicy(min_frontier_cells=1)
     again.reset(context=_context(), seed=7)
     again.act(observation=_obs(), info={"map": fmap, "estimated_pose": Pose(3.0, 3.0, 0.0)})
     assert again.target == targets[7]
@@ -150,7 +150,7 @@ def test_targets_lie_on_the_three_longest_frontiers_and_are_seeded():
 def test_resamples_after_t_max_steps_and_after_n_fail_failures():
     grid = _room_with_three_frontiers()
     info = {"map": _StandInMap(grid=grid), "estimated_pose": Pose(3.0, 3.0, 0.0)}
-    policy = FrontierPolicy(t_max=5)
+    policy = FrontierPlusPolicy(t_max=5)
     policy.reset(context=_context(), seed=1)
     seen = []
     for _ in range(30):  # the agent "does not move": targets change every t_max + 1 steps
@@ -162,7 +162,7 @@ def test_resamples_after_t_max_steps_and_after_n_fail_failures():
     boxed = grid.copy()
     boxed[28:33, 28:33] = OCCUPIED
     boxed[30, 30] = FREE
-    policy = FrontierPolicy(n_fail=2)
+    policy = FrontierPlusPolicy(n_fail=2)
     policy.reset(context=_context(), seed=1)
     info = {"map": _StandInMap(grid=boxed), "estimated_pose": Pose(3.05, 3.05, 0.0)}
     statuses = []
@@ -176,7 +176,7 @@ def test_resamples_after_t_max_steps_and_after_n_fail_failures():
 
 def test_profile_defaults_for_t_max():
     for profile, expected in (("avd-like", 20), ("mp3d-like", 200)):
-        policy = FrontierPolicy()
+        policy = FrontierPlusPolicy()
         policy.reset(context=_context(profile), seed=0)
         assert policy.t_max == expected
 
@@ -184,7 +184,7 @@ def test_profile_defaults_for_t_max():
 def test_no_frontier_left_spins_once_then_goes_forward_turning_after_collisions():
     grid = np.full((40, 40), FREE, np.uint8)
     grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = OCCUPIED
-    policy = FrontierPolicy()
+    policy = FrontierPlusPolicy()
     policy.reset(context=_context(), seed=0)  # mp3d-like: 10 deg turns, 36 per revolution
     info = {"map": _StandInMap(grid=grid), "estimated_pose": Pose(2.0, 2.0, 0.0)}
     spin = [policy.act(observation=_obs(), info=info) for _ in range(36)]
@@ -200,7 +200,7 @@ def test_no_frontier_left_spins_once_then_goes_forward_turning_after_collisions(
 
 def test_agent_outside_its_map_and_own_cell_occupied_do_not_crash():
     grid = _room_with_three_frontiers()
-    policy = FrontierPolicy()
+    policy = FrontierPlusPolicy()
     policy.reset(context=_context(), seed=0)
     outside = {"map": _StandInMap(grid=grid), "estimated_pose": Pose(-5.0, -5.0, 0.0)}
     assert policy.act(observation=_obs(), info=outside) in (0, 1, 2)
@@ -215,7 +215,7 @@ def test_agent_outside_its_map_and_own_cell_occupied_do_not_crash():
 @pytest.mark.parametrize("options", [{"n_fail": -1}, {"t_max": 0}, {"top_k": "3"}, {"reach_m": -0.1}])
 def test_bad_options_raise_config_error_naming_the_option(options):
     with pytest.raises(ConfigError, match=list(options)[0]):
-        FrontierPolicy(**options)
+        FrontierPlusPolicy(**options)
 
 
 # --------------------------------------------------------------------------- whole episodes
@@ -235,7 +235,7 @@ def test_frontier_beats_random_actions_on_procedural_small_with_clean_depth():
 
     env = ExplorationEnv(backend="pybullet", scenes=["procedural-small/test-000"], profile="mp3d-like", max_steps=150)
     try:
-        frontier = [_episode_area(env, FrontierPolicy(), seed=s, steps=150) for s in (0, 1)]
+        frontier = [_episode_area(env, FrontierPlusPolicy(), seed=s, steps=150) for s in (0, 1)]
         random = [_episode_area(env, RandomActionsPolicy(), seed=s, steps=150) for s in (0, 1)]
     finally:
         env.close()
@@ -264,14 +264,108 @@ def test_frontier_on_the_graph_backend_explores_and_is_deterministic(tmp_path):
         env = ExplorationEnv(
             backend=backend, scenes=["graph:box/test-000"], profile="avd-like", max_steps=80, camera=camera
         )
-        first = _episode_area(env, FrontierPolicy(), seed=0, steps=80)
-        again = _episode_area(env, FrontierPolicy(), seed=0, steps=80)
+        first = _episode_area(env, FrontierPlusPolicy(), seed=0, steps=80)
+        again = _episode_area(env, FrontierPlusPolicy(), seed=0, steps=80)
         random = np.mean([_episode_area(env, RandomActionsPolicy(), seed=s, steps=80) for s in (0, 1)])
     assert first == again
     assert first > 1.3 * random, (first, random)
 
 
-def test_frontier_is_registered():
+def test_frontier_and_frontier_plus_are_registered():
     from core.plugins import get_registry
 
+    assert get_registry().get("policy", "frontier-plus") is FrontierPlusPolicy
     assert get_registry().get("policy", "frontier") is FrontierPolicy
+
+
+# --------------------------------------------------------------------------- the paper's frontier
+
+
+def test_paper_frontier_picks_one_of_the_three_longest_frontiers_of_the_crop():
+    grid = _room_with_three_frontiers()  # 6 m x 6 m: inside the 20 m mp3d-like coarse crop
+    fmap = _StandInMap(grid=grid)
+    top3 = {tuple(c) for f in detect_frontiers(grid)[:3] for c in f}
+    picked = set()
+    for seed in range(30):
+        policy = FrontierPolicy()
+        policy.reset(context=_context(), seed=seed)
+        assert policy.crop_m == 20.0 and policy.t_max == 200 and policy.n_fail == 2
+        policy.act(observation=_obs(), info={"map": fmap, "estimated_pose": Pose(3.0, 3.0, 0.0)})
+        cell = (int(math.floor(policy.target[1] / 0.1)), int(math.floor(policy.target[0] / 0.1)))
+        assert cell in top3, cell
+        picked.add(next(i for i, f in enumerate(detect_frontiers(grid)[:3]) if cell in {tuple(c) for c in f}))
+    assert picked == {0, 1, 2}  # each of the three is drawn
+
+
+def test_paper_frontier_ignores_frontiers_outside_the_egocentric_coarse_crop():
+    # avd-like: 0.05 m cells, 10 m coarse crop. A long frontier 9 m east of the agent lies
+    # outside the crop; the short ones near the agent are the only candidates.
+    grid = np.full((100, 400), OCCUPIED, np.uint8)
+    grid[40:60, 10:60] = FREE
+    grid[40:60, 60] = UNKNOWN  # 20-cell frontier at x = 3.0 m, inside the crop
+    grid[10:90, 200:380] = FREE
+    grid[10:90, 380] = UNKNOWN  # 80-cell frontier at x = 19 m, outside
+    fmap = _StandInMap(grid=grid, cell_size=0.05)
+    for seed in range(10):
+        policy = FrontierPolicy()
+        policy.reset(context=_context("avd-like", MotionSpec.avd_like()), seed=seed)
+        assert policy.crop_m == 10.0 and policy.t_max == 20
+        policy.act(observation=_obs(), info={"map": fmap, "estimated_pose": Pose(1.0, 2.5, 0.0)})
+        assert policy.target is not None and policy.target[0] < 3.5, policy.target
+
+
+def test_a_refused_move_counts_as_a_failure_and_is_never_repeated():
+    grid = _room_with_three_frontiers()
+    info = {"map": _StandInMap(grid=grid), "estimated_pose": Pose(3.0, 3.0, 0.0)}
+    policy = FrontierPolicy(n_fail=2)
+    policy.reset(context=_context(), seed=3)
+    policy.act(observation=_obs(), info=info)
+    first = policy.target
+    sampled = policy.targets_sampled
+    actions = []
+    for k in range(1, 4):  # the same pose refuses the move three times
+        actions.append(policy.act(observation=_obs(collision=1), info=info))
+        assert policy.failures_total == k
+    assert all(a != Action.MOVE_FORWARD for a in actions)
+    # More than n_fail = 2 failures: the third refusal made it draw a new target.
+    assert policy.targets_sampled == sampled + 1 and policy._failures == 0
+    assert first is not None
+
+
+def test_paper_frontier_on_a_graph_never_gets_stuck_at_a_node_without_an_edge(tmp_path):
+    import sys
+    import warnings
+    from pathlib import Path
+
+    from backends.graph.backend import GraphBackend
+    from core.env import ExplorationEnv
+    from explore_plugins.baselines.heuristic import RandomActionsPolicy
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "core"))
+    from fake_box_room_backend import BoxRoomBackend
+
+    camera = CameraSpec(width=32, height=24)
+    boxes = ((1, (1.0, 1.0, 0.4), (0.5, 0.5, 0.8)), (2, (-1.6, -0.8, 0.5), (0.6, 0.4, 1.0)))
+    source = BoxRoomBackend(camera=camera, motion=MotionSpec.avd_like(), half_x=2.5, half_y=1.8, boxes=boxes)
+    backend = GraphBackend(camera=camera, source_backend=source, cache_dir=str(tmp_path))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = ExplorationEnv(
+            backend=backend, scenes=["graph:box/test-000"], profile="avd-like", max_steps=120, camera=camera
+        )
+        try:
+            for seed in (0, 1):
+                obs, info = env.reset(seed=seed)
+                policy = FrontierPolicy()
+                policy.reset(context=env.context, seed=seed)
+                run = longest = 0
+                for _ in range(120):
+                    obs, _, _, _, info = env.step(policy.act(observation=obs, info=info))
+                    run = run + 1 if info["collided"] else 0
+                    longest = max(longest, run)
+                assert longest <= 1, longest  # a refused move is followed by a turn
+            frontier = _episode_area(env, FrontierPolicy(), seed=0, steps=120)
+            random = np.mean([_episode_area(env, RandomActionsPolicy(), seed=s, steps=120) for s in (0, 1)])
+        finally:
+            env.close()
+    assert frontier > 1.2 * random, (frontier, random)
