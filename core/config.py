@@ -30,6 +30,8 @@ if TYPE_CHECKING:
 PROFILES = PROFILE_NAMES
 SPLITS = ("train", "val", "test")
 EXECUTORS = ("process", "serial", "ray")
+NORMALISERS = ("none", "best-oracle")
+OCCUPANCY = ("inferred", "ground-truth")
 
 
 # --------------------------------------------------------------------------- dataclasses
@@ -72,9 +74,12 @@ class EnvSpec:
     hfov: float = 90.0
     noise: tuple[ComponentSpec, ...] = ()
     collision_penalty: float = 1e-6
+    # The agent's map: "inferred" (noisy depth at the estimated pose) or "ground-truth" (clean
+    # depth at the true pose; the NRC's reference condition, paper section 5.4).
+    occupancy: str = "inferred"
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out = {
             "profile": self.profile,
             "max_steps": self.max_steps,
             "resolution": self.resolution,
@@ -82,6 +87,9 @@ class EnvSpec:
             "noise": [n.to_dict() for n in self.noise],
             "collision_penalty": self.collision_penalty,
         }
+        if self.occupancy != "inferred":  # only when set: older run folders resume unchanged
+            out["occupancy"] = self.occupancy
+        return out
 
 
 @dataclass(frozen=True)
@@ -149,6 +157,10 @@ class Experiment:
     interval_steps: tuple[int, ...] = ()
     output: Path = Path("runs")
     executor: ExecutorSpec = ExecutorSpec()
+    # Evaluation protocol (core/protocol.py): divide visitation values by the best oracle's on
+    # the same episode; run methods a second time with ground-truth occupancy for the NRC.
+    normalise: str = "none"
+    nrc: tuple[str, ...] = ()
     source: Path | None = None
 
     def method(self, name: str) -> MethodSpec:
@@ -173,7 +185,9 @@ class Experiment:
             "interval_steps": list(self.interval_steps),
             "output": str(self.output),
             "executor": self.executor.to_dict(),
-        }
+        } | ({"normalise": self.normalise} if self.normalise != "none" else {}) | (
+            {"nrc": list(self.nrc)} if self.nrc else {}
+        )
 
 
 def _plain(value: Any) -> Any:
@@ -282,9 +296,9 @@ class _Reader:
 
 _TOP_KEYS = (
     "name", "requires", "backend", "scenes", "env", "methods", "metrics", "tasks",
-    "seeds", "episodes", "interval_steps", "output", "executor",
+    "seeds", "episodes", "interval_steps", "output", "executor", "normalise", "nrc",
 )  # fmt: skip
-_ENV_KEYS = ("profile", "max_steps", "resolution", "hfov", "noise", "collision_penalty")
+_ENV_KEYS = ("profile", "max_steps", "resolution", "hfov", "noise", "collision_penalty", "occupancy")
 _METHOD_KEYS = ("name", "policy", "reward", "trainer", "checkpoint")
 
 
@@ -339,11 +353,29 @@ def load_experiment(path: str | Path) -> Experiment:
     else:
         output = source.parent / "runs" / name  # the runner creates it
     executor = _executor(r, raw.get("executor", {}))
+    normalise = r.string(raw.get("normalise", "none"), "normalise", choices=NORMALISERS)
+    nrc = _nrc(r, raw.get("nrc", False), methods)
     return Experiment(
         name=name, backend=backend, scenes=scenes, methods=methods, env=env, requires=requires,
         metrics=metrics, tasks=tasks, seeds=seeds, episodes=episodes, interval_steps=intervals,
-        output=output, executor=executor, source=source,
+        output=output, executor=executor, normalise=normalise, nrc=nrc, source=source,
     )  # fmt: skip
+
+
+def _nrc(r: _Reader, value: Any, methods: tuple[MethodSpec, ...]) -> tuple[str, ...]:
+    """``nrc: true`` (every method), ``false`` or a list of method names."""
+    names = [m.name for m in methods]
+    if isinstance(value, bool):
+        return tuple(names) if value else ()
+    if not isinstance(value, list):
+        raise r.error("nrc", f"expected true, false or a list of method names, got {_type_name(value)}")
+    out = []
+    for i, item in enumerate(value):
+        name = r.string(item, f"nrc[{i}]")
+        if name not in names:
+            raise r.error(f"nrc[{i}]", f"unknown method {name!r}{did_you_mean(name, names)} (methods: {', '.join(names)})")
+        out.append(name)
+    return tuple(dict.fromkeys(out))
 
 
 def _requires(r: _Reader, value: Any) -> tuple[str, ...]:
@@ -398,6 +430,7 @@ def _env(r: _Reader, value: Any) -> EnvSpec:
         hfov=_hfov(r, raw.get("hfov", 90.0)),
         noise=tuple(r.component(n, f"env.noise[{i}]") for i, n in enumerate(noise)),
         collision_penalty=r.number(raw.get("collision_penalty", 1e-6), "env.collision_penalty", minimum=0.0),
+        occupancy=r.string(raw.get("occupancy", "inferred"), "env.occupancy", choices=OCCUPANCY),
     )
 
 

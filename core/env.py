@@ -115,7 +115,10 @@ class ExplorationEnv(gymnasium.Env):
     Options beyond docs/contracts.md (all additive, with defaults): ``map_px`` side of the
     egocentric map crops; ``landmarks`` mine landmark views at reset (also turned on by a reward
     with ``needs_landmarks = True``); ``object_depth_reference`` ``centre`` (paper) or
-    ``box-entry`` for the objects-visited depth check; ``render_mode`` ``rgb_array``.
+    ``box-entry`` for the objects-visited depth check; ``render_mode`` ``rgb_array``;
+    ``occupancy`` ``inferred`` (default: the agent's map from the noisy depth at the estimated
+    pose) or ``ground-truth`` (the map from the clean depth at the true pose, which is then also
+    the pose estimate the agent gets: the reference condition of the NRC, paper section 5.4).
     """
 
     metadata = {"render_modes": ["rgb_array"]}
@@ -137,6 +140,7 @@ class ExplorationEnv(gymnasium.Env):
         landmarks: bool = False,
         object_depth_reference: str = "centre",
         render_mode: str | None = None,
+        occupancy: str = "inferred",
     ) -> None:
         self.profile_spec = get_profile(profile)
         self.map_profile = self.profile_spec.map
@@ -149,6 +153,9 @@ class ExplorationEnv(gymnasium.Env):
                 "ExplorationEnv object_depth_reference: expected 'centre' or 'box-entry', "
                 f"got {object_depth_reference!r}"
             )
+        if occupancy not in ("inferred", "ground-truth"):
+            raise ConfigError(f"ExplorationEnv occupancy: expected 'inferred' or 'ground-truth', got {occupancy!r}")
+        self.occupancy = occupancy
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"ExplorationEnv render_mode: expected None or 'rgb_array', got {render_mode!r}")
         for model in noise:
@@ -246,10 +253,10 @@ class ExplorationEnv(gymnasium.Env):
         self._step = 0
         self._est = true_pose
         self.map = OccupancyMap(profile=self.map_profile, center=(true_pose.x, true_pose.y))
-        # Without noise the agent's map *is* the ground-truth map: share it and skip a second fusion.
-        self._gt_map = (
-            OccupancyMap(profile=self.map_profile, center=(true_pose.x, true_pose.y)) if self.noise else self.map
-        )
+        # Without noise (or with ground-truth occupancy) the agent's map *is* the ground-truth
+        # map: share it and skip a second fusion.
+        separate = self.noise and self.occupancy == "inferred"
+        self._gt_map = OccupancyMap(profile=self.map_profile, center=(true_pose.x, true_pose.y)) if separate else self.map
         self._navgrid = navgrid
         self._object_ids = [int(o.instance_id) for o in objects]
         self._objects_in_view = ObjectsInView(
@@ -315,10 +322,13 @@ class ExplorationEnv(gymnasium.Env):
             # Without noise the estimate is the true pose (composing the true deltas would only
             # add rounding error); with noise it integrates the noisy odometry.
             self._est = self._est.compose(noisy.delta) if self.noise else true_pose
+        if self.occupancy == "ground-truth":  # the NRC's reference: true pose, clean depth
+            self._est = true_pose
         est = self._est
         seen_before = self.map.seen_area
         view = self._current_view() if self._current_view is not None else None
-        frame = self._fuse_frame(noisy.depth, est, view)
+        map_depth = raw.depth if self.occupancy == "ground-truth" else noisy.depth
+        frame = self._fuse_frame(map_depth, est, view)
         if self._gt_map is not self.map:
             self._gt_map.update(depth=raw.depth, pose=true_pose, camera=self.camera)
         self._update_visits(raw, true_pose, view)
@@ -358,6 +368,7 @@ class ExplorationEnv(gymnasium.Env):
             "map": self.map,
             "seen_area": self.map.seen_area,
             "gt_seen_area": self._gt_map.seen_area,
+            "gt_map": self._gt_map,  # ground truth (true pose, clean depth): oracles and metrics only
             "objects_visited": self._objects_visited,
             "landmarks_visited": self._landmarks_visited,
             "transition": transition,

@@ -102,6 +102,7 @@ class EnvFactory:
             reward=reward,
             collision_penalty=self.env.collision_penalty,
             landmarks=self.landmarks,
+            occupancy=self.env.occupancy,
         )
 
     def __call__(self, *, rank: int = 0) -> ExplorationEnv:

@@ -286,8 +286,13 @@ def _failed_note(failed: dict[str, int]) -> str:
 
 def write_summary(*, run_dir: Path, rows: list[dict[str, Any]], method_order: list[str] | None = None) -> str:
     """(Re)write ``summary.csv`` and ``summary.md`` atomically; return the Markdown."""
+    from core.protocol import write_nrc  # NRC table where the run has ground-truth-occupancy twins
+
     summary, failed = summarise(rows=rows)
     markdown = summary_markdown(summary=summary, failed=failed, method_order=method_order)
+    nrc = write_nrc(run_dir=Path(run_dir), rows=rows)
+    if nrc:
+        markdown += "\n" + nrc
     atomic_write_text(path=Path(run_dir) / SUMMARY_CSV, text=summary_csv(summary=summary))
     atomic_write_text(path=Path(run_dir) / SUMMARY_MD, text=markdown)
     return markdown

@@ -37,7 +37,7 @@ from core.episode import (
 )
 from core.errors import CheckpointError, ConfigError, TrainingError, UnknownComponent
 from core.executors import check_capacity, connect_ray, run_processes, run_ray, run_serial
-from core.protocol import write_test_episodes
+from core.protocol import add_normalised, nrc_jobs, run_oracle_normalisers, write_test_episodes
 from core.results import (
     CONFIG_FILE,
     EPISODES_FILE,
@@ -273,6 +273,22 @@ def run_experiment(experiment: Experiment, *, registry: Registry | None = None, 
     scenes = resolve_scenes(experiment=experiment, registry=registry)
     jobs = plan_jobs(experiment=experiment, scenes=scenes, run_dir=run_dir, registry=registry,
                      checkpoints=_read_checkpoints(run_dir))  # fmt: skip
+    jobs += nrc_jobs(jobs, experiment=experiment)  # ground-truth-occupancy twins for the NRC
+
+    def execute(todo: list[EpisodeJob], on_done: Callable[[EpisodeJob, list[dict]], None]) -> None:
+        kind = experiment.executor.type
+        workers = _worker_count(experiment, len(todo))
+        if kind == "serial":
+            run_serial(todo, registry, on_done)
+        elif kind == "ray":
+            run_ray(todo, workers, on_done, spec=experiment.executor)
+        else:
+            run_processes(todo, workers, on_done, retries=experiment.executor.retries)
+
+    oracle_table = None
+    if experiment.normalise == "best-oracle":  # the three oracles on the same episodes, cached
+        oracle_table = run_oracle_normalisers(experiment=experiment, scenes=scenes, run_dir=run_dir,
+                                              registry=registry, execute=execute)  # fmt: skip
 
     log = EpisodeLog(path=run_dir / EPISODES_FILE)
     previous = log.read()
@@ -291,6 +307,8 @@ def run_experiment(experiment: Experiment, *, registry: Registry | None = None, 
 
         def on_done(job: EpisodeJob, rows: list[dict]) -> None:
             nonlocal failures
+            if oracle_table is not None:
+                add_normalised(rows=rows, table=oracle_table, experiment=experiment)
             log.append(rows=rows)
             failed = any(r.get("error") for r in rows)
             failures += failed
@@ -298,14 +316,7 @@ def run_experiment(experiment: Experiment, *, registry: Registry | None = None, 
                        + (f" [red]{failures} failed" if failures else ""))  # fmt: skip
 
         if todo:
-            kind = experiment.executor.type
-            workers = _worker_count(experiment, len(todo))
-            if kind == "serial":
-                run_serial(todo, registry, on_done)
-            elif kind == "ray":
-                run_ray(todo, workers, on_done, spec=experiment.executor)
-            else:
-                run_processes(todo, workers, on_done, retries=experiment.executor.retries)
+            execute(todo, on_done)
 
     rows = log.read()
     write_test_episodes(run_dir=run_dir, rows=rows)

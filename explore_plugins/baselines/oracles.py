@@ -33,6 +33,7 @@ from core.planning import (
     GridFrame,
     PathFollower,
     action_towards,
+    clear_disk,
     collision_cells,
     disk_kernel,
     nearest_true,
@@ -65,12 +66,23 @@ class _NavGridOracle(Policy):
         min_separation_m: float | None = None,
         max_collisions_per_goal: int = 6,
         order: str = "steps",
+        goal_choice: str = "coverage",
+        num_candidates: int = 300,
+        gain_radius_m: float | None = None,
+        clearance_m: float = 0.1,
     ) -> None:
         """``reach_m`` (goal reached) defaults to PointNav's success radius (avd-like 0.5 m,
-        mp3d-like 0.25 m); ``num_random`` random points at least ``min_separation_m`` apart
-        (default 1 m avd-like, 2 m mp3d-like) are drawn whenever the oracle runs out of goals;
-        a goal is given up after ``max_collisions_per_goal`` collisions; ``order`` is ``steps``
-        or ``geodesic`` (see :meth:`_next_goal`)."""
+        mp3d-like 0.25 m); a goal is given up after ``max_collisions_per_goal`` collisions;
+        ``order`` is ``steps`` or ``geodesic`` (see :meth:`_next_goal`).
+
+        Random goals: with ``goal_choice: coverage`` (default) the oracle draws
+        ``num_candidates`` random reachable points and always heads for the one with the most
+        unseen floor within ``gain_radius_m`` (default 1.5 m avd-like, 3 m mp3d-like) per step
+        of the way, dropping it once that floor has been seen (re-planned with full knowledge
+        of the true map and of what the agent has seen, ``info['gt_map']``). Paths are planned
+        ``clearance_m`` off the true grid's obstacles where such a path exists. With ``nearest``
+        (the former behaviour) it draws ``num_random`` points at least ``min_separation_m``
+        apart (default 1 m avd-like, 2 m mp3d-like) and visits them nearest first."""
         for name, value in (("reach_m", reach_m), ("min_separation_m", min_separation_m)):
             self._require(
                 value is None or (isinstance(value, (int, float)) and value > 0),
@@ -83,6 +95,25 @@ class _NavGridOracle(Policy):
                 isinstance(value, int) and not isinstance(value, bool) and value >= 1, name, "an integer >= 1", value
             )
         self._require(order in ("steps", "geodesic"), "order", "'steps' or 'geodesic'", order)
+        self._require(goal_choice in ("coverage", "nearest"), "goal_choice", "'coverage' or 'nearest'", goal_choice)
+        self._require(
+            isinstance(num_candidates, int) and not isinstance(num_candidates, bool) and num_candidates >= 1,
+            "num_candidates",
+            "an integer >= 1",
+            num_candidates,
+        )
+        self._require(
+            gain_radius_m is None or (isinstance(gain_radius_m, (int, float)) and gain_radius_m > 0),
+            "gain_radius_m",
+            "a positive number or null",
+            gain_radius_m,
+        )
+        self._require(isinstance(clearance_m, (int, float)) and clearance_m >= 0, "clearance_m", "a number >= 0",
+                      clearance_m)  # fmt: skip
+        self.clearance_m = float(clearance_m)
+        self.goal_choice = goal_choice
+        self.num_candidates = num_candidates
+        self.gain_radius_option = gain_radius_m
         self.order = order
         self.reach_m_option = reach_m
         self.num_random = num_random
@@ -126,6 +157,15 @@ class _NavGridOracle(Policy):
         self._goal_budget = 0
         self.visited_goals = 0
         self.drop_reasons: Counter[str] = Counter()  # why goals were given up (diagnostics)
+        self.gain_radius_m = self.gain_radius_option or (1.5 if context.map_profile == "avd-like" else 3.0)
+        self._safe: tuple[NavGrid, NavGrid] | None = None
+        self._escape: list[Action] = []
+        self.floor_margin_m = 0.1
+        self.replan_fraction = 0.0  # drop a coverage goal once its unseen floor falls below this share
+        self._covering = False  # the current goal list is coverage candidates
+        self._goal_gain = 0.0
+        self._info: dict[str, Any] = {}
+        self._unseen_index: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @abstractmethod
     def _make_goals(self, *, start: tuple[float, float], reachable: np.ndarray) -> list[Goal]:
@@ -145,6 +185,65 @@ class _NavGridOracle(Policy):
             if not chosen or np.min(np.linalg.norm(np.asarray(chosen) - p, axis=1)) >= self.min_separation_m:
                 chosen.append(p)
         return [Goal(float(p[0]), float(p[1])) for p in chosen]
+
+    # ------------------------------------------------------------------ coverage goals
+
+    def _coverage_candidates(self, *, reachable: np.ndarray) -> list[Goal]:
+        """``num_candidates`` random reachable points (distinct cells, seeded)."""
+        cells = np.argwhere(reachable)
+        if len(cells) == 0:
+            return []
+        pick = self._rng.permutation(len(cells))[: self.num_candidates]
+        pts = self._frame.to_world(cells[pick])
+        return [Goal(float(p[0]), float(p[1])) for p in pts]
+
+    def _unseen_floor(self) -> np.ndarray | None:
+        """NavGrid-shaped mask of the floor around reachable cells that the ground-truth map
+        has not seen yet (None without ``info['gt_map']``)."""
+        gt_map = self._info.get("gt_map")
+        if gt_map is None:
+            return None
+        grid = np.asarray(gt_map.grid)
+        if self._unseen_index is None:
+            from core.occupancy import UNKNOWN
+
+            nav = self._navgrid
+            s = nav.cell_size
+            # What counts: reachable floor grown by the agent radius plus a margin (the floor
+            # beside walls and furniture the centre never stands on, which the metric counts).
+            grow = int(math.ceil((self._motion.agent_radius + self.floor_margin_m) / s))
+            floor = cv2.dilate(self._reachable.astype(np.uint8), disk_kernel(grow)) > 0
+            rows, cols = np.nonzero(floor)
+            xs = nav.origin[0] + (cols + 0.5) * s
+            ys = nav.origin[1] + (rows + 0.5) * s
+            mr = np.floor((ys - gt_map.origin[1]) / gt_map.cell_size).astype(np.int64)
+            mc = np.floor((xs - gt_map.origin[0]) / gt_map.cell_size).astype(np.int64)
+            inside = (mr >= 0) & (mr < grid.shape[0]) & (mc >= 0) & (mc < grid.shape[1])
+            self._unseen_index = (rows[inside], cols[inside], mr[inside] * grid.shape[1] + mc[inside])
+            self._unknown = UNKNOWN
+        rows, cols, flat = self._unseen_index
+        mask = np.zeros(self._navgrid.shape, np.float32)
+        mask[rows, cols] = grid.reshape(-1)[flat] == self._unknown
+        return mask
+
+    def _gains(self, goals: list[Goal]) -> np.ndarray | None:
+        """Unseen floor (m^2) within ``gain_radius_m`` of each goal, or None if unknown."""
+        unseen = self._unseen_floor()
+        if unseen is None or not goals:
+            return None
+        s = self._navgrid.cell_size
+        radius = max(1, int(round(self.gain_radius_m / s)))
+        summed = cv2.boxFilter(unseen, -1, (2 * radius + 1, 2 * radius + 1), normalize=False,
+                               borderType=cv2.BORDER_CONSTANT)  # fmt: skip
+        cells = np.array([self._frame.to_cell(g.x, g.y) for g in goals])
+        h, w = unseen.shape
+        r = np.clip(cells[:, 0], 0, h - 1)
+        c = np.clip(cells[:, 1], 0, w - 1)
+        return summed[r, c] * s * s
+
+    @property
+    def _min_gain(self) -> float:
+        return 0.25 if self._context.map_profile == "avd-like" else 1.0  # m^2
 
     # ------------------------------------------------------------------ helpers
 
@@ -169,7 +268,10 @@ class _NavGridOracle(Policy):
         for a goal a little nearer behind it (each reversal costs 180/turn_deg steps); with
         ``order="geodesic"`` it is the geodesic distance alone."""
         if not self._goals:
-            self._goals = self._random_goals(reachable=self._reachable_mask(start))
+            if self.goal_choice == "coverage" and self._info.get("gt_map") is not None:
+                self._goals, self._covering = self._coverage_candidates(reachable=self._reachable), True
+            else:
+                self._goals, self._covering = self._random_goals(reachable=self._reachable_mask(start)), False
         if not self._goals:
             return None
         geo = self._navgrid.geodesic_from(*start)
@@ -189,16 +291,55 @@ class _NavGridOracle(Policy):
             bearing = np.array([math.atan2(g.y - start[1], g.x - start[0]) for g in self._goals])
             turn = np.abs(np.arctan2(np.sin(bearing - heading), np.cos(bearing - heading)))
             cost = dist / self._motion.forward_m + turn / self._turn
-        k = int(np.argmin(cost))  # argmin takes the first of ties: deterministic
+        gains = self._gains(self._goals) if self._covering else None
+        if gains is not None:
+            # A candidate already in reach would be "reached" at once and steer nowhere.
+            useful = (gains >= self._min_gain) & (dist > 1.5 * self.reach_m)
+            if not useful.any():  # everything near every candidate is seen: fresh random points
+                self._goals, self._covering = self._random_goals(reachable=self._reachable), False
+                return self._next_goal(start, heading) if self._goals else None
+            # Most unseen floor per step of the way (a few steps' overhead: arriving, turning).
+            score = np.where(useful, gains / (cost + 5.0), -np.inf)
+            k = int(np.argmax(score))
+            self._goal_gain = float(gains[k])
+        else:
+            k = int(np.argmin(cost))  # argmin takes the first of ties: deterministic
         goal = self._goals.pop(k)
         # Step budget: 3x the geodesic in forward steps plus two full turns, then give up.
         self._goal_budget = int(3 * dist[k] / self._motion.forward_m + 4 * math.pi / self._turn + 20)
         return goal
 
+    def _safe_grid(self) -> NavGrid | None:
+        """The planning grid eroded by ``clearance_m``: paths keep off the obstacles that the
+        raster of the true grid rounds away (None when the clearance is 0)."""
+        cells = int(round(self.clearance_m / self._frame.cell_size))
+        if cells <= 0:
+            return None
+        if self._safe is None or self._safe[0] is not self._plan_grid:
+            free = cv2.erode(self._plan_grid.traversable.astype(np.uint8), disk_kernel(cells)) > 0
+            grid = NavGrid(traversable=free, origin=self._navgrid.origin, cell_size=self._navgrid.cell_size,
+                           floor_z=self._navgrid.floor_z)  # fmt: skip
+            self._safe = (self._plan_grid, grid)
+        return self._safe[1]
+
     def _plan(self, pose: Pose) -> bool:
         goal = (self._goal.x, self._goal.y)
-        for grid in (self._plan_grid, self._navgrid) if self._plan_grid is not self._navgrid else (self._navgrid,):
+        grids = [self._plan_grid] + ([self._navgrid] if self._plan_grid is not self._navgrid else [])
+        safe = self._safe_grid()
+        if safe is not None:
+            # Leave the agent a way out of where it stands (a narrow passage has no safe cell).
+            free = safe.traversable.copy()
+            own = self._frame.to_cell(pose.x, pose.y)
+            if self._frame.in_bounds(own):
+                near = np.zeros_like(free)
+                clear_disk(near, cell=own, radius_cells=int(math.ceil(0.35 / self._frame.cell_size)), value=True)
+                free |= near & self._plan_grid.traversable
+            safe = NavGrid(traversable=free, origin=safe.origin, cell_size=safe.cell_size, floor_z=safe.floor_z)
+            grids.insert(0, safe)
+        for grid in grids:
             start = self._snap(pose.x, pose.y, grid.traversable)
+            if grid is safe:
+                goal = self._snap(goal[0], goal[1], grid.traversable) or goal
             path = grid.shortest_path(start, goal) if start is not None else []
             if path:
                 self._follower = PathFollower(
@@ -256,6 +397,19 @@ class _NavGridOracle(Policy):
             self._goal, self._follower = None, None
             self.visited_goals += 1
 
+    def _side_step(self, pose: Pose, follower: PathFollower | None) -> Action:
+        """After a refused forward move: turn one step to the side the path lies on and try a
+        forward move in that heading (the discrete heading nearest the path can clip a corner
+        the path itself clears); with no path known, a random turn."""
+        if follower is None or len(follower.path_xy) == 0:
+            return Action(int(self._rng.choice([Action.TURN_LEFT, Action.TURN_RIGHT])))
+        d = np.linalg.norm(follower.path_xy - np.array([pose.x, pose.y]), axis=1)
+        ahead = follower.path_xy[min(int(np.argmin(d)) + 3, len(follower.path_xy) - 1)]
+        bearing = math.atan2(ahead[1] - pose.y, ahead[0] - pose.x)
+        left = wrap_angle(bearing - pose.heading) > 0
+        self._escape = [Action.MOVE_FORWARD]
+        return Action.TURN_LEFT if left else Action.TURN_RIGHT
+
     def _drop_goal(self, reason: str) -> None:
         self._goal, self._follower = None, None
         self.drop_reasons[reason] += 1
@@ -266,20 +420,31 @@ class _NavGridOracle(Policy):
         if self._context is None:
             raise RuntimeError(f"{type(self).__name__}.act() called before reset()")
         pose: Pose = info["true_pose"]
+        self._info = info
         start = self._snap(pose.x, pose.y) or (pose.x, pose.y)
         if self._goals is None:
-            self._goals = self._make_goals(start=start, reachable=self._reachable_mask(start))
+            self._reachable = self._reachable_mask(start)
+            self._goals = self._make_goals(start=start, reachable=self._reachable)
         self._skip_visited(info)
+        if self._covering and self._goal is not None and self._goal_steps % 4 == 3:
+            # Re-plan with full knowledge: the floor this goal was chosen for has been seen.
+            gain = self._gains([self._goal])
+            if gain is not None and gain[0] < max(self._min_gain, self.replan_fraction * self._goal_gain):
+                self._goal, self._follower = None, None
+                self.visited_goals += 1
         collided = bool(int(np.asarray(observation.get("collision", 0))))
         if collided:
             self._mark_collision(pose)
+        if self._escape and not collided:
+            return int(self._escape.pop(0))
+        self._escape = []
         if collided and self._goal is not None:
             self._collisions += 1
-            self._follower = None
+            follower, self._follower = self._follower, None
             if self._collisions > self.max_collisions_per_goal:
                 self._drop_goal("collisions")
-            else:  # back off the obstacle by turning, then replan from the new heading
-                return int(self._rng.choice([Action.TURN_LEFT, Action.TURN_RIGHT]))
+            else:
+                return int(self._side_step(pose, follower))
         for _ in range(8):  # a few goals may be finished or dropped within one step
             if self._goal is None:
                 self._goal = self._next_goal(start, pose.heading)
@@ -316,9 +481,12 @@ class RandomOracle(_NavGridOracle):
     """Visits random reachable points along true shortest paths."""
 
     id = "oracle-random"
-    description = "Cheats with the true navigability: visits random reachable points, nearest first."
+    description = "Cheats with the true navigability: visits random reachable points, most unseen floor per step first."
 
     def _make_goals(self, *, start, reachable):
+        if self.goal_choice == "coverage" and self._info.get("gt_map") is not None:
+            self._covering = True
+            return self._coverage_candidates(reachable=reachable)
         return self._random_goals(reachable=reachable)
 
 
@@ -357,6 +525,10 @@ class ObjectsOracle(_NavGridOracle):
         min_separation_m: float | None = None,
         max_collisions_per_goal: int = 6,
         order: str = "steps",
+        goal_choice: str = "coverage",
+        num_candidates: int = 300,
+        gain_radius_m: float | None = None,
+        clearance_m: float = 0.1,
         max_view_distance_m: float | None = None,
         render_checks: int = 3,
     ) -> None:
@@ -369,6 +541,10 @@ class ObjectsOracle(_NavGridOracle):
             min_separation_m=min_separation_m,
             max_collisions_per_goal=max_collisions_per_goal,
             order=order,
+            goal_choice=goal_choice,
+            num_candidates=num_candidates,
+            gain_radius_m=gain_radius_m,
+            clearance_m=clearance_m,
         )
         self._require(
             max_view_distance_m is None or (isinstance(max_view_distance_m, (int, float)) and max_view_distance_m > 0),

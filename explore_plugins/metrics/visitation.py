@@ -4,20 +4,14 @@ Each metric reads the environment's ground-truth trackers from ``info`` (true po
 never the agent's noisy estimate) and reports a raw value plus a fraction of what the scene
 offers:
 
-* ``area-visited``: ``area_visited_m2`` = ``info['gt_seen_area']``; ``area_visited_fraction``
-  divides it by the scene's *visible area*. The default normaliser (``normaliser: sweep``) is the
-  area an exhaustive sweep sees: the backend renders from every reachable cell on a
-  ``sweep_spacing_m`` lattice (the component reachable from the start) at ``ceil(360/hfov)``
-  headings, and those clean frames are fused into an occupancy map of the episode's profile —
-  the same mapping rules as the ground-truth tracker, so the fraction compares like with like.
-  It is computed once per scene and start component per process and cached: on the
-  procedural-small flats a 0.5 m lattice costs 0.4-1.4 s and comes within ~3% of a 0.3 m one
-  (a 1 m lattice is 3x cheaper but ~10% short). ``normaliser: reachable`` is the cheap
-  fallback without rendering: the reachable area dilated by the agent radius plus
-  ``wall_margin_m`` (the floor next to walls and furniture that the agent's centre never
-  stands on); it ignores what is seen across furniture, so it runs low. Neither is an exact
-  upper bound (the agent can glimpse a corner the lattice misses), so the fraction is clipped
-  to 1.
+* ``area-visited``: ``area_visited_m2`` = ``info['gt_seen_area']``. The paper normalises it by
+  the best oracle's area on the same episode: set ``normalise: best-oracle`` in the experiment
+  (core/protocol.py; the runner then adds ``area_visited_norm``). ``normaliser: reachable``
+  adds a cheap geometric ``area_visited_fraction`` without rendering: the area reachable from
+  the start, dilated by the agent radius plus ``wall_margin_m`` (it ignores what is seen across
+  furniture, so it runs low; clipped to 1). The former ``sweep`` normaliser (an occupancy map
+  fused from renders on a lattice) was removed: on graph scenes it rendered at poses the graph
+  snaps elsewhere and saturated early, and on a large mesh it cost minutes per scene.
 * ``objects-visited``: ``objects_visited`` = ``len(info['objects_visited'])`` and its fraction
   of ``context.objects`` (NaN when the scene has no annotated objects).
 * ``landmarks-visited``: the same against ``context.landmarks``.
@@ -39,8 +33,8 @@ from core.interfaces import Metric
 from core.types import EpisodeContext, Pose, StepRecord
 
 _INF = float("inf")
-_NORMALISERS = ("sweep", "reachable")
-# Per-process cache of scene normalisers: a sweep costs a few hundred renders, episodes many.
+_NORMALISERS = ("none", "reachable")
+# Per-process cache of scene normalisers (one per scene and reachable component).
 _NORMALISER_CACHE: dict[tuple[Any, ...], float] = {}
 
 
@@ -68,63 +62,26 @@ def reachable_visible_area(*, context: EpisodeContext, start: Pose, wall_margin_
     return float(mask.sum()) * navgrid.cell_size**2
 
 
-def sweep_visible_area(*, context: EpisodeContext, start: Pose, spacing_m: float) -> float:
-    """Seen area (m^2) of an occupancy map fused from clean renders on a reachable lattice.
-
-    The result depends only on the scene and the component reachable from ``start``, never on
-    ``start`` itself: the lattice is aligned to the NavGrid and the map is centred on the grid's
-    centre. (Normalisers are cached per component, so a start-dependent sweep would make an
-    episode's fraction depend on which episode a worker happened to run first.)
-    """
-    from core.occupancy import MapProfile, OccupancyMap  # the env's mapping rules
-
-    navgrid = context.navgrid
-    mask = _reachable_mask(context, start)
-    step = max(1, int(round(spacing_m / navgrid.cell_size)))
-    rows, cols = np.nonzero(mask)
-    on_lattice = (rows % step == 0) & (cols % step == 0)
-    if on_lattice.any():
-        rows, cols = rows[on_lattice], cols[on_lattice]
-    else:  # a component narrower than the lattice: sweep from its first cell
-        rows, cols = rows[:1], cols[:1]
-    h, w = navgrid.shape
-    occupancy = OccupancyMap(
-        profile=MapProfile.named(context.map_profile), center=navgrid.cell_to_world(h // 2, w // 2)
-    )
-    n_headings = max(1, int(math.ceil(360.0 / context.camera.hfov_deg)))
-    headings = np.arange(n_headings) * (2.0 * math.pi / n_headings)
-    for r, c in zip(rows, cols):
-        x, y = navgrid.cell_to_world(int(r), int(c))
-        for heading in headings:
-            pose = Pose(x=float(x), y=float(y), heading=float(heading))
-            observation = context.backend.render(pose=pose)
-            occupancy.update(depth=observation.depth, pose=pose, camera=context.camera)
-    return float(occupancy.seen_area)
-
-
 class AreaVisited(Metric):
-    """Area seen (m^2, ground-truth map) and its fraction of the scene's visible area."""
+    """Area seen (m^2, ground-truth map); optionally a fraction of the reachable area."""
 
     id = "area-visited"
-    description = "m^2 of the scene seen (ground-truth map) and the fraction of its visible area"
+    description = "m^2 of the scene seen (ground-truth map); normalise: best-oracle divides by the best oracle"
     value_range: ClassVar[dict[str, tuple[float, float]]] = {
         "area_visited_m2": (0.0, _INF),
         "area_visited_fraction": (0.0, 1.0),
     }
     higher_is_better: ClassVar[dict[str, bool]] = {"area_visited_m2": True, "area_visited_fraction": True}
 
-    def __init__(self, *, normaliser: str = "sweep", sweep_spacing_m: float = 0.5, wall_margin_m: float = 0.3) -> None:
+    def __init__(self, *, normaliser: str = "none", wall_margin_m: float = 0.3) -> None:
         if normaliser not in _NORMALISERS:
             raise ConfigError(
                 f"metric 'area-visited': option normaliser: expected one of {', '.join(_NORMALISERS)}, "
                 f"got {normaliser!r}"
             )
-        if not sweep_spacing_m > 0:
-            raise ConfigError(f"metric 'area-visited': option sweep_spacing_m: expected > 0, got {sweep_spacing_m}")
         if not wall_margin_m >= 0:
             raise ConfigError(f"metric 'area-visited': option wall_margin_m: expected >= 0, got {wall_margin_m}")
         self.normaliser = normaliser
-        self.sweep_spacing_m = float(sweep_spacing_m)
         self.wall_margin_m = float(wall_margin_m)
         self._context: EpisodeContext | None = None
         self._area = 0.0
@@ -137,35 +94,29 @@ class AreaVisited(Metric):
 
     def _visible_area(self, start: Pose) -> float:
         context = self._context
-        method = self.normaliser
-        if method == "sweep" and context.backend is None:
-            method = "reachable"  # nothing to render with (hand-built contexts in tests)
         navgrid = context.navgrid
         component = _reachable_mask(context, start)
         # Key by the scene and by the reachable component's first cell: starts in the same
         # component share a normaliser, and the scene's set of components is small.
         first = int(np.flatnonzero(component)[0]) if component.any() else -1
-        key = (
-            method, context.episode.scene_id, context.map_profile, context.camera, context.motion.agent_radius,
-            navgrid.shape, navgrid.cell_size, first,
-            self.sweep_spacing_m if method == "sweep" else self.wall_margin_m,
-        )  # fmt: skip
+        key = (context.episode.scene_id, context.motion.agent_radius, navgrid.shape, navgrid.cell_size, first,
+               self.wall_margin_m)  # fmt: skip
         if key not in _NORMALISER_CACHE:
-            if method == "sweep":
-                area = sweep_visible_area(context=context, start=start, spacing_m=self.sweep_spacing_m)
-            else:
-                area = reachable_visible_area(context=context, start=start, wall_margin_m=self.wall_margin_m)
-            _NORMALISER_CACHE[key] = area
+            _NORMALISER_CACHE[key] = reachable_visible_area(
+                context=context, start=start, wall_margin_m=self.wall_margin_m
+            )
         return _NORMALISER_CACHE[key]
 
     def update(self, *, step: StepRecord) -> None:
         if self._context is None:
             raise RuntimeError("area-visited: update() called before reset()")
         self._area = float(step.info["gt_seen_area"])
-        if self._visible is None:
+        if self._visible is None and self.normaliser == "reachable":
             self._visible = self._visible_area(step.info["true_pose"])
 
     def value(self) -> dict[str, float]:
+        if self.normaliser == "none":
+            return {"area_visited_m2": self._area}
         visible = self._visible or 0.0
         fraction = min(1.0, self._area / visible) if visible > 0 else 0.0
         return {"area_visited_m2": self._area, "area_visited_fraction": fraction}

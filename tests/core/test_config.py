@@ -91,13 +91,13 @@ MALFORMED = [
         "unknown-key",
         patched(metric=["x"]),
         "metric: unknown key; did you mean 'metrics'? (allowed keys: name, requires, backend, scenes, env, "
-        "methods, metrics, tasks, seeds, episodes, interval_steps, output, executor)",
+        "methods, metrics, tasks, seeds, episodes, interval_steps, output, executor, normalise, nrc)",
     ),
     (
         "unknown-nested-key",
         patched(env={"max_step": 10}),
         "env.max_step: unknown key; did you mean 'max_steps'? (allowed keys: profile, max_steps, resolution, "
-        "hfov, noise, collision_penalty)",
+        "hfov, noise, collision_penalty, occupancy)",
     ),
     ("missing-required", patched(backend=None), "backend: missing required key"),
     ("missing-policy", patched(methods=[{"name": "a"}]), "methods[0].policy: missing required key"),

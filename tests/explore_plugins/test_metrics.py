@@ -14,7 +14,6 @@ from core.errors import ConfigError
 from core.navgrid import NavGrid
 from core.plugins import get_registry
 from core.types import CameraSpec, EpisodeContext, EpisodeSpec, MotionSpec, Pose, SceneObject, StepRecord
-from explore_plugins.metrics import visitation
 from explore_plugins.metrics.visitation import AreaVisited, LandmarksVisited, ObjectsVisited
 
 # The analytic backend lives beside the core tests (tests/ is not a package).
@@ -105,54 +104,22 @@ def test_area_visited_reachable_normaliser_is_the_reachable_component_and_clippe
 @pytest.mark.parametrize(
     "options, match",
     [
-        ({"normaliser": "oracle"}, "expected one of sweep, reachable"),
-        ({"sweep_spacing_m": 0.0}, "sweep_spacing_m: expected > 0"),
+        ({"normaliser": "sweep"}, "expected one of none, reachable"),
+        ({"wall_margin_m": -1.0}, "wall_margin_m: expected >= 0"),
     ],
 )
 def test_area_visited_rejects_bad_options(options, match):
+    # The sweep normaliser is gone; the paper's best-oracle normalisation is the experiment's
+    # ``normalise: best-oracle`` (tests/core/test_protocol.py).
     with pytest.raises(ConfigError, match=match):
         AreaVisited(**options)
 
 
-def test_sweep_normaliser_sees_the_whole_box_room_once_per_scene(monkeypatch):
-    monkeypatch.setattr(visitation, "_NORMALISER_CACHE", {})
-    camera = CameraSpec(width=32, height=32)
-    motion = MotionSpec.mp3d_like()
-    backend = BoxRoomBackend(camera=camera, motion=motion, half_x=2.0, half_y=1.5)
-    backend.load(scene_id="box/test-000")
-    context = _context(
-        navgrid=backend.navigability(), backend=backend, camera=camera, motion=motion, scene="box/test-000"
-    )
+def test_area_visited_reports_square_metres_only_by_default():
     metric = AreaVisited()
-    metric.reset(context=context)
-    metric.update(step=_step(1, gt_seen_area=3.0, true_pose=Pose(0.0, 0.0, 0.0)))
-    visible = 3.0 / metric.value()["area_visited_fraction"]
-    # A 4 m x 3 m room: 12 m^2 of floor, plus wall cells at the map's 0.1 m resolution.
-    assert 11.5 <= visible <= 14.0
-    calls = backend.render_calls
-    assert calls >= 4  # at least one full turn of renders
-    again = AreaVisited()
-    again.reset(context=context)
-    again.update(step=_step(1, gt_seen_area=6.0, true_pose=Pose(1.0, 0.5, 2.0)))
-    assert backend.render_calls == calls  # cached for the scene
-    assert again.value()["area_visited_fraction"] == pytest.approx(6.0 / visible)
-
-
-def test_sweep_normaliser_does_not_depend_on_the_start_pose(monkeypatch):
-    # Normalisers are cached per scene component in each worker process: a start-dependent sweep
-    # made the same episode's fraction depend on which episode a worker had run first.
-    camera = CameraSpec(width=32, height=32)
-    motion = MotionSpec.mp3d_like()
-    backend = BoxRoomBackend(camera=camera, motion=motion, half_x=2.0, half_y=1.5)
-    backend.load(scene_id="box/test-000")
-    context = _context(
-        navgrid=backend.navigability(), backend=backend, camera=camera, motion=motion, scene="box/test-000"
-    )
-    areas = {
-        visitation.sweep_visible_area(context=context, start=start, spacing_m=0.5)
-        for start in (Pose(0.0, 0.0, 0.0), Pose(1.03, -0.71, 2.0), Pose(-1.52, 1.13, -1.0))
-    }
-    assert len(areas) == 1
+    metric.reset(context=_context())
+    metric.update(step=_step(1, gt_seen_area=2.5))
+    assert metric.value() == {"area_visited_m2": 2.5}
 
 
 def test_area_visited_in_a_real_episode_is_monotone_and_bounded():
@@ -165,7 +132,7 @@ def test_area_visited_in_a_real_episode_is_monotone_and_bounded():
         profile="mp3d-like",
         max_steps=40,
     )
-    metric = AreaVisited()
+    metric = AreaVisited(normaliser="reachable")
     obs, info = env.reset(seed=3, options={"scene_id": "box/test-000"})
     metric.reset(context=env.context)
     rng = np.random.default_rng(0)
