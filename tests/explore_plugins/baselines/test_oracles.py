@@ -261,3 +261,31 @@ def test_objects_already_visited_on_the_way_are_skipped():
     assert oracle._goal.key == 1 and [g.key for g in oracle._goals] == [2]  # nearest first
     oracle.act(observation={"collision": 0}, info={**info, "objects_visited": frozenset({1})})
     assert oracle._goal.key == 2 and oracle._goals == [] and oracle.visited_goals == 1
+
+
+def test_coverage_oracle_heads_for_unseen_floor_and_drops_goals_once_seen():
+    from core.occupancy import FREE, MapProfile, OccupancyMap
+
+    t = np.zeros((20, 160), bool)
+    t[5:15, 2:158] = True  # a 0.1 m-cell corridor, x in [0.2, 15.8]
+    nav = NavGrid(traversable=t, origin=(0.0, 0.0), cell_size=0.1)
+    gt_map = OccupancyMap(profile=MapProfile.named("mp3d-like"), center=(8.0, 1.0))
+    grid = gt_map.grid
+    r0, c0 = gt_map.world_to_cell(0.0, 0.0)
+    r1, c1 = gt_map.world_to_cell(8.0, 2.0)
+    grid[r0:r1, :c1] = FREE  # the west half is seen, the east half is not
+    oracle = RandomOracle()
+    oracle.reset(context=_context(nav), seed=0)
+    pose = Pose(6.0, 1.0, math.pi)  # facing west, into the seen half
+    oracle.act(observation={"collision": 0}, info={"true_pose": pose, "gt_map": gt_map})
+    assert oracle._covering and oracle._goal is not None and oracle._goal.x > 6.0  # east: unseen
+    grid[r0 : r1 + 1, :] = FREE  # everything becomes seen: the goal has nothing left to show
+    for _ in range(4):
+        oracle.act(observation={"collision": 0}, info={"true_pose": pose, "gt_map": gt_map})
+    assert oracle.visited_goals >= 1 and not oracle._covering  # re-planned: fresh random points
+    nearest = RandomOracle(goal_choice="nearest")
+    nearest.reset(context=_context(nav), seed=0)
+    nearest.act(observation={"collision": 0}, info={"true_pose": pose, "gt_map": gt_map})
+    assert not nearest._covering
+    with pytest.raises(ConfigError, match="goal_choice"):
+        RandomOracle(goal_choice="greedy")
