@@ -297,13 +297,11 @@ class FrontierPolicy(Policy):
         self.last_status = "idle"
 
     def reset(self, *, context: EpisodeContext, seed: int) -> None:
-        from core.occupancy import MapProfile
-
-        avd = context.map_profile == "avd-like"
+        profile = context.profile
         self._motion = context.motion
-        self.t_max = self.t_max_option if self.t_max_option is not None else (20 if avd else 200)
-        self.crop_m = self.crop_m_option or MapProfile.named(context.map_profile).s_coarse
-        self.reach_m = self.reach_m_option if self.reach_m_option is not None else (0.5 if avd else 0.25)
+        self.t_max = self.t_max_option if self.t_max_option is not None else profile.frontier_t_max
+        self.crop_m = self.crop_m_option or profile.map.s_coarse
+        self.reach_m = self.reach_m_option if self.reach_m_option is not None else profile.success_radius_m
         self._navigator = MapNavigator(motion=context.motion, close_px=self.close_px, use_trail=False)
         self._rng = np.random.default_rng(seed)
         self._target: tuple[float, float] | None = None
