@@ -171,22 +171,24 @@ class Experiment:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (YAML/JSON-safe) of the resolved config, as written to ``config.yaml``."""
-        return {
-            "name": self.name,
-            "requires": list(self.requires),
-            "backend": self.backend.to_dict(),
-            "scenes": self.scenes.to_dict(),
-            "env": self.env.to_dict(),
-            "methods": [m.to_dict() for m in self.methods],
-            "metrics": [m.to_dict() for m in self.metrics],
-            "tasks": [t.to_dict() for t in self.tasks],
-            "seeds": list(self.seeds),
-            "episodes": self.episodes,
-            "interval_steps": list(self.interval_steps),
-            "output": str(self.output),
-            "executor": self.executor.to_dict(),
-        } | ({"normalise": self.normalise} if self.normalise != "none" else {}) | (
-            {"nrc": list(self.nrc)} if self.nrc else {}
+        return (
+            {
+                "name": self.name,
+                "requires": list(self.requires),
+                "backend": self.backend.to_dict(),
+                "scenes": self.scenes.to_dict(),
+                "env": self.env.to_dict(),
+                "methods": [m.to_dict() for m in self.methods],
+                "metrics": [m.to_dict() for m in self.metrics],
+                "tasks": [t.to_dict() for t in self.tasks],
+                "seeds": list(self.seeds),
+                "episodes": self.episodes,
+                "interval_steps": list(self.interval_steps),
+                "output": str(self.output),
+                "executor": self.executor.to_dict(),
+            }
+            | ({"normalise": self.normalise} if self.normalise != "none" else {})
+            | ({"nrc": list(self.nrc)} if self.nrc else {})
         )
 
 
@@ -373,7 +375,9 @@ def _nrc(r: _Reader, value: Any, methods: tuple[MethodSpec, ...]) -> tuple[str, 
     for i, item in enumerate(value):
         name = r.string(item, f"nrc[{i}]")
         if name not in names:
-            raise r.error(f"nrc[{i}]", f"unknown method {name!r}{did_you_mean(name, names)} (methods: {', '.join(names)})")
+            raise r.error(
+                f"nrc[{i}]", f"unknown method {name!r}{did_you_mean(name, names)} (methods: {', '.join(names)})"
+            )
         out.append(name)
     return tuple(dict.fromkeys(out))
 

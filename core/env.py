@@ -256,7 +256,9 @@ class ExplorationEnv(gymnasium.Env):
         # Without noise (or with ground-truth occupancy) the agent's map *is* the ground-truth
         # map: share it and skip a second fusion.
         separate = self.noise and self.occupancy == "inferred"
-        self._gt_map = OccupancyMap(profile=self.map_profile, center=(true_pose.x, true_pose.y)) if separate else self.map
+        self._gt_map = (
+            OccupancyMap(profile=self.map_profile, center=(true_pose.x, true_pose.y)) if separate else self.map
+        )
         self._navgrid = navgrid
         self._object_ids = [int(o.instance_id) for o in objects]
         self._objects_in_view = ObjectsInView(
