@@ -528,6 +528,14 @@ def resolve(experiment: Experiment, registry: Registry) -> Experiment:
     from core.errors import PluginValidationError
 
     prefix = f"{experiment.source}: " if experiment.source else ""
+    for i, m in enumerate(experiment.methods):
+        if m.checkpoint is not None and not Path(m.checkpoint).exists():
+            from core.errors import CheckpointError
+
+            raise CheckpointError(
+                f"{prefix}methods[{i}].checkpoint: method '{m.name}' names checkpoint {m.checkpoint}, which does not "
+                "exist; train it first (`explore train` on the file that trains it) or fix the path"
+            )
     with_checkpoint = {f"methods[{i}].policy" for i, m in enumerate(experiment.methods) if m.checkpoint}
     for kind, key, spec in iter_components(experiment):
         try:

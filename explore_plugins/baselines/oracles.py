@@ -160,6 +160,9 @@ class _NavGridOracle(Policy):
         self.gain_radius_m = self.gain_radius_option or (1.5 if context.map_profile == "avd-like" else 3.0)
         self._safe: tuple[NavGrid, NavGrid] | None = None
         self._escape: list[Action] = []
+        self._recent: list[tuple[float, float]] = []  # positions while pursuing the current goal
+        self._last_hit: tuple[float, float] | None = None
+        self.stuck_steps = 4 * int(math.ceil(360.0 / context.motion.turn_deg)) // 3 + 4  # 20 avd-like
         self.floor_margin_m = 0.1
         self.replan_fraction = 0.0  # drop a coverage goal once its unseen floor falls below this share
         self._covering = False  # the current goal list is coverage candidates
@@ -324,7 +327,9 @@ class _NavGridOracle(Policy):
 
     def _plan(self, pose: Pose) -> bool:
         goal = (self._goal.x, self._goal.y)
-        grids = [self._plan_grid] + ([self._navgrid] if self._plan_grid is not self._navgrid else [])
+        # The collision marks stay in force: falling back to the unmarked true grid sent the agent
+        # back into a doorway the body does not pass, time after time.
+        grids = [self._plan_grid]
         safe = self._safe_grid()
         if safe is not None:
             # Leave the agent a way out of where it stands (a narrow passage has no safe cell).
@@ -355,8 +360,14 @@ class _NavGridOracle(Policy):
         """Block, for planning, the centre positions that would touch what the agent just hit:
         the row of cells just ahead across its width, grown by the radius less a cell. (Marking
         the whole swept move, as MapNavigator does, measured worse for the oracles: on a true
-        grid a collision is a local raster error, not an unknown obstacle.)"""
-        rows, cols = collision_cells(frame=self._frame, pose=pose, agent_radius=self._motion.agent_radius)
+        grid a collision is a local raster error, not an unknown obstacle.) A second collision
+        from the same spot marks the whole swept move: a passage the raster shows open but the
+        body does not pass (a doorway rounded wider) is then closed for planning."""
+        repeat = self._last_hit is not None and math.hypot(pose.x - self._last_hit[0], pose.y - self._last_hit[1]) < 0.1
+        self._last_hit = (pose.x, pose.y)
+        forward = self._motion.forward_m if repeat else None
+        rows, cols = collision_cells(frame=self._frame, pose=pose, agent_radius=self._motion.agent_radius,
+                                     forward_m=forward)  # fmt: skip
         if rows.size == 0:
             return
         hit = np.zeros(self._plan_free.shape, np.uint8)
@@ -410,6 +421,18 @@ class _NavGridOracle(Policy):
         self._escape = [Action.MOVE_FORWARD]
         return Action.TURN_LEFT if left else Action.TURN_RIGHT
 
+    def _stuck(self, pose: Pose) -> bool:
+        """Whether the agent has moved less than two forward steps over the last
+        ``stuck_steps`` steps while pursuing a goal (turning on the spot at arrival is not
+        pursuing: the window restarts with every goal)."""
+        self._recent.append((pose.x, pose.y))
+        window = self.stuck_steps
+        if len(self._recent) < window:
+            return False
+        pts = np.asarray(self._recent[-window:])
+        del self._recent[:-window]
+        return float(np.linalg.norm(pts - pts[-1], axis=1).max()) < 2 * self._motion.forward_m
+
     def _drop_goal(self, reason: str) -> None:
         self._goal, self._follower = None, None
         self.drop_reasons[reason] += 1
@@ -435,6 +458,13 @@ class _NavGridOracle(Policy):
         collided = bool(int(np.asarray(observation.get("collision", 0))))
         if collided:
             self._mark_collision(pose)
+        if self._goal is not None and self._stuck(pose):
+            # No headway for a while (an obstacle the true grid rounds away): give the goal up
+            # and forget the candidates around it, so the next goal lies elsewhere.
+            goal = self._goal
+            self._goals = [g for g in (self._goals or []) if math.hypot(g.x - goal.x, g.y - goal.y) > 1.0]
+            self._drop_goal("stuck")
+            self._escape = []
         if self._escape and not collided:
             return int(self._escape.pop(0))
         self._escape = []
@@ -449,6 +479,7 @@ class _NavGridOracle(Policy):
             if self._goal is None:
                 self._goal = self._next_goal(start, pose.heading)
                 self._follower, self._collisions, self._goal_steps = None, 0, 0
+                self._recent = []
                 if self._goal is None:
                     return int(Action.MOVE_FORWARD) if not collided else int(Action.TURN_LEFT)
             goal = self._goal
@@ -465,6 +496,7 @@ class _NavGridOracle(Policy):
             if self._goal_steps > self._goal_budget:
                 self._drop_goal("step-budget")
                 continue
+
             action = self._follower.action(pose=pose) if self._follower is not None else None
             if action is None:  # no plan yet, or strayed from it: replan once
                 if not self._plan(pose):

@@ -184,3 +184,20 @@ def test_start_poses_are_stored_with_the_run(tmp_path, registry):
     assert set(stored) == {"0", "1"} and stored["0"]["start_pose"] != stored["1"]["start_pose"]
     for r in rows:  # every method and seed met the stored start pose of its episode
         assert r["start_pose"] == pytest.approx(stored[str(r["episode"])]["start_pose"], abs=1e-6)
+
+
+def test_a_noise_study_file_whose_checkpoint_is_missing_fails_at_validate(tmp_path, capsys):
+    from core.cli import main
+
+    repo = Path(__file__).resolve().parents[2]
+    etas = sorted(p.name for p in (repo / "experiments" / "noise_study").glob("eval_eta_*.yaml"))
+    assert etas == [f"eval_eta_{e}.yaml" for e in ("0.00", "0.05", "0.10", "0.15", "0.20", "0.30")]
+    study = tmp_path / "eval.yaml"
+    study.write_text((repo / "experiments" / "noise_study" / "eval_eta_0.15.yaml").read_text())
+    assert main(["validate", str(study)]) != 0
+    err = capsys.readouterr().err
+    assert "methods[1].checkpoint" in err and "ppo-coverage-eta0.15" in err and "does not exist" in err
+    checkpoint = tmp_path / "runs" / "noise-train" / "ppo-coverage-eta0.15.pt"
+    checkpoint.parent.mkdir(parents=True)
+    checkpoint.write_bytes(b"")  # validate checks the file exists; loading it is the run's job
+    assert main(["validate", str(study)]) == 0
