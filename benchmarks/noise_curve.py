@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
                     label=method)  # fmt: skip
     ax.set_xlabel("test-time odometry noise eta")
     ax.set_ylabel(f"area visited at T={args.step} (m²)")
-    ax.set_title("procedural-small, avd-like, 10 fixed test episodes")
+    ax.set_title("procedural-small, avd-like, fixed test episodes")
     ax.legend(fontsize=8)
     fig.tight_layout()
     args.figure.parent.mkdir(parents=True, exist_ok=True)

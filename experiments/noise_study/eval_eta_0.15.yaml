@@ -1,13 +1,13 @@
 # Noise study (paper Section 5.2): evaluation at odometry noise eta = 0.15 (test-time noise).
-# frontier (the paper's agent), the PPO smooth-coverage agent trained at eta = 0.15 by
+# frontier (the paper's agent) and the PPO smooth-coverage agent trained at eta = 0.15 by
 # train.yaml (run `explore train experiments/noise_study/train.yaml` first: without its
-# checkpoint `explore validate` fails naming the method), and random-actions, on the 10 fixed
+# checkpoint `explore validate` fails naming the method), on the first 5 fixed
 # test episodes of procedural-small (avd-like, T = 200). benchmarks/noise_curve.py runs all six.
 name: noise-eval-eta0.15
 backend:
   id: pybullet
   options: {scene_set: procedural-small}
-scenes: {set: procedural-small, split: test, count: 10}
+scenes: {set: procedural-small, split: test, count: 5}
 env:
   profile: avd-like
   max_steps: 200
@@ -17,9 +17,9 @@ methods:
   - name: ppo-coverage-eta0.15
     policy: {id: learned, options: {downsample: 3, fused_dim: 256, hidden_dim: 256, head_dim: 128}}
     checkpoint: runs/noise-train/ppo-coverage-eta0.15.pt   # copied there by benchmarks/noise_curve.py
-  - {name: random-actions, policy: random-actions}
 metrics: [area-visited]
 seeds: [0]
 episodes: 1
 interval_steps: [100, 200]
 executor: {type: process}
+nrc: true                  # also run both methods with ground-truth occupancy: NRC in nrc.csv
