@@ -18,9 +18,9 @@ methods:
   - {name: random-actions, policy: random-actions}
   - {name: forward-action, policy: forward-action}
   - {name: forward-action-plus, policy: forward-action-plus}
-  - {name: frontier, policy: frontier}   # SPEC section 5: A* to one of the 3 longest frontiers
+  - {name: frontier, policy: frontier}   # the paper's frontier: A* to one of the 3 longest frontiers of the coarse crop
 metrics:
-  - area-visited           # m^2 seen, and the fraction of what an exhaustive sweep sees
+  - area-visited           # m^2 seen (ground truth; see docs/method.md, "Evaluation protocol")
   - objects-visited
 seeds: [0, 1]
 episodes: 1
