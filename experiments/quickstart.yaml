@@ -26,3 +26,4 @@ seeds: [0, 1]
 episodes: 1
 interval_steps: [50, 100, 200]
 executor: {type: process}  # one worker per CPU core
+normalise: best-oracle     # also divide by the best of the three oracles per episode (paper Section 4.2)
