@@ -137,7 +137,7 @@ def test_nrc_is_one_for_a_method_given_the_true_map_both_ways(tmp_path, registry
         assert "### NRC" in (run_dir / "summary.md").read_text()
 
 
-def test_nrc_below_one_when_odometry_noise_misleads_the_inferred_map(tmp_path, registry):
+def test_nrc_twins_differ_when_odometry_noise_misleads_the_inferred_map(tmp_path, registry):
     env = {"profile": "mp3d-like", "max_steps": 30, "resolution": 32,
            "noise": [{"id": "odometry-truncated-gaussian", "options": {"eta": 0.3}}]}  # fmt: skip
     path = write_experiment(tmp_path, env=env, methods=[{"name": "frontier", "policy": "frontier"}],
