@@ -1,0 +1,88 @@
+"""The ``reconstruction`` task: after exploration, predict the concepts seen at query poses.
+
+Queries lie on the profile's pose grid of the scene (1 m x 4 headings avd-like, 2 m x 3 headings
+mp3d-like); their true concepts (the J = 3 nearest centroids of the rendered query view) are for
+scoring only. The model sees the views the agent gathered (as concept similarities) with their
+*estimated* poses, and each query's pose relative to the start. Values:
+``reconstruction_precision_at_1`` ... ``_at_5`` (paper Sec. 4.2; the radar uses @2).
+
+``predictor: frequent-concepts`` is the reference baseline of docs/benchmarks.md: it predicts,
+for every query, the concepts most often true over the scene's queries (so it knows the scene's
+concept frequencies, but not where they are).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+
+from core.errors import ConfigError
+from core.interfaces import SceneBackend, Task
+from core.types import EpisodeContext
+from explore_plugins.tasks.exploration_views import gathered_views
+from explore_plugins.tasks.reconstruction.concepts import precision_at_k, view_features
+from explore_plugins.tasks.reconstruction.model import model_inputs
+from explore_plugins.tasks.reconstruction.predictor import Reconstructor, SceneQueries, scene_queries
+
+PRECISION_KS = (1, 2, 3, 4, 5)
+
+
+def precision_value_name(k: int) -> str:
+    return f"reconstruction_precision_at_{k}"
+
+
+class ReconstructionTask(Task):
+    """precision@1..5 of the concepts predicted at the scene's query poses."""
+
+    id = "reconstruction"
+    description = "predict the concepts at grid query poses from the explored views (precision@K)"
+    value_range: ClassVar[dict[str, tuple[float, float]]] = {precision_value_name(k): (0.0, 1.0) for k in PRECISION_KS}
+
+    def __init__(self, *, checkpoint: str, predictor: Literal["model", "frequent-concepts"] = "model") -> None:
+        """``checkpoint``: a ``reconstruction`` trainer checkpoint (the concepts and the model);
+        ``predictor``: ``model`` or the ``frequent-concepts`` baseline."""
+        if predictor not in ("model", "frequent-concepts"):
+            raise ConfigError(
+                f"task 'reconstruction' option predictor: expected 'model' or 'frequent-concepts', got {predictor!r}"
+            )
+        self.checkpoint = Path(checkpoint)
+        self.predictor = predictor
+        self.reconstructor = Reconstructor(checkpoint=self.checkpoint)
+        self._queries: dict[str, SceneQueries] = {}
+
+    def queries(self, *, context: EpisodeContext, backend: SceneBackend) -> SceneQueries:
+        """The scene's query set (rendered once per scene and kept)."""
+        scene = context.episode.scene_id
+        if scene not in self._queries:
+            if context.map_profile != self.reconstructor.profile:
+                raise ConfigError(
+                    f"task 'reconstruction': checkpoint {self.checkpoint} was trained for the "
+                    f"{self.reconstructor.profile} profile, the episode uses {context.map_profile}"
+                )
+            self._queries[scene] = scene_queries(backend=backend, navgrid=context.navgrid, profile=context.map_profile,
+                                                 concepts=self.reconstructor.concepts)  # fmt: skip
+        queries = self._queries[scene]
+        if len(queries.poses) == 0:
+            raise ConfigError(
+                f"task 'reconstruction': scene {scene!r} has no traversable point on the query grid"
+            )
+        return queries
+
+    def scores(self, *, context: EpisodeContext, record: Any, backend: SceneBackend) -> tuple[np.ndarray, np.ndarray]:
+        """(predicted scores (Q, K), true concept distributions (Q, K)) of an episode."""
+        queries = self.queries(context=context, backend=backend)
+        if self.predictor == "frequent-concepts":
+            frequency = (queries.targets > 0).sum(axis=0).astype(np.float64)
+            return np.broadcast_to(frequency, queries.targets.shape), queries.targets
+        rgb, estimated, true_start = gathered_views(record)
+        memory, query = model_inputs(estimated_poses=estimated, query_poses=queries.poses, true_start=true_start)
+        concepts = self.reconstructor.concepts
+        log_probs = self.reconstructor.log_probs(similarities=concepts.similarities(view_features(rgb)),
+                                                 memory_codes=memory, query_codes=query)  # fmt: skip
+        return log_probs, queries.targets
+
+    def evaluate(self, *, context: EpisodeContext, record: Any, backend: SceneBackend) -> dict[str, float]:
+        scores, targets = self.scores(context=context, record=record, backend=backend)
+        return {precision_value_name(k): precision_at_k(scores, targets, k=k) for k in PRECISION_KS}

@@ -1,0 +1,92 @@
+"""The view localizer L: retrieval with R, pairwise poses with P, composition and RANSAC.
+
+For each query view: R scores every view of the episodic memory (the views the agent gathered,
+in step order), the scores are median-filtered over time (size 3), views scoring above the
+threshold (0.95) are kept and the ``top_k`` best retrieved; P predicts the query's pose in each
+retrieved view's frame, which is composed with that view's stored (estimated) pose; RANSAC over
+the candidates gives the position. A query with nothing above the threshold has no prediction
+(it fails PSR at every radius). ``retrieval_only`` skips P: the candidates are the retrieved
+views' own positions (the nearest-retrieval baseline of docs/benchmarks.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from explore_plugins.tasks.model_training import load_task_checkpoint
+from explore_plugins.tasks.view_localization.geometry import (
+    compose,
+    ransac_position,
+    relative_pose_from_focus,
+    select_retrievals,
+    smoothed_scores,
+)
+from explore_plugins.tasks.view_localization.models import (
+    PosePredictor,
+    RetrievalNet,
+    ViewLocalizationConfig,
+    images_to_tensor,
+)
+
+
+@dataclass(frozen=True)
+class LocalizerSettings:
+    """The localizer's knobs (paper: median filter 3, threshold 0.95)."""
+
+    threshold: float = 0.95
+    top_k: int = 10
+    median_size: int = 3
+    inlier_radius_m: float = 0.5
+    retrieval_only: bool = False
+
+
+class ViewLocalizer:
+    """R and P from a ``view-localization`` checkpoint, ready to localize queries."""
+
+    def __init__(self, *, checkpoint: Path, settings: LocalizerSettings) -> None:
+        state = load_task_checkpoint(checkpoint, kind="view-localization")
+        self.config = ViewLocalizationConfig(**state["config"])
+        self.retrieval, self.pose = RetrievalNet(self.config), PosePredictor(self.config)
+        self.retrieval.load_state_dict(state["models"]["retrieval"])
+        self.pose.load_state_dict(state["models"]["pose"])
+        self.retrieval.eval()
+        self.pose.eval()
+        self.settings = settings
+
+    @torch.no_grad()
+    def localize(self, *, memory_rgb: np.ndarray, memory_poses: np.ndarray, query_rgb: np.ndarray) -> np.ndarray:
+        """(Q, 2) predicted positions (NaN where nothing was retrieved), in the frame of
+        ``memory_poses`` (M, 3)."""
+        s = self.settings
+        out = np.full((len(query_rgb), 2), np.nan)
+        if len(memory_rgb) == 0 or len(query_rgb) == 0:
+            return out
+        px = self.config.image_px
+        mem_x, query_x = images_to_tensor(memory_rgb, image_px=px), images_to_tensor(query_rgb, image_px=px)
+        mem_r, query_r = self.retrieval.encoder(mem_x), self.retrieval.encoder(query_x)
+        m, q = len(mem_r), len(query_r)
+        logits = self.retrieval.pair_logits(mem_r.repeat(q, 1), query_r.repeat_interleave(m, dim=0))
+        scores = torch.sigmoid(logits).view(q, m).numpy()
+        picks = [select_retrievals(smoothed_scores(scores[i], size=s.median_size), threshold=s.threshold,
+                                   top_k=s.top_k) for i in range(q)]  # fmt: skip
+        pairs = [(i, j) for i, idx in enumerate(picks) for j in idx]
+        if not pairs:
+            return out
+        qi = np.array([p[0] for p in pairs])
+        mj = np.array([p[1] for p in pairs])
+        if s.retrieval_only:
+            candidates = memory_poses[mj, :2]
+        else:
+            mem_p, query_p = self.pose.encoder(mem_x[mj]), self.pose.encoder(query_x[qi])
+            focus = self.pose.decode(self.pose.heads(mem_p, query_p)).numpy().astype(np.float64)
+            relative = relative_pose_from_focus(focus[:, 0], focus[:, 1], focus[:, 2])
+            candidates = compose(memory_poses[mj], relative)[:, :2]
+        for i in range(q):
+            mine = candidates[qi == i]
+            if len(mine):
+                out[i] = ransac_position(mine, inlier_radius=s.inlier_radius_m)
+        return out

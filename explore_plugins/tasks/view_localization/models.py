@@ -1,0 +1,133 @@
+"""The view-localization networks: retrieval network R and pairwise pose predictor P (torch).
+
+Both follow the paper's appendix ("View localization architecture") with a small CNN in place of
+the ImageNet ResNet-18 (nothing is downloaded; docs/method.md): a siamese image encoder, then
+
+* R: a 2-layer MLP on the symmetric pair code ``[|a - b|, a * b]`` giving one similarity logit
+  (trained with binary cross-entropy; positives are pose-pair samples, negatives far views);
+* P: a shared distance MLP applied to ``[f_i, f_j]`` and ``[f_j, f_i]`` (so d_i and d_j share
+  parameters, as in the paper's figure), a baseline-magnitude head (regression in radians for
+  avd-like, ``magnitude_bins`` classes over [0, 90] deg for mp3d-like) and a sign head (binary).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+MAX_BASELINE = math.pi / 2  # |beta| <= 90 deg by the pair sampling
+
+
+@dataclass(frozen=True)
+class ViewLocalizationConfig:
+    """Architecture of R and P (stored in the checkpoint, so evaluation rebuilds the same nets)."""
+
+    image_px: int = 48  # views are resized to this square size before the encoder
+    feature_dim: int = 128  # the encoder's output size
+    hidden_dim: int = 128  # the MLP heads' hidden size
+    magnitude_bins: int = 0  # 0: regress |beta| (avd-like); > 0: that many classes (mp3d-like: 15)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class ImageEncoder(nn.Module):
+    """A small CNN: (B, 3, S, S) float images in [0, 1] -> (B, feature_dim)."""
+
+    def __init__(self, *, image_px: int, feature_dim: int) -> None:
+        super().__init__()
+        self.conv = nn.Sequential(
+            nn.Conv2d(3, 16, 5, stride=2, padding=2), nn.ReLU(),
+            nn.Conv2d(16, 32, 3, stride=2, padding=1), nn.ReLU(),
+            nn.Conv2d(32, 32, 3, stride=2, padding=1), nn.ReLU(),
+            nn.Conv2d(32, 64, 3, stride=2, padding=1), nn.ReLU(),
+        )  # fmt: skip
+        side = math.ceil(image_px / 16)
+        self.fc = nn.Sequential(nn.Flatten(), nn.Linear(64 * side * side, feature_dim), nn.ReLU())
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        return self.fc(self.conv(images))
+
+
+def images_to_tensor(rgb: np.ndarray, *, image_px: int) -> torch.Tensor:
+    """(N, H, W, 3) uint8 views -> (N, 3, image_px, image_px) float in [0, 1] (area resize)."""
+    x = torch.from_numpy(np.ascontiguousarray(rgb)).permute(0, 3, 1, 2).float().div_(255.0)
+    if x.shape[-1] != image_px or x.shape[-2] != image_px:
+        x = F.interpolate(x, size=(image_px, image_px), mode="area")
+    return x
+
+
+class RetrievalNet(nn.Module):
+    """R: similarity logit of two views (siamese encoder + 2-layer MLP on a symmetric code)."""
+
+    def __init__(self, config: ViewLocalizationConfig) -> None:
+        super().__init__()
+        self.encoder = ImageEncoder(image_px=config.image_px, feature_dim=config.feature_dim)
+        self.head = nn.Sequential(
+            nn.Linear(2 * config.feature_dim, config.hidden_dim), nn.ReLU(), nn.Linear(config.hidden_dim, 1)
+        )
+
+    def pair_logits(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        """Logits (B,) of encoded pairs ``a``, ``b`` (B, F)."""
+        return self.head(torch.cat([(a - b).abs(), a * b], dim=-1)).squeeze(-1)
+
+    def forward(self, x_i: torch.Tensor, x_j: torch.Tensor) -> torch.Tensor:
+        return self.pair_logits(self.encoder(x_i), self.encoder(x_j))
+
+
+class PosePredictor(nn.Module):
+    """P: (d_i, d_j, |beta|, sign(beta)) of a view pair; see the module docstring."""
+
+    def __init__(self, config: ViewLocalizationConfig) -> None:
+        super().__init__()
+        self.config = config
+        f, h = config.feature_dim, config.hidden_dim
+        self.encoder = ImageEncoder(image_px=config.image_px, feature_dim=f)
+        self.distance = nn.Sequential(nn.Linear(2 * f, h), nn.ReLU(), nn.Linear(h, 1))
+        out = config.magnitude_bins if config.magnitude_bins > 0 else 1
+        self.magnitude = nn.Sequential(nn.Linear(2 * f, h), nn.ReLU(), nn.Linear(h, out))
+        self.sign = nn.Sequential(nn.Linear(2 * f, h), nn.ReLU(), nn.Linear(h, 1))
+
+    def heads(self, a: torch.Tensor, b: torch.Tensor) -> dict[str, torch.Tensor]:
+        ab, ba = torch.cat([a, b], dim=-1), torch.cat([b, a], dim=-1)
+        return {
+            "d_i": self.distance(ab).squeeze(-1),
+            "d_j": self.distance(ba).squeeze(-1),
+            "magnitude": self.magnitude(ab).squeeze(-1),  # (B,) radians, or (B, bins) logits
+            "sign": self.sign(ab).squeeze(-1),  # logit of beta > 0
+        }
+
+    def forward(self, x_i: torch.Tensor, x_j: torch.Tensor) -> dict[str, torch.Tensor]:
+        return self.heads(self.encoder(x_i), self.encoder(x_j))
+
+    def bin_centres(self) -> torch.Tensor:
+        n = self.config.magnitude_bins
+        return (torch.arange(n, dtype=torch.float32) + 0.5) * (MAX_BASELINE / n)
+
+    def decode(self, out: dict[str, torch.Tensor]) -> torch.Tensor:
+        """(B, 3) predicted ``(d_i, d_j, beta)`` from the heads' outputs."""
+        if self.config.magnitude_bins > 0:
+            magnitude = self.bin_centres()[out["magnitude"].argmax(dim=-1)]
+        else:
+            magnitude = out["magnitude"].clamp(0.0, MAX_BASELINE)
+        beta = torch.where(out["sign"] > 0, magnitude, -magnitude)
+        return torch.stack([out["d_i"], out["d_j"], beta], dim=-1)
+
+    def loss(self, out: dict[str, torch.Tensor], labels: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:
+        """``L = L_d + L_mag + L_sign`` (MSE on distances; MSE or CE on |beta|; BCE on the sign)."""
+        d_loss = F.mse_loss(out["d_i"], labels[:, 0]) + F.mse_loss(out["d_j"], labels[:, 1])
+        magnitude = labels[:, 2].abs()
+        if self.config.magnitude_bins > 0:
+            n = self.config.magnitude_bins
+            target = (magnitude / MAX_BASELINE * n).long().clamp(0, n - 1)
+            mag_loss = F.cross_entropy(out["magnitude"], target)
+        else:
+            mag_loss = F.mse_loss(out["magnitude"], magnitude)
+        sign_loss = F.binary_cross_entropy_with_logits(out["sign"], (labels[:, 2] > 0).float())
+        total = d_loss + mag_loss + sign_loss
+        return total, {"loss_distance": float(d_loss), "loss_magnitude": float(mag_loss), "loss_sign": float(sign_loss)}

@@ -1,0 +1,86 @@
+"""The ``view-localization`` task: after exploration, localize the scene's landmark views.
+
+The agent is shown the landmark views of the scene (rendered at the landmark poses of the
+episode context: the task's query images) and must say where each was taken, relative to its
+start pose p0, using only what it gathered while exploring: the views of its episodic memory and
+their *estimated* poses. True poses are used for scoring only. Values: PSR@k for k in
+0.5, 1 and 2 m (``view_localization_psr_0.5m`` ...), the fraction of landmark views localized
+within k metres. Paper: Sec. 4.2 and the appendix "View localization pipeline".
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from core.errors import ConfigError
+from core.interfaces import SceneBackend, Task
+from core.types import EpisodeContext
+from explore_plugins.tasks.exploration_views import gathered_views
+from explore_plugins.tasks.scene_views import pose_snapper, render_views
+from explore_plugins.tasks.view_localization.geometry import PSR_RADII_M, pose_success_rate, relative_pose
+from explore_plugins.tasks.view_localization.localizer import LocalizerSettings, ViewLocalizer
+
+
+def psr_value_name(radius: float) -> str:
+    """``view_localization_psr_0.5m``, ``..._1m``, ``..._2m`` (integers without a decimal point)."""
+    text = f"{radius:g}"
+    return f"view_localization_psr_{text}m"
+
+
+class ViewLocalizationTask(Task):
+    """PSR@{0.5, 1, 2} m of the landmark views, localized with a trained R and P."""
+
+    id = "view-localization"
+    description = "localize landmark views relative to the start from the explored views (PSR@k)"
+    needs_landmarks: ClassVar[bool] = True
+    value_range: ClassVar[dict[str, tuple[float, float]]] = {psr_value_name(k): (0.0, 1.0) for k in PSR_RADII_M}
+
+    def __init__(
+        self,
+        *,
+        checkpoint: str,
+        threshold: float = 0.95,
+        top_k: int = 10,
+        inlier_radius_m: float = 0.5,
+        retrieval_only: bool = False,
+    ) -> None:
+        """``checkpoint``: a ``view-localization`` trainer checkpoint; ``threshold``: the
+        median-filtered retrieval score a memory view must exceed; ``top_k`` retrievals per
+        query; ``inlier_radius_m`` of RANSAC; ``retrieval_only``: the nearest-retrieval baseline
+        (no pose predictor)."""
+        if not 0.0 <= threshold < 1.0:
+            raise ConfigError(f"task 'view-localization' option threshold: expected 0 <= threshold < 1, got {threshold!r}")
+        if isinstance(top_k, bool) or not isinstance(top_k, int) or top_k < 1:
+            raise ConfigError(f"task 'view-localization' option top_k: expected a positive integer, got {top_k!r}")
+        self.checkpoint = Path(checkpoint)
+        self.localizer = ViewLocalizer(
+            checkpoint=self.checkpoint,
+            settings=LocalizerSettings(threshold=float(threshold), top_k=top_k, inlier_radius_m=float(inlier_radius_m),
+                                       retrieval_only=bool(retrieval_only)),
+        )  # fmt: skip
+
+    def evaluate(self, *, context: EpisodeContext, record: Any, backend: SceneBackend) -> dict[str, float]:
+        landmarks = list(context.landmarks)
+        if not landmarks:
+            raise ConfigError(
+                f"task 'view-localization': scene {context.episode.scene_id!r} has no landmark views to "
+                "localize (landmark mining found none: the backend gives no instance segmentation, or no "
+                "view is distinctive); use scenes with landmarks or drop the task"
+            )
+        snap = pose_snapper(backend)
+        queries = render_views(backend, [snap(p) for p in landmarks])
+        memory_rgb, memory_poses, true_start = gathered_views(record)
+        predicted = self.localizer.localize(memory_rgb=memory_rgb, memory_poses=memory_poses, query_rgb=queries.rgb)
+        # Both sides relative to the start: the agent's frame (estimated poses) starts at its own
+        # estimate of p0, the truth at the true p0.
+        start_estimate = memory_poses[0]
+        pred_rel = np.full_like(predicted, np.nan)
+        ok = np.isfinite(predicted).all(axis=1)
+        if ok.any():
+            rows = np.column_stack([predicted[ok], np.zeros(int(ok.sum()))])
+            pred_rel[ok] = relative_pose(start_estimate, rows)[:, :2]
+        true_rel = relative_pose(true_start, queries.poses)[:, :2]
+        return {psr_value_name(k): pose_success_rate(pred_rel, true_rel, radius=k) for k in PSR_RADII_M}

@@ -1,0 +1,136 @@
+"""The ``view-localization`` trainer: R and P on pose pairs of the training scenes.
+
+Pairs are drawn once per run from ``scenes`` training scenes (pose-pair sampling of
+:mod:`.pairs`; the seed fixes them), then R (BCE on positives vs far negatives) and P
+(``L_d + L_mag + L_sign``) are trained independently with Adam (lr 1e-4, weight decay 1e-5,
+batch 128: the paper's settings) for ``iterations`` mini-batch steps each. The checkpoint holds
+both networks and their config; :class:`~.task.ViewLocalizationTask` loads it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from core.errors import ConfigError
+from core.interfaces import Reward, Trainer
+from explore_plugins.tasks.model_training import SupervisedBudget, enter_scene, run_supervised, training_scenes
+from explore_plugins.tasks.view_localization.models import (
+    PosePredictor,
+    RetrievalNet,
+    ViewLocalizationConfig,
+    images_to_tensor,
+)
+from explore_plugins.tasks.view_localization.pairs import DEPTH_RANGE_M, PairSamplingConfig, sample_pairs
+
+KIND = "view-localization"
+MAGNITUDE_BINS = {"avd-like": 0, "mp3d-like": 15}  # paper: regression on AVD, 15 bins on MP3D
+
+
+class ViewLocalizationTrainer(Trainer):
+    """Trains the retrieval network R and pairwise pose predictor P for ``view-localization``."""
+
+    id = KIND
+    description = "trains view localization's retrieval network R and pose predictor P on pose pairs"
+
+    def __init__(
+        self,
+        *,
+        scenes: int = 8,
+        anchors_per_scene: int = 600,
+        iterations: int = 600,
+        batch_size: int = 128,
+        lr: float = 1e-4,
+        weight_decay: float = 1e-5,
+        image_px: int = 48,
+        feature_dim: int = 128,
+        checkpoint_every: int = 100,
+        time_budget_minutes: float | None = None,
+    ) -> None:
+        self.budget = SupervisedBudget(iterations=iterations, checkpoint_every=checkpoint_every,
+                                       time_budget_minutes=time_budget_minutes)  # fmt: skip
+        self.budget.check(trainer=KIND)
+        for name, value in (("scenes", scenes), ("anchors_per_scene", anchors_per_scene), ("batch_size", batch_size),
+                            ("image_px", image_px), ("feature_dim", feature_dim)):  # fmt: skip
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"trainer '{KIND}' option {name}: expected a positive integer, got {value!r}")
+        if not (lr > 0 and weight_decay >= 0):
+            raise ConfigError(f"trainer '{KIND}': expected lr > 0 and weight_decay >= 0, got {lr!r}, {weight_decay!r}")
+        self.scenes, self.anchors, self.batch_size = scenes, anchors_per_scene, batch_size
+        self.lr, self.weight_decay = float(lr), float(weight_decay)
+        self.image_px, self.feature_dim = image_px, feature_dim
+
+    def _data(self, env: Any, seed: int) -> dict[str, np.ndarray]:
+        rng = np.random.default_rng([seed, 7001])
+        sampling = PairSamplingConfig(depth_range=DEPTH_RANGE_M[env.profile])
+        parts: dict[str, list[np.ndarray]] = {"pi": [], "pj": [], "labels": [], "ni": [], "nj": []}
+        for scene_id in training_scenes(env, self.scenes):
+            navgrid = enter_scene(env, scene_id)
+            batch = sample_pairs(backend=env.backend, navgrid=navgrid, anchors=self.anchors,
+                                 config=sampling, rng=rng)  # fmt: skip
+            for key, value in (("pi", batch.image_i), ("pj", batch.image_j), ("labels", batch.labels),
+                               ("ni", batch.negative_i), ("nj", batch.negative_j)):  # fmt: skip
+                parts[key].append(value)
+        data = {k: np.concatenate(v) for k, v in parts.items()}
+        if len(data["labels"]) < 2 or len(data["ni"]) < 2:
+            raise ConfigError(
+                f"trainer '{KIND}': the training scenes gave {len(data['labels'])} pose pairs and "
+                f"{len(data['ni'])} negatives; use more scenes or anchors_per_scene"
+            )
+        return data
+
+    def train(
+        self, *, make_env: Any, policy_options: dict[str, Any], reward: Reward | None, output_dir: Path, seed: int
+    ) -> Path:
+        torch.manual_seed(seed)
+        env = make_env(rank=0)
+        try:
+            config = ViewLocalizationConfig(image_px=self.image_px, feature_dim=self.feature_dim,
+                                            magnitude_bins=MAGNITUDE_BINS[env.profile])  # fmt: skip
+            data = self._data(env, seed)
+            profile = env.profile
+        finally:
+            env.close()
+        retrieval, pose = RetrievalNet(config), PosePredictor(config)
+        opt_r = torch.optim.Adam(retrieval.parameters(), lr=self.lr, weight_decay=self.weight_decay)
+        opt_p = torch.optim.Adam(pose.parameters(), lr=self.lr, weight_decay=self.weight_decay)
+        px = config.image_px
+        labels = torch.from_numpy(data["labels"]).float()
+        n_pos, n_neg = len(labels), len(data["ni"])
+
+        def images(key: str, index: torch.Tensor) -> torch.Tensor:
+            return images_to_tensor(data[key][index.numpy()], image_px=px)
+
+        batch = self.batch_size
+        # Batches come from a generator of their own, so a resumed run draws what the first would have.
+
+        def step(iteration: int) -> dict[str, float]:
+            g = torch.Generator().manual_seed(seed * 1_000_003 + iteration)
+            pos = torch.randint(n_pos, (min(batch, n_pos),), generator=g)
+            neg = torch.randint(n_neg, (min(batch, n_neg),), generator=g)
+            out = pose(images("pi", pos), images("pj", pos))
+            p_loss, logs = pose.loss(out, labels[pos])
+            opt_p.zero_grad()
+            p_loss.backward()
+            opt_p.step()
+            half = max(1, batch // 2)
+            a = torch.cat([images("pi", pos[:half]), images("ni", neg[:half])])
+            b = torch.cat([images("pj", pos[:half]), images("nj", neg[:half])])
+            target = torch.cat([torch.ones(len(pos[:half])), torch.zeros(len(neg[:half]))])
+            logits = retrieval(a, b)
+            r_loss = F.binary_cross_entropy_with_logits(logits, target)
+            opt_r.zero_grad()
+            r_loss.backward()
+            opt_r.step()
+            accuracy = float(((logits > 0).float() == target).float().mean())
+            return {"loss_pose": float(p_loss), "loss_retrieval": float(r_loss), "retrieval_accuracy": accuracy,
+                    **logs}  # fmt: skip
+
+        static = {"config": config.to_dict(), "profile": profile, "pairs": n_pos, "negatives": n_neg}
+        return run_supervised(kind=KIND, output_dir=output_dir, budget=self.budget,
+                              modules={"retrieval": retrieval, "pose": pose},
+                              optimisers={"retrieval": opt_r, "pose": opt_p}, step=step, static=static)  # fmt: skip
