@@ -49,6 +49,24 @@ class ComponentSpec:
 
 
 @dataclass(frozen=True)
+class TaskSpec(ComponentSpec):
+    """A downstream task: ``id`` and ``options``, and optionally the ``trainer`` of its model.
+
+    A task with a trainer gets its model from ``explore train`` (saved under
+    ``RUN_DIR/checkpoints/tasks/<id>/``); ``explore run`` hands that checkpoint to the task as its
+    ``checkpoint`` option unless the file names one (core.task_models).
+    """
+
+    trainer: ComponentSpec | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        out = super().to_dict()
+        if self.trainer is not None:
+            out["trainer"] = self.trainer.to_dict()
+        return out
+
+
+@dataclass(frozen=True)
 class ScenesSpec:
     """Which scenes to run: a scene ``set`` and ``split`` (first ``count`` scenes, all if None),
     or an explicit list of scene ``ids``."""
@@ -151,7 +169,7 @@ class Experiment:
     env: EnvSpec = EnvSpec()
     requires: tuple[str, ...] = ()
     metrics: tuple[ComponentSpec, ...] = ()
-    tasks: tuple[ComponentSpec, ...] = ()
+    tasks: tuple[TaskSpec, ...] = ()
     seeds: tuple[int, ...] = (0,)
     episodes: int = 1
     interval_steps: tuple[int, ...] = ()
@@ -332,7 +350,7 @@ def load_experiment(path: str | Path) -> Experiment:
     metrics = tuple(
         r.component(m, f"metrics[{i}]") for i, m in enumerate(r.sequence(raw.get("metrics", []), "metrics"))
     )
-    tasks = tuple(r.component(t, f"tasks[{i}]") for i, t in enumerate(r.sequence(raw.get("tasks", []), "tasks")))
+    tasks = _tasks(r, raw.get("tasks", []))
 
     seeds_raw = r.sequence(raw.get("seeds", [0]), "seeds", non_empty=True)
     seeds = tuple(r.integer(s, f"seeds[{i}]", minimum=0) for i, s in enumerate(seeds_raw))
@@ -470,6 +488,22 @@ def _methods(r: _Reader, value: Any) -> tuple[MethodSpec, ...]:
     return tuple(out)
 
 
+def _tasks(r: _Reader, value: Any) -> tuple[TaskSpec, ...]:
+    """``tasks:`` entries: a bare id, or ``{id, options, trainer}`` (``trainer`` a component)."""
+    out: list[TaskSpec] = []
+    for i, item in enumerate(r.sequence(value, "tasks")):
+        key = f"tasks[{i}]"
+        trainer = None
+        if isinstance(item, dict):
+            r.mapping(item, key, allowed=("id", "options", "trainer"), required=("id",))
+            item = dict(item)
+            raw_trainer = item.pop("trainer", None)
+            trainer = None if raw_trainer is None else r.component(raw_trainer, f"{key}.trainer")
+        spec = r.component(item, key)
+        out.append(TaskSpec(id=spec.id, options=spec.options, trainer=trainer))
+    return tuple(out)
+
+
 EXECUTOR_KEYS = ("type", "workers", "retries", "address", "connect_timeout_s", "cpus_per_episode",
                  "cpus_per_training", "gpus_per_training")  # fmt: skip
 _RAY_ONLY_KEYS = ("address", "connect_timeout_s", "cpus_per_episode", "cpus_per_training", "gpus_per_training")
@@ -515,7 +549,10 @@ def iter_components(experiment: Experiment) -> list[tuple[str, str, ComponentSpe
         if m.trainer is not None:
             refs.append(("trainer", f"methods[{i}].trainer", m.trainer))
     refs += [("metric", f"metrics[{i}]", m) for i, m in enumerate(experiment.metrics)]
-    refs += [("task", f"tasks[{i}]", t) for i, t in enumerate(experiment.tasks)]
+    for i, t in enumerate(experiment.tasks):
+        refs.append(("task", f"tasks[{i}]", t))
+        if isinstance(t, TaskSpec) and t.trainer is not None:
+            refs.append(("trainer", f"tasks[{i}].trainer", t.trainer))
     return refs
 
 
@@ -537,6 +574,8 @@ def resolve(experiment: Experiment, registry: Registry) -> Experiment:
                 "exist; train it first (`explore train` on the file that trains it) or fix the path"
             )
     with_checkpoint = {f"methods[{i}].policy" for i, m in enumerate(experiment.methods) if m.checkpoint}
+    # A task with a trainer gets its checkpoint from `explore train` (core.task_models).
+    with_checkpoint |= {f"tasks[{i}]" for i, t in enumerate(experiment.tasks) if isinstance(t, TaskSpec) and t.trainer}
     for kind, key, spec in iter_components(experiment):
         try:
             cls = registry.get(kind, spec.id)

@@ -47,6 +47,7 @@ from core.results import (
     finished_episodes,
     write_summary,
 )
+from core.task_models import train_task_models, trained_tasks
 from core.tasks import check_tasks
 from core.types import EpisodeSpec
 
@@ -358,8 +359,10 @@ def run_training_job(job: TrainingJob, *, registry: Registry | None = None) -> P
 def plan_training(*, experiment: Experiment, registry: Registry, run_dir: Path) -> list[TrainingJob]:
     """One job per (method with a trainer, seed), on the train split of the scene set."""
     methods = [m for m in experiment.methods if m.trainer is not None]
-    if not methods:
-        raise ConfigError(f"{experiment.source}: methods: no method names a 'trainer'; nothing to train")
+    if not methods and not trained_tasks(experiment):
+        raise ConfigError(f"{experiment.source}: methods: no method or task names a 'trainer'; nothing to train")
+    if not methods:  # only task models to train (train_experiment trains those itself)
+        return []
     split = None if experiment.scenes.ids is not None else "train"
     scenes = resolve_scenes(experiment=experiment, registry=registry, split=split)
     jobs = []
@@ -427,6 +430,12 @@ def train_experiment(
         raise ConfigError(f"{experiment.source}: executor.type: a registry passed to train_experiment() "
                           "cannot reach Ray workers; use executor type 'serial' or 'process'")  # fmt: skip
     run_dir = prepare_run_dir(experiment=experiment)
+    if trained_tasks(experiment):  # the task models first: a method's reward may need one
+        split = None if experiment.scenes.ids is not None else "train"
+        scenes = resolve_scenes(experiment=experiment, registry=registry, split=split)
+        make_env = EnvFactory(backend=experiment.backend, env=experiment.env, scenes=tuple(scenes),
+                              seed=experiment.seeds[0], registry=registry)  # fmt: skip
+        train_task_models(experiment=experiment, registry=registry, run_dir=run_dir, make_env=make_env)
     jobs = plan_training(experiment=experiment, registry=registry, run_dir=run_dir)
     trained: dict[str, dict[int, Path]] = {}
     record = _read_checkpoints(run_dir)

@@ -29,8 +29,19 @@ def _untrained_checkpoint(*, policy_id: str) -> str:
     return str(save_checkpoint(path=_TMP / policy_id / "ckpt-000001.pt", payload=payload))
 
 
+def _untrained_task_models() -> dict[str, str]:
+    """Checkpoints of the task models, trained for one step in the synthetic room (the
+    reconstruction reward and the learned tasks need one)."""
+    from explore_plugins.tasks.testing import tiny_task_models
+
+    return tiny_task_models(root=_TMP / "task-models")
+
+
 def _target(entry) -> CheckTarget:
     options = {}
+    if entry.kind in ("reward", "task") and "checkpoint" in entry.cls.__init__.__code__.co_varnames:
+        models = _untrained_task_models()
+        options = {"checkpoint": models["view-localization" if entry.id == "view-localization" else "reconstruction"]}
     if entry.kind == "policy" and "checkpoint" in entry.cls.__init__.__code__.co_varnames:
         options = {"checkpoint": _untrained_checkpoint(policy_id=entry.id)}
     if entry.kind == "backend" and entry.id == "graph":

@@ -131,7 +131,8 @@ def _interface_method_check(method: str) -> Callable[[CheckTarget], None]:
 
 
 def _rewards(reward: Reward, *, seed: int) -> list[float]:
-    context = synthetic.make_context(seed=seed)
+    # With a backend in the context: rewards may render the scene (reconstruction's query views).
+    context = synthetic.make_context(seed=seed, with_backend=True)
     reward.reset(context=context)
     return [reward(transition=t) for t in synthetic.make_transitions(count=STEPS, seed=seed, context=context)]
 

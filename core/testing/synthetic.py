@@ -46,10 +46,20 @@ def make_room() -> NavGrid:
 
 
 def make_context(
-    *, seed: int = 0, profile: str = "avd-like", max_steps: int = 50, camera: CameraSpec | None = None
-) -> EpisodeContext:
-    """An EpisodeContext in the synthetic room with three objects and two landmark views."""
+    *, seed: int = 0, profile: str = "avd-like", max_steps: int = 50, camera: CameraSpec | None = None,
+    with_backend: bool = False,
+) -> EpisodeContext:  # fmt: skip
+    """An EpisodeContext in the synthetic room with three objects and two landmark views;
+    ``with_backend``: ``context.backend`` is a loaded core.testing.room_backend backend of the room
+    (for plugins that render the scene, e.g. a reward's hidden query views)."""
     motion = get_profile(profile).motion
+    camera = camera or CameraSpec(width=32, height=32)
+    backend = None
+    if with_backend:
+        from core.testing.room_backend import SCENE_ID, SyntheticRoomBackend
+
+        backend = SyntheticRoomBackend(camera=camera, motion=motion)
+        backend.load(scene_id=SCENE_ID)
     objects = (
         SceneObject(instance_id=1, category="chair", center=(1.0, 1.0, 0.45), size=(0.5, 0.5, 0.9)),
         SceneObject(instance_id=2, category="table", center=(4.5, 4.0, 0.4), size=(1.0, 0.6, 0.8)),
@@ -57,13 +67,14 @@ def make_context(
     )
     return EpisodeContext(
         episode=EpisodeSpec(scene_id="synthetic/room-000", seed=seed, start_pose=Pose(1.5, 2.5, 0.0)),
-        camera=camera or CameraSpec(width=32, height=32),
+        camera=camera,
         motion=motion,
         map_profile=profile,
         max_steps=max_steps,
         navgrid=make_room(),
         objects=objects,
         landmarks=(Pose(2.0, 1.0, math.pi / 2), Pose(5.0, 4.0, math.pi)),
+        backend=backend,
     )
 
 
@@ -159,6 +170,7 @@ def make_transitions(*, count: int = 30, seed: int = 0, context: EpisodeContext 
                 landmarks_visited=landmarks,
                 features=features[t],
                 next_features=features[t + 1],
+                observation=make_env_observation(seed=seed * 1000 + t, camera=context.camera, map_px=32, pose=pose),
             )  # fmt: skip
         )
         area += gained

@@ -19,6 +19,7 @@ REWARD_SCALES: dict[str, tuple[float, float]] = {
     "objects-coverage": (1.0, 0.3),
     "landmarks-coverage": (1.0, 1.0),
     "curiosity": (0.001, 0.0001),
+    "reconstruction": (0.1, 1.0),
 }
 
 

@@ -63,8 +63,15 @@ def enter_scene(env: Any, scene_id: str, *, seed: int = 0) -> Any:
 
 
 def load_task_checkpoint(path: Path, *, kind: str) -> dict[str, Any]:
-    """A task-model checkpoint's payload, checked to be of ``kind`` (CheckpointError otherwise)."""
-    path = Path(path)
+    """A task-model checkpoint's payload, checked to be of ``kind`` (CheckpointError otherwise).
+
+    ``path`` is a checkpoint file, or a trainer's output folder (its newest ``ckpt-*.pt``)."""
+    path = Path(path).expanduser()
+    if path.is_dir():
+        newest = latest_checkpoint(output_dir=path)
+        if newest is None:
+            raise CheckpointError(f"{kind} checkpoint folder {path} holds no ckpt-*.pt; train it with `explore train`")
+        path = newest
     if not path.is_file():
         raise CheckpointError(f"{kind} checkpoint {path} does not exist; train it with `explore train`")
     try:

@@ -17,7 +17,7 @@ import numpy as np
 
 from core.interfaces import SceneBackend
 from core.navgrid import NavGrid
-from core.types import Pose
+from core.types import Observation, Pose
 
 
 def pose_snapper(backend: SceneBackend) -> Callable[[Pose], Pose]:
@@ -40,11 +40,15 @@ class ViewSet:
         return len(self.poses)
 
 
-def render_views(backend: SceneBackend, poses: list[Pose]) -> ViewSet:
-    """Render ``poses`` (already snapped) with the loaded scene of ``backend``."""
+Render = Callable[..., Observation]  # ``render(pose=...)``: a backend's or GroundTruth's
+
+
+def render_views(render: Render, poses: list[Pose]) -> ViewSet:
+    """Render ``poses`` (already snapped) with ``render(pose=)`` (``backend.render`` of the loaded
+    scene, or a task's ``GroundTruth.render``)."""
     rgb, depth = [], []
     for pose in poses:
-        obs = backend.render(pose=pose)
+        obs = render(pose=pose)
         rgb.append(np.asarray(obs.rgb, np.uint8))
         d = np.asarray(obs.depth)
         depth.append(float(d[d.shape[0] // 2, d.shape[1] // 2]))
@@ -60,7 +64,7 @@ def sample_views(*, backend: SceneBackend, navgrid: NavGrid, count: int, rng: np
     snap = pose_snapper(backend)
     cells = np.argwhere(navgrid.traversable)
     if len(cells) == 0:
-        return render_views(backend, [])
+        return render_views(backend.render, [])
     picks = cells[rng.integers(len(cells), size=count)]
     headings = rng.uniform(-math.pi, math.pi, size=count)
     poses, seen = [], set()
@@ -71,14 +75,16 @@ def sample_views(*, backend: SceneBackend, navgrid: NavGrid, count: int, rng: np
         if key not in seen:
             seen.add(key)
             poses.append(pose)
-    return render_views(backend, poses)
+    return render_views(backend.render, poses)
 
 
-def grid_query_poses(*, backend: SceneBackend, navgrid: NavGrid, spacing_m: float, headings: int) -> list[Pose]:
+def grid_query_poses(
+    *, navgrid: NavGrid, spacing_m: float, headings: int, snap: Callable[[Pose], Pose] = lambda p: p
+) -> list[Pose]:
     """The reconstruction query poses: traversable points of a ``spacing_m`` grid over the scene,
     ``headings`` uniformly spaced headings at each (paper appendix: 1 m x 4 avd-like, 2 m x 3
-    mp3d-like), snapped to renderable poses and de-duplicated; deterministic for a scene."""
-    snap = pose_snapper(backend)
+    mp3d-like), snapped to renderable poses (``snap``, see :func:`pose_snapper`) and
+    de-duplicated; deterministic for a scene."""
     h, w = navgrid.traversable.shape
     x0, y0 = navgrid.cell_to_world(0, 0)
     x1, y1 = navgrid.cell_to_world(h - 1, w - 1)

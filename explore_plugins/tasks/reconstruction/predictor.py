@@ -8,18 +8,19 @@ policy).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from core.interfaces import SceneBackend
 from core.navgrid import NavGrid
+from core.types import Pose
 from explore_plugins.tasks.model_training import load_task_checkpoint
 from explore_plugins.tasks.reconstruction.concepts import ConceptSpace, view_features
 from explore_plugins.tasks.reconstruction.model import ReconstructionConfig, ReconstructionModel, kl_loss
-from explore_plugins.tasks.scene_views import grid_query_poses, render_views
+from explore_plugins.tasks.scene_views import Render, grid_query_poses, render_views
 
 QUERY_GRID = {"avd-like": (1.0, 4), "mp3d-like": (2.0, 3)}  # spacing (m), headings per point
 
@@ -32,10 +33,15 @@ class SceneQueries:
     targets: np.ndarray
 
 
-def scene_queries(*, backend: SceneBackend, navgrid: NavGrid, profile: str, concepts: ConceptSpace) -> SceneQueries:
+def scene_queries(
+    *, render: Render, navgrid: NavGrid, profile: str, concepts: ConceptSpace,
+    snap: Callable[[Pose], Pose] = lambda p: p,
+) -> SceneQueries:  # fmt: skip
+    """The query poses of a scene and their true concepts, rendered with ``render(pose=)``;
+    ``snap`` maps a grid pose to the pose ``render`` shows (graph backends snap to a view)."""
     spacing, headings = QUERY_GRID[profile]
-    poses = grid_query_poses(backend=backend, navgrid=navgrid, spacing_m=spacing, headings=headings)
-    views = render_views(backend, poses)
+    poses = grid_query_poses(navgrid=navgrid, spacing_m=spacing, headings=headings, snap=snap)
+    views = render_views(render, poses)
     return SceneQueries(poses=views.poses, targets=concepts.targets(view_features(views.rgb)))
 
 

@@ -19,8 +19,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from core.errors import ConfigError
-from core.interfaces import SceneBackend, Task
-from core.types import EpisodeContext
+from core.interfaces import Task
 from explore_plugins.tasks.exploration_views import gathered_views
 from explore_plugins.tasks.reconstruction.concepts import precision_at_k, view_features
 from explore_plugins.tasks.reconstruction.model import model_inputs
@@ -38,6 +37,7 @@ class ReconstructionTask(Task):
 
     id = "reconstruction"
     description = "predict the concepts at grid query poses from the explored views (precision@K)"
+    needs_views: ClassVar[bool] = True
     value_range: ClassVar[dict[str, tuple[float, float]]] = {precision_value_name(k): (0.0, 1.0) for k in PRECISION_KS}
 
     def __init__(self, *, checkpoint: str, predictor: Literal["model", "frequent-concepts"] = "model") -> None:
@@ -52,37 +52,36 @@ class ReconstructionTask(Task):
         self.reconstructor = Reconstructor(checkpoint=self.checkpoint)
         self._queries: dict[str, SceneQueries] = {}
 
-    def queries(self, *, context: EpisodeContext, backend: SceneBackend) -> SceneQueries:
+    def queries(self, *, scene: Any, truth: Any) -> SceneQueries:
         """The scene's query set (rendered once per scene and kept)."""
-        scene = context.episode.scene_id
-        if scene not in self._queries:
-            if context.map_profile != self.reconstructor.profile:
+        if scene.scene_id not in self._queries:
+            if scene.profile != self.reconstructor.profile:
                 raise ConfigError(
                     f"task 'reconstruction': checkpoint {self.checkpoint} was trained for the "
-                    f"{self.reconstructor.profile} profile, the episode uses {context.map_profile}"
+                    f"{self.reconstructor.profile} profile, the episode uses {scene.profile}"
                 )
-            self._queries[scene] = scene_queries(backend=backend, navgrid=context.navgrid, profile=context.map_profile,
-                                                 concepts=self.reconstructor.concepts)  # fmt: skip
-        queries = self._queries[scene]
+            self._queries[scene.scene_id] = scene_queries(render=truth.render, navgrid=truth.navgrid,
+                                                          profile=scene.profile, concepts=self.reconstructor.concepts)  # fmt: skip
+        queries = self._queries[scene.scene_id]
         if len(queries.poses) == 0:
             raise ConfigError(
-                f"task 'reconstruction': scene {scene!r} has no traversable point on the query grid"
+                f"task 'reconstruction': scene {scene.scene_id!r} has no traversable point on the query grid"
             )
         return queries
 
-    def scores(self, *, context: EpisodeContext, record: Any, backend: SceneBackend) -> tuple[np.ndarray, np.ndarray]:
+    def scores(self, *, record: Any, scene: Any, truth: Any) -> tuple[np.ndarray, np.ndarray]:
         """(predicted scores (Q, K), true concept distributions (Q, K)) of an episode."""
-        queries = self.queries(context=context, backend=backend)
+        queries = self.queries(scene=scene, truth=truth)
         if self.predictor == "frequent-concepts":
             frequency = (queries.targets > 0).sum(axis=0).astype(np.float64)
             return np.broadcast_to(frequency, queries.targets.shape), queries.targets
-        rgb, estimated, true_start = gathered_views(record)
+        rgb, estimated, true_start = gathered_views(record, truth)
         memory, query = model_inputs(estimated_poses=estimated, query_poses=queries.poses, true_start=true_start)
         concepts = self.reconstructor.concepts
         log_probs = self.reconstructor.log_probs(similarities=concepts.similarities(view_features(rgb)),
                                                  memory_codes=memory, query_codes=query)  # fmt: skip
         return log_probs, queries.targets
 
-    def evaluate(self, *, context: EpisodeContext, record: Any, backend: SceneBackend) -> dict[str, float]:
-        scores, targets = self.scores(context=context, record=record, backend=backend)
+    def evaluate(self, *, record: Any, scene: Any, truth: Any) -> dict[str, float]:
+        scores, targets = self.scores(record=record, scene=scene, truth=truth)
         return {precision_value_name(k): precision_at_k(scores, targets, k=k) for k in PRECISION_KS}

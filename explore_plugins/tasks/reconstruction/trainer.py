@@ -24,7 +24,7 @@ from explore_plugins.tasks.model_training import SupervisedBudget, enter_scene, 
 from explore_plugins.tasks.reconstruction.concepts import CONCEPTS_K, ConceptSpace, view_features
 from explore_plugins.tasks.reconstruction.model import ReconstructionConfig, ReconstructionModel, kl_loss, model_inputs
 from explore_plugins.tasks.reconstruction.predictor import scene_queries
-from explore_plugins.tasks.scene_views import sample_views
+from explore_plugins.tasks.scene_views import pose_snapper, sample_views
 
 KIND = "reconstruction"
 LEARNING_RATE = {"avd-like": 1e-4, "mp3d-like": 3e-5}
@@ -63,7 +63,9 @@ class ReconstructionTrainer(Trainer):
         if lr is not None and not lr > 0:
             raise ConfigError(f"trainer '{KIND}' option lr: expected a positive number or null, got {lr!r}")
         if width % 2:
-            raise ConfigError(f"trainer '{KIND}' option width: expected an even number (2 attention heads), got {width}")
+            raise ConfigError(
+                f"trainer '{KIND}' option width: expected an even number (2 attention heads), got {width}"
+            )
         self.scenes, self.views_per_scene, self.episodes_per_scene = scenes, views_per_scene, episodes_per_scene
         self.expert, self.episodes_per_batch, self.width = expert, episodes_per_batch, width
         self.lr, self.cut_every = lr, cut_every
@@ -83,10 +85,11 @@ class ReconstructionTrainer(Trainer):
         episodes = []
         for s, scene_id in enumerate(scenes):
             navgrid = enter_scene(env, scene_id)
-            queries = scene_queries(backend=env.backend, navgrid=navgrid, profile=env.profile, concepts=concepts)
+            queries = scene_queries(render=env.backend.render, navgrid=navgrid, profile=env.profile,
+                                    concepts=concepts, snap=pose_snapper(env.backend))  # fmt: skip
             if len(queries.poses) == 0:
                 continue
-            for e in range(self.episodes_per_scene):
+            for _ in range(self.episodes_per_scene):
                 episode_seed = int(rng.integers(2**31 - 1))
                 obs, info = env.reset(seed=episode_seed, options={"scene_id": scene_id})
                 expert.reset(context=env.context, seed=episode_seed)
@@ -152,7 +155,7 @@ class ReconstructionTrainer(Trainer):
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
             opt.step()
-            return {"loss_kl": float(loss)}
+            return {"loss_kl": loss.item()}
 
         static = {"config": config.to_dict(), "concepts": concepts.to_state(), "profile": profile,
                   "episodes": len(episodes)}  # fmt: skip

@@ -130,4 +130,4 @@ class PosePredictor(nn.Module):
             mag_loss = F.mse_loss(out["magnitude"], magnitude)
         sign_loss = F.binary_cross_entropy_with_logits(out["sign"], (labels[:, 2] > 0).float())
         total = d_loss + mag_loss + sign_loss
-        return total, {"loss_distance": float(d_loss), "loss_magnitude": float(mag_loss), "loss_sign": float(sign_loss)}
+        return total, {"loss_distance": d_loss.item(), "loss_magnitude": mag_loss.item(), "loss_sign": sign_loss.item()}

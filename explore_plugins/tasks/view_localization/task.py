@@ -16,10 +16,9 @@ from typing import Any, ClassVar
 import numpy as np
 
 from core.errors import ConfigError
-from core.interfaces import SceneBackend, Task
-from core.types import EpisodeContext
+from core.interfaces import Task
 from explore_plugins.tasks.exploration_views import gathered_views
-from explore_plugins.tasks.scene_views import pose_snapper, render_views
+from explore_plugins.tasks.scene_views import render_views
 from explore_plugins.tasks.view_localization.geometry import PSR_RADII_M, pose_success_rate, relative_pose
 from explore_plugins.tasks.view_localization.localizer import LocalizerSettings, ViewLocalizer
 
@@ -36,6 +35,7 @@ class ViewLocalizationTask(Task):
     id = "view-localization"
     description = "localize landmark views relative to the start from the explored views (PSR@k)"
     needs_landmarks: ClassVar[bool] = True
+    needs_views: ClassVar[bool] = True
     value_range: ClassVar[dict[str, tuple[float, float]]] = {psr_value_name(k): (0.0, 1.0) for k in PSR_RADII_M}
 
     def __init__(
@@ -52,7 +52,9 @@ class ViewLocalizationTask(Task):
         query; ``inlier_radius_m`` of RANSAC; ``retrieval_only``: the nearest-retrieval baseline
         (no pose predictor)."""
         if not 0.0 <= threshold < 1.0:
-            raise ConfigError(f"task 'view-localization' option threshold: expected 0 <= threshold < 1, got {threshold!r}")
+            raise ConfigError(
+                f"task 'view-localization' option threshold: expected 0 <= threshold < 1, got {threshold!r}"
+            )
         if isinstance(top_k, bool) or not isinstance(top_k, int) or top_k < 1:
             raise ConfigError(f"task 'view-localization' option top_k: expected a positive integer, got {top_k!r}")
         self.checkpoint = Path(checkpoint)
@@ -62,25 +64,23 @@ class ViewLocalizationTask(Task):
                                        retrieval_only=bool(retrieval_only)),
         )  # fmt: skip
 
-    def evaluate(self, *, context: EpisodeContext, record: Any, backend: SceneBackend) -> dict[str, float]:
-        landmarks = list(context.landmarks)
+    def evaluate(self, *, record: Any, scene: Any, truth: Any) -> dict[str, float]:
+        landmarks = [view.pose for view in truth.landmark_views]
         if not landmarks:
             raise ConfigError(
-                f"task 'view-localization': scene {context.episode.scene_id!r} has no landmark views to "
-                "localize (landmark mining found none: the backend gives no instance segmentation, or no "
-                "view is distinctive); use scenes with landmarks or drop the task"
+                f"task 'view-localization': scene {scene.scene_id!r} has no landmark views to localize "
+                "(landmark mining found none: the backend gives no instance segmentation, or no view is "
+                "distinctive); use scenes with landmarks or drop the task"
             )
-        snap = pose_snapper(backend)
-        queries = render_views(backend, [snap(p) for p in landmarks])
-        memory_rgb, memory_poses, true_start = gathered_views(record)
+        queries = render_views(truth.render, landmarks)  # the query images: ground truth the paper gives
+        memory_rgb, memory_poses, true_start = gathered_views(record, truth)
         predicted = self.localizer.localize(memory_rgb=memory_rgb, memory_poses=memory_poses, query_rgb=queries.rgb)
         # Both sides relative to the start: the agent's frame (estimated poses) starts at its own
         # estimate of p0, the truth at the true p0.
-        start_estimate = memory_poses[0]
         pred_rel = np.full_like(predicted, np.nan)
         ok = np.isfinite(predicted).all(axis=1)
         if ok.any():
             rows = np.column_stack([predicted[ok], np.zeros(int(ok.sum()))])
-            pred_rel[ok] = relative_pose(start_estimate, rows)[:, :2]
+            pred_rel[ok] = relative_pose(memory_poses[0], rows)[:, :2]
         true_rel = relative_pose(true_start, queries.poses)[:, :2]
         return {psr_value_name(k): pose_success_rate(pred_rel, true_rel, radius=k) for k in PSR_RADII_M}

@@ -127,7 +127,7 @@ class ViewLocalizationTrainer(Trainer):
             r_loss.backward()
             opt_r.step()
             accuracy = float(((logits > 0).float() == target).float().mean())
-            return {"loss_pose": float(p_loss), "loss_retrieval": float(r_loss), "retrieval_accuracy": accuracy,
+            return {"loss_pose": p_loss.item(), "loss_retrieval": r_loss.item(), "retrieval_accuracy": accuracy,
                     **logs}  # fmt: skip
 
         static = {"config": config.to_dict(), "profile": profile, "pairs": n_pos, "negatives": n_neg}

@@ -1,0 +1,152 @@
+"""Quality and speed of the learned downstream tasks and the reconstruction reward.
+
+1. Quality on the graph backend's procedural test split: exploration episodes (``--policy``,
+   default ``frontier``, T = ``--steps``) on ``--test-scenes`` scenes; on each episode's record:
+   view localization with trained R + P against the nearest-retrieval-only baseline (R alone,
+   each query placed at its best retrieved views' estimated positions), PSR@{0.5, 1, 2} m; and
+   reconstruction with the trained transformer against predicting the scene's most frequent
+   concepts, precision@1..5. Mean +- std over episodes.
+2. Speed: wall time of one episode's evaluation of each task (median over the episodes).
+3. Speed: rollout env steps/s (serial vector env, random actions, no learner) with the
+   ``reconstruction`` reward vs ``smooth-coverage``, interleaved repeats; the ratio is what the
+   issue asks (>= 0.5).
+
+Usage: ``python benchmarks/bench_tasks.py --vl-checkpoint CKPT --rec-checkpoint CKPT
+[--test-scenes 6] [--episodes 1] [--steps 200]``. Checkpoints come from ``explore train
+experiments/tasks_graph.yaml`` (RUN_DIR/checkpoints.json). On a shared machine, timings are
+pessimistic; the script prints the load average it saw.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import torch
+
+from core.config import ComponentSpec, EnvSpec
+from core.episode import EnvFactory
+from core.plugins import get_registry
+from explore_plugins.tasks.reconstruction.task import ReconstructionTask
+from explore_plugins.tasks.view_localization.task import ViewLocalizationTask
+
+BACKEND = ComponentSpec(id="graph", options={"source_backend": "pybullet", "progress": False})
+
+
+def factory(*, scenes: list[str], steps: int, reward: ComponentSpec | None = None, landmarks: bool = False):
+    return EnvFactory(backend=BACKEND, env=EnvSpec(profile="avd-like", max_steps=steps), reward=reward,
+                      scenes=tuple(scenes), landmarks=landmarks, registry=get_registry())  # fmt: skip
+
+
+def explore_episode(env, policy, *, scene: str, seed: int, steps: int):
+    """One exploration episode; its record, scene and ground truth as the tasks get them."""
+    obs, info = env.reset(seed=seed, options={"scene_id": scene})
+    policy.reset(context=env.context, seed=seed)
+    rgb, est, true = [obs["rgb"]], [info["estimated_pose"].as_array()], [info["true_pose"].as_array()]
+    for _ in range(steps):
+        obs, _, term, trunc, info = env.step(int(policy.act(observation=obs, info=info)))
+        rgb.append(obs["rgb"])
+        est.append(info["estimated_pose"].as_array())
+        true.append(info["true_pose"].as_array())
+        if term or trunc:
+            break
+    record = SimpleNamespace(views=SimpleNamespace(rgb=rgb), estimated_poses=np.stack(est))
+    scene_ns = SimpleNamespace(scene_id=scene, profile=env.profile)
+    truth = SimpleNamespace(true_poses=np.stack(true), navgrid=env.context.navgrid,
+                            landmark_views=env.context.extras["landmark_views"], render=env.backend.render)  # fmt: skip
+    return record, scene_ns, truth
+
+
+def quality(args) -> None:
+    registry = get_registry()
+    scenes = [f"graph:procedural-small/test-{i:03d}" for i in range(args.test_scenes)]
+    env = factory(scenes=scenes, steps=args.steps, landmarks=True).build()
+    policy = registry.instantiate("policy", args.policy, {}, "bench policy")
+    tasks = {
+        "R + P": ViewLocalizationTask(checkpoint=args.vl_checkpoint),
+        "retrieval only": ViewLocalizationTask(checkpoint=args.vl_checkpoint, retrieval_only=True),
+        "transformer": ReconstructionTask(checkpoint=args.rec_checkpoint),
+        "most frequent concepts": ReconstructionTask(checkpoint=args.rec_checkpoint, predictor="frequent-concepts"),
+    }
+    values: dict[str, list[dict[str, float]]] = {k: [] for k in tasks}
+    times: dict[str, list[float]] = {k: [] for k in tasks}
+    for scene in scenes:
+        for e in range(args.episodes):
+            record, scene_ns, truth = explore_episode(env, policy, scene=scene, seed=1000 + e, steps=args.steps)
+            if not len(truth.landmark_views):
+                print(f"{scene}: no landmark views, view localization skipped on it")
+            for name, task in tasks.items():
+                if "psr" in next(iter(task.value_range)) and not len(truth.landmark_views):
+                    continue
+                started = time.perf_counter()
+                values[name].append(task.evaluate(record=record, scene=scene_ns, truth=truth))
+                times[name].append(time.perf_counter() - started)
+    env.close()
+    print(f"\n{args.policy}, T = {args.steps}, {len(scenes)} test scenes x {args.episodes} episode(s)\n")
+    for group, names in (("view localization", ("R + P", "retrieval only")),
+                         ("reconstruction", ("transformer", "most frequent concepts"))):  # fmt: skip
+        keys = list(values[names[0]][0])
+        print(f"| {group} | " + " | ".join(keys) + " | eval s/episode (median) |")
+        print("|---|" + "---:|" * (len(keys) + 1))
+        for name in names:
+            rows = values[name]
+            cells = [f"{np.mean([r[k] for r in rows]):.3f} ± {np.std([r[k] for r in rows]):.3f}" for k in keys]
+            print(f"| {name} | " + " | ".join(cells) + f" | {np.median(times[name]):.2f} |")
+        print()
+
+
+def reward_throughput(args) -> None:
+    from explore_plugins.learning.vec_env import make_vector_env
+
+    scenes = [f"graph:procedural-small/train-{i:03d}" for i in range(2)]
+    rewards = {
+        "smooth-coverage": ComponentSpec(id="smooth-coverage", options={}),
+        "reconstruction": ComponentSpec(id="reconstruction", options={"checkpoint": args.rec_checkpoint}),
+    }
+    rates: dict[str, list[float]] = {k: [] for k in rewards}
+    for _ in range(args.repeats):
+        for name, spec in rewards.items():
+            envs = make_vector_env(make_env=factory(scenes=scenes, steps=200, reward=spec), num_envs=2,
+                                   vectorization="sync", seed=0)  # fmt: skip
+            envs.reset(seed=[0, 1])
+            rng = np.random.default_rng(0)
+            for _ in range(5):
+                envs.step(rng.integers(0, 3, size=2))
+            started = time.perf_counter()
+            for _ in range(args.throughput_steps // 2):
+                envs.step(rng.integers(0, 3, size=2))
+            rates[name].append(2 * (args.throughput_steps // 2) / (time.perf_counter() - started))
+            envs.close()
+    smooth, recon = np.median(rates["smooth-coverage"]), np.median(rates["reconstruction"])
+    print("| reward | env steps/s (median of repeats) |\n|---|---:|")
+    print(f"| smooth-coverage | {smooth:.0f} |\n| reconstruction | {recon:.0f} |")
+    print(f"\nratio reconstruction / smooth-coverage: {recon / smooth:.2f} (rates {rates})")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--vl-checkpoint", required=True)
+    parser.add_argument("--rec-checkpoint", required=True)
+    parser.add_argument("--test-scenes", type=int, default=6)
+    parser.add_argument("--episodes", type=int, default=1)
+    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--policy", default="frontier")
+    parser.add_argument("--throughput-steps", type=int, default=400)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--skip-quality", action="store_true")
+    parser.add_argument("--skip-throughput", action="store_true")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    print(f"load average at start: {os.getloadavg()}")
+    if not args.skip_quality:
+        quality(args)
+    if not args.skip_throughput:
+        reward_throughput(args)
+    print(f"load average at end: {os.getloadavg()}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""reconstruction: concepts, transformer, trainer, task and the paradigm reward."""

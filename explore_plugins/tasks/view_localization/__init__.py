@@ -1,0 +1,1 @@
+"""view localization: retrieval network R, pose predictor P, localizer, trainer and task."""
