@@ -47,7 +47,7 @@ from core.results import (
     finished_episodes,
     write_summary,
 )
-from core.task_models import train_task_models, trained_tasks
+from core.task_models import train_task_models, trained_tasks, with_task_checkpoints
 from core.tasks import check_tasks
 from core.types import EpisodeSpec
 
@@ -268,9 +268,11 @@ def run_experiment(experiment: Experiment, *, registry: Registry | None = None, 
             f"{experiment.source}: executor.type: a registry passed to run_experiment() is only used "
             f"with executor type 'serial', got '{experiment.executor.type}'"
         )
+    # Trained task models by path (core.task_models); config.yaml keeps the file's own options.
+    as_written, experiment = experiment, with_task_checkpoints(experiment)
     # A task that cannot be built (a missing model checkpoint) fails now, not in every episode.
     check_tasks(specs=experiment.tasks, registry=registry, where=f"{experiment.source}: ")
-    run_dir = prepare_run_dir(experiment=experiment)
+    run_dir = prepare_run_dir(experiment=as_written)
     scenes = resolve_scenes(experiment=experiment, registry=registry)
     jobs = plan_jobs(experiment=experiment, scenes=scenes, run_dir=run_dir, registry=registry,
                      checkpoints=_read_checkpoints(run_dir))  # fmt: skip

@@ -8,19 +8,20 @@ to score relative to p0).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from core.errors import PluginValidationError
+from core.errors import PluginValidationError, TaskUnavailable
+
+if TYPE_CHECKING:
+    from core.tasks import ExplorationRecord, GroundTruth
 
 
-def gathered_views(record: Any, truth: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def gathered_views(record: ExplorationRecord, truth: GroundTruth) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(rgb (T+1, H, W, 3) uint8, estimated poses (T+1, 3), true start pose (3,))``."""
     if record.views is None:
-        raise PluginValidationError(
-            "the exploration record holds no gathered views; the task must declare needs_views = True"
-        )
+        raise TaskUnavailable(missing="the gathered views in the exploration record (declare needs_views = True)")
     rgb = np.stack([np.asarray(v, np.uint8) for v in record.views.rgb])
     poses = np.asarray(record.estimated_poses, np.float64).reshape(-1, 3)
     if len(rgb) != len(poses):

@@ -14,12 +14,13 @@ concept frequencies, but not where they are).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 
 from core.errors import ConfigError
 from core.interfaces import Task
+from core.tasks import ExplorationRecord, GroundTruth, TaskScene
 from explore_plugins.tasks.exploration_views import gathered_views
 from explore_plugins.tasks.reconstruction.concepts import precision_at_k, view_features
 from explore_plugins.tasks.reconstruction.model import model_inputs
@@ -52,7 +53,7 @@ class ReconstructionTask(Task):
         self.reconstructor = Reconstructor(checkpoint=self.checkpoint)
         self._queries: dict[str, SceneQueries] = {}
 
-    def queries(self, *, scene: Any, truth: Any) -> SceneQueries:
+    def queries(self, *, scene: TaskScene, truth: GroundTruth) -> SceneQueries:
         """The scene's query set (rendered once per scene and kept)."""
         if scene.scene_id not in self._queries:
             if scene.profile != self.reconstructor.profile:
@@ -69,7 +70,9 @@ class ReconstructionTask(Task):
             )
         return queries
 
-    def scores(self, *, record: Any, scene: Any, truth: Any) -> tuple[np.ndarray, np.ndarray]:
+    def scores(
+        self, *, record: ExplorationRecord, scene: TaskScene, truth: GroundTruth
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(predicted scores (Q, K), true concept distributions (Q, K)) of an episode."""
         queries = self.queries(scene=scene, truth=truth)
         if self.predictor == "frequent-concepts":
@@ -82,6 +85,6 @@ class ReconstructionTask(Task):
                                                  memory_codes=memory, query_codes=query)  # fmt: skip
         return log_probs, queries.targets
 
-    def evaluate(self, *, record: Any, scene: Any, truth: Any) -> dict[str, float]:
+    def evaluate(self, *, record: ExplorationRecord, scene: TaskScene, truth: GroundTruth) -> dict[str, float]:
         scores, targets = self.scores(record=record, scene=scene, truth=truth)
         return {precision_value_name(k): precision_at_k(scores, targets, k=k) for k in PRECISION_KS}

@@ -11,12 +11,13 @@ within k metres. Paper: Sec. 4.2 and the appendix "View localization pipeline".
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
-from core.errors import ConfigError
+from core.errors import ConfigError, TaskUnavailable
 from core.interfaces import Task
+from core.tasks import ExplorationRecord, GroundTruth, TaskScene
 from explore_plugins.tasks.exploration_views import gathered_views
 from explore_plugins.tasks.scene_views import render_views
 from explore_plugins.tasks.view_localization.geometry import PSR_RADII_M, pose_success_rate, relative_pose
@@ -64,13 +65,12 @@ class ViewLocalizationTask(Task):
                                        retrieval_only=bool(retrieval_only)),
         )  # fmt: skip
 
-    def evaluate(self, *, record: Any, scene: Any, truth: Any) -> dict[str, float]:
+    def evaluate(self, *, record: ExplorationRecord, scene: TaskScene, truth: GroundTruth) -> dict[str, float]:
         landmarks = [view.pose for view in truth.landmark_views]
         if not landmarks:
-            raise ConfigError(
-                f"task 'view-localization': scene {scene.scene_id!r} has no landmark views to localize "
-                "(landmark mining found none: the backend gives no instance segmentation, or no view is "
-                "distinctive); use scenes with landmarks or drop the task"
+            raise TaskUnavailable(
+                missing="landmark views to localize (landmark mining found none: the backend gives no instance "
+                "segmentation, or no view is distinctive)"
             )
         queries = render_views(truth.render, landmarks)  # the query images: ground truth the paper gives
         memory_rgb, memory_poses, true_start = gathered_views(record, truth)
