@@ -7,9 +7,9 @@
    reconstruction with the trained transformer against predicting the scene's most frequent
    concepts, precision@1..5. Mean +- std over episodes.
 2. Speed: wall time of one episode's evaluation of each task (median over the episodes).
-3. Speed: rollout env steps/s (serial vector env, random actions, no learner) with the
-   ``reconstruction`` reward vs ``smooth-coverage``, interleaved repeats; the ratio is what the
-   issue asks (>= 0.5).
+3. Speed: PPO rollout steps/s (the learner's policy forward and the env steps, one process,
+   two envs) with the ``reconstruction`` reward vs ``smooth-coverage``, interleaved repeats;
+   the ratio is what the issue asks (>= 0.5).
 
 Usage: ``python benchmarks/bench_tasks.py --vl-checkpoint CKPT --rec-checkpoint CKPT
 [--test-scenes 6] [--episodes 1] [--steps 200]``. Checkpoints come from ``explore train
@@ -65,12 +65,14 @@ def quality(args) -> None:
     scenes = [f"graph:procedural-small/test-{i:03d}" for i in range(args.test_scenes)]
     env = factory(scenes=scenes, steps=args.steps, landmarks=True).build()
     policy = registry.instantiate("policy", args.policy, {}, "bench policy")
-    tasks = {
-        "R + P": ViewLocalizationTask(checkpoint=args.vl_checkpoint),
-        "retrieval only": ViewLocalizationTask(checkpoint=args.vl_checkpoint, retrieval_only=True),
-        "transformer": ReconstructionTask(checkpoint=args.rec_checkpoint),
-        "most frequent concepts": ReconstructionTask(checkpoint=args.rec_checkpoint, predictor="frequent-concepts"),
-    }
+    tasks = {}
+    if args.vl_checkpoint:
+        tasks["R + P"] = ViewLocalizationTask(checkpoint=args.vl_checkpoint)
+        tasks["retrieval only"] = ViewLocalizationTask(checkpoint=args.vl_checkpoint, retrieval_only=True)
+    if args.rec_checkpoint:
+        tasks["transformer"] = ReconstructionTask(checkpoint=args.rec_checkpoint)
+        tasks["most frequent concepts"] = ReconstructionTask(checkpoint=args.rec_checkpoint,
+                                                             predictor="frequent-concepts")  # fmt: skip
     values: dict[str, list[dict[str, float]]] = {k: [] for k in tasks}
     times: dict[str, list[float]] = {k: [] for k in tasks}
     for scene in scenes:
@@ -88,6 +90,8 @@ def quality(args) -> None:
     print(f"\n{args.policy}, T = {args.steps}, {len(scenes)} test scenes x {args.episodes} episode(s)\n")
     for group, names in (("view localization", ("R + P", "retrieval only")),
                          ("reconstruction", ("transformer", "most frequent concepts"))):  # fmt: skip
+        if names[0] not in tasks or not values[names[0]]:
+            continue
         keys = list(values[names[0]][0])
         print(f"| {group} | " + " | ".join(keys) + " | eval s/episode (median) |")
         print("|---|" + "---:|" * (len(keys) + 1))
@@ -99,6 +103,9 @@ def quality(args) -> None:
 
 
 def reward_throughput(args) -> None:
+    """PPO's rollout phase (the learner's policy forward + env steps, one process) with each reward."""
+    from explore_plugins.learning.policy_net import START_ACTION, ExplorationPolicyNet, PolicyNetConfig
+    from explore_plugins.learning.rollout import obs_to_tensors
     from explore_plugins.learning.vec_env import make_vector_env
 
     scenes = [f"graph:procedural-small/train-{i:03d}" for i in range(2)]
@@ -106,30 +113,38 @@ def reward_throughput(args) -> None:
         "smooth-coverage": ComponentSpec(id="smooth-coverage", options={}),
         "reconstruction": ComponentSpec(id="reconstruction", options={"checkpoint": args.rec_checkpoint}),
     }
+    torch.manual_seed(0)
+    net = ExplorationPolicyNet(config=PolicyNetConfig()).eval()
     rates: dict[str, list[float]] = {k: [] for k in rewards}
+    n = 2
     for _ in range(args.repeats):
-        for name, spec in rewards.items():
-            envs = make_vector_env(make_env=factory(scenes=scenes, steps=200, reward=spec), num_envs=2,
+        for name, spec in rewards.items():  # interleaved, so load changes hit both alike
+            envs = make_vector_env(make_env=factory(scenes=scenes, steps=200, reward=spec), num_envs=n,
                                    vectorization="sync", seed=0)  # fmt: skip
-            envs.reset(seed=[0, 1])
-            rng = np.random.default_rng(0)
+            obs, _ = envs.reset(seed=list(range(n)))
+            hidden, masks, prev = net.initial_state(batch=n), torch.zeros(n), np.full(n, START_ACTION)
             for _ in range(5):
-                envs.step(rng.integers(0, 3, size=2))
+                obs, *_ = envs.step(np.zeros(n, dtype=np.int64))
             started = time.perf_counter()
-            for _ in range(args.throughput_steps // 2):
-                envs.step(rng.integers(0, 3, size=2))
-            rates[name].append(2 * (args.throughput_steps // 2) / (time.perf_counter() - started))
+            for _ in range(args.throughput_steps // n):
+                with torch.no_grad():
+                    logits, _, hidden = net(obs_to_tensors(obs=obs, prev_action=prev), hidden, masks)
+                actions = torch.distributions.Categorical(logits=logits).sample().numpy()
+                obs, _, term, trunc, _ = envs.step(actions)
+                done = term | trunc
+                prev, masks = np.where(done, START_ACTION, actions), torch.from_numpy((~done).astype(np.float32))
+            rates[name].append(n * (args.throughput_steps // n) / (time.perf_counter() - started))
             envs.close()
     smooth, recon = np.median(rates["smooth-coverage"]), np.median(rates["reconstruction"])
-    print("| reward | env steps/s (median of repeats) |\n|---|---:|")
+    print("| reward | PPO rollout steps/s (policy forward + env, median of repeats) |\n|---|---:|")
     print(f"| smooth-coverage | {smooth:.0f} |\n| reconstruction | {recon:.0f} |")
     print(f"\nratio reconstruction / smooth-coverage: {recon / smooth:.2f} (rates {rates})")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--vl-checkpoint", required=True)
-    parser.add_argument("--rec-checkpoint", required=True)
+    parser.add_argument("--vl-checkpoint", default=None, help="view-localization checkpoint (file or folder)")
+    parser.add_argument("--rec-checkpoint", default=None, help="reconstruction checkpoint (file or folder)")
     parser.add_argument("--test-scenes", type=int, default=6)
     parser.add_argument("--episodes", type=int, default=1)
     parser.add_argument("--steps", type=int, default=200)
@@ -143,7 +158,7 @@ def main() -> None:
     print(f"load average at start: {os.getloadavg()}")
     if not args.skip_quality:
         quality(args)
-    if not args.skip_throughput:
+    if not args.skip_throughput and args.rec_checkpoint:
         reward_throughput(args)
     print(f"load average at end: {os.getloadavg()}")
 

@@ -11,7 +11,7 @@ A task entry of an experiment file may name the trainer of its model::
 every trainer), and records the checkpoint in ``RUN_DIR/task-checkpoints.json``.
 ``explore validate`` / ``explore run`` give each such task that checkpoint as its
 ``checkpoint`` option; a task whose file names ``options.checkpoint`` itself uses that file
-(a relative path is taken relative to the experiment file). A trained task run before
+(like every plugin option, as written). A trained task run before
 ``explore train`` fails at once, naming the task and what is missing.
 """
 
@@ -68,9 +68,7 @@ def with_task_checkpoints(experiment: Experiment, *, run_dir: Path | None = None
     for i, task in enumerate(experiment.tasks):
         options = dict(task.options)
         given = options.get("checkpoint")
-        if isinstance(given, str) and experiment.source is not None and not Path(given).expanduser().is_absolute():
-            options["checkpoint"] = str((Path(experiment.source).parent / Path(given).expanduser()).resolve())
-        elif given is None and isinstance(task, TaskSpec) and task.trainer is not None:
+        if given is None and isinstance(task, TaskSpec) and task.trainer is not None:
             recorded = read_task_checkpoints(run_dir) if recorded is None else recorded
             path = recorded.get(task.id)
             if path is None:

@@ -80,7 +80,11 @@ class ReconstructionModel(nn.Module):
         (B, T) True where a memory slot is empty."""
         tokens = self.image(similarities) + self.pose(memory_poses)
         memory = self.encoder(tokens, src_key_padding_mask=padding)
-        hidden = self.decoder(self.pose(query_poses), memory, memory_key_padding_mask=padding)
+        # Each query is decoded on its own (a one-token target): it attends to itself and the
+        # memory only, so its prediction never depends on which other queries are asked.
+        q = query_poses.shape[1]
+        alone = torch.full((q, q), float("-inf"), device=query_poses.device).fill_diagonal_(0.0)
+        hidden = self.decoder(self.pose(query_poses), memory, tgt_mask=alone, memory_key_padding_mask=padding)
         return torch.log_softmax(self.out(hidden), dim=-1)
 
 

@@ -57,7 +57,7 @@ class Reconstructor:
         self.model.load_state_dict(state["models"]["model"])
         self.model.eval()
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def log_probs(self, *, similarities: np.ndarray, memory_codes: np.ndarray, query_codes: np.ndarray) -> np.ndarray:
         """(Q, K) concept log-probabilities of the queries given one memory."""
         out = self.model(

@@ -39,10 +39,12 @@ class ReconstructionReward(Reward):
     description = "reduction of a trained reconstruction model's KL loss at grid query poses"
 
     def __init__(self, *, checkpoint: str, scale: float | None = None, delta: int | None = None,
-                 max_memory: int = 512) -> None:  # fmt: skip
+                 max_memory: int = 512, max_queries: int = 32) -> None:  # fmt: skip
         """``checkpoint``: a ``reconstruction`` trainer checkpoint; ``scale`` (default 0.1
         avd-like / 1.0 mp3d-like); ``delta`` = Δ_rec steps between rewards (default 1 / 5);
-        ``max_memory``: views kept (the oldest are dropped beyond it)."""
+        ``max_memory``: views kept (the oldest are dropped beyond it); ``max_queries``: query
+        poses per episode (a seeded subset of the scene's grid, redrawn each episode; the reward
+        runs the model every Δ_rec steps, so this bounds its cost)."""
         check_scale(reward_id=self.id, scale=scale)
         if delta is not None and (isinstance(delta, bool) or not isinstance(delta, int) or delta < 1):
             raise ConfigError(
@@ -55,7 +57,11 @@ class ReconstructionReward(Reward):
         self.checkpoint = Path(checkpoint)
         self.reconstructor = Reconstructor(checkpoint=self.checkpoint)
         self._scale_override, self._delta_override = scale, delta
-        self.max_memory = max_memory
+        if isinstance(max_queries, bool) or not isinstance(max_queries, int) or max_queries < 1:
+            raise ConfigError(
+                f"reward 'reconstruction' options.max_queries: expected a positive integer, got {max_queries!r}"
+            )
+        self.max_memory, self.max_queries = max_memory, max_queries
         self.scale = scale_for(reward_id=self.id, profile=self.reconstructor.profile, override=scale)
         self.delta = delta or DELTA_REC[self.reconstructor.profile]
         self._queries_by_scene: dict[str, SceneQueries] = {}
@@ -86,7 +92,12 @@ class ReconstructionReward(Reward):
                 render=backend.render, navgrid=context.navgrid, profile=context.map_profile,
                 concepts=self.reconstructor.concepts, snap=pose_snapper(backend),
             )  # fmt: skip
-        self._queries = self._queries_by_scene[scene]
+        queries = self._queries_by_scene[scene]
+        if len(queries.poses) > self.max_queries:
+            pick = np.random.default_rng([context.episode.seed, 7004]).choice(len(queries.poses), self.max_queries,
+                                                                               replace=False)  # fmt: skip
+            queries = SceneQueries(poses=queries.poses[np.sort(pick)], targets=queries.targets[np.sort(pick)])
+        self._queries = queries
         start = context.episode.start_pose
         self._start = np.array([start.x, start.y, start.heading]) if start is not None else np.zeros(3)
         self._reset_memory()

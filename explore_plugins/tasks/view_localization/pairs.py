@@ -37,7 +37,8 @@ class PairSamplingConfig:
     aim_tolerance_deg: float = 20.0
     occlusion_m: float = 0.4
     negative_min_m: float = 3.0
-    tries_per_anchor: int = 12
+    tries_per_anchor: int = 30
+    pairs_per_anchor: int = 2
 
 
 @dataclass
@@ -67,6 +68,7 @@ def sample_pairs(
             continue
         x, y, h = views.poses[n]
         focus = np.array([x + d_i * math.cos(h), y + d_i * math.sin(h)])
+        found = 0
         for _ in range(config.tries_per_anchor):
             beta = math.radians(rng.uniform(-MAX_BASELINE_DEG, MAX_BASELINE_DEG))
             d_j = rng.uniform(lo, hi)
@@ -91,7 +93,9 @@ def sample_pairs(
             img_i.append(views.rgb[n])
             img_j.append(np.asarray(obs.rgb, np.uint8))
             labels.append(focus_parameters(views.poses[n], np.array([pose_j.x, pose_j.y, pose_j.heading]), focus))
-            break
+            found += 1
+            if found >= config.pairs_per_anchor:
+                break
     # Negatives: far views of the same scene (paper: "random images that are far away").
     neg_i, neg_j = [], []
     if len(views) > 1:

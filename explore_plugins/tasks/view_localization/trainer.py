@@ -76,6 +76,10 @@ class ViewLocalizationTrainer(Trainer):
                                ("ni", batch.negative_i), ("nj", batch.negative_j)):  # fmt: skip
                 parts[key].append(value)
         data = {k: np.concatenate(v) for k, v in parts.items()}
+        # Each pair read the other way round is a pair too: (j, i) with labels (d_j, d_i, -beta).
+        data["pi"], data["pj"] = np.concatenate([data["pi"], data["pj"]]), np.concatenate([data["pj"], data["pi"]])
+        swapped = data["labels"][:, [1, 0, 2]] * np.array([1.0, 1.0, -1.0])
+        data["labels"] = np.concatenate([data["labels"], swapped])
         if len(data["labels"]) < 2 or len(data["ni"]) < 2:
             raise ConfigError(
                 f"trainer '{KIND}': the training scenes gave {len(data['labels'])} pose pairs and "

@@ -93,3 +93,12 @@ def test_model_shapes_and_padding_does_not_leak():
     padded = model(torch.cat([sims, torch.randn(1, 2, 7)], 1), torch.cat([mem, torch.randn(1, 2, 4)], 1), query,
                    torch.tensor([[False] * 5 + [True] * 2]))  # fmt: skip
     torch.testing.assert_close(padded, out, atol=1e-5, rtol=1e-5)
+
+
+def test_a_query_prediction_does_not_depend_on_the_other_queries():
+    torch.manual_seed(1)
+    model = ReconstructionModel(ReconstructionConfig(concepts=7, width=16, feedforward=32)).eval()
+    sims, mem, query = torch.randn(1, 6, 7), torch.randn(1, 6, 4), torch.randn(1, 5, 4)
+    together = model(sims, mem, query)
+    for i in range(5):
+        torch.testing.assert_close(model(sims, mem, query[:, i : i + 1])[0, 0], together[0, i], atol=1e-5, rtol=1e-5)
