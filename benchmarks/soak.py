@@ -13,6 +13,7 @@ Usage: ``python benchmarks/soak.py [--episodes 2000] [--workers 2] [--write docs
 
 from __future__ import annotations
 
+import _thread
 import argparse
 import os
 import platform
@@ -35,8 +36,13 @@ def _children(parent: int) -> list[int]:
         except OSError:
             continue
         # pid (comm) state ppid ...: comm may hold spaces, so split after its closing bracket
-        if int(stat.rsplit(")", 1)[1].split()[1]) == parent:
-            out.append(int(entry))
+        if int(stat.rsplit(")", 1)[1].split()[1]) != parent:
+            continue
+        try:  # episode workers only (not multiprocessing's resource tracker)
+            if b"spawn_main" in Path(f"/proc/{entry}/cmdline").read_bytes():
+                out.append(int(entry))
+        except OSError:
+            continue
     return out
 
 
@@ -105,6 +111,8 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--scenes", type=int, default=10, help="procedural-small test houses cycled")
     ap.add_argument("--warmup", type=float, default=0.1, help="fraction of the run before the 'start' figure")
+    ap.add_argument("--minutes", type=float, default=None,
+                    help="stop after this long (Ctrl-C to the runner) and report the episodes done")  # fmt: skip
     ap.add_argument("--write", type=Path, default=None)
     args = ap.parse_args()
 
@@ -120,13 +128,22 @@ def main() -> None:
     load_start = os.getloadavg()[0]
     sampler.start()
     t0 = time.perf_counter()
-    run_experiment(exp, progress=False)
+    if args.minutes is not None:
+        timer = threading.Timer(60.0 * args.minutes, _thread.interrupt_main)
+        timer.daemon = True
+        timer.start()
+    stopped = False
+    try:
+        run_experiment(exp, progress=False)
+    except KeyboardInterrupt:
+        stopped = True
     wall = time.perf_counter() - t0
     sampler.stop.set()
     sampler.join()
     load_end = os.getloadavg()[0]
     rows = EpisodeLog(path=folder / "run" / "episodes.jsonl").read()
     failed = sum(1 for r in rows if r.get("error"))
+    planned, total = total, len(rows)
 
     pids = sorted({pid for _, mem in sampler.samples for pid in mem})
     warm = int(args.warmup * total)
@@ -144,6 +161,11 @@ def main() -> None:
         f"area-visited. {platform.machine()}, {os.cpu_count()} CPUs shared with other jobs (1-min load average "
         f"{load_start:.1f} at the start, {load_end:.1f} at the end).",
         "",
+        *(
+            [f"- Stopped by `--minutes {args.minutes:g}` after {total} of the {planned} planned episodes.", ""]
+            if stopped
+            else []
+        ),  # fmt: skip
         f"- {total} episodes in {wall:.0f} s wall: **{total / wall:.2f} episodes/s** "
         f"({total * args.steps / wall:.0f} env steps/s incl. resets, start-up and result writing); {failed} failed.",
         "",
