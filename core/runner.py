@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import inspect
 import json
+import math
 import os
 import re
 import uuid
@@ -391,8 +392,9 @@ def _train_on_ray(
     checkpoint. Checkpoints are written by the task where it runs: on a multi-node cluster
     ``output`` must be on storage every node mounts at the same path."""
     spec = experiment.executor
-    ray = connect_ray(spec, local_cpus=_worker_count(experiment, len(jobs)) * max(1, int(spec.cpus_per_training)),
-                      source=str(experiment.source))  # fmt: skip
+    # A local instance gets `workers` CPUs (default: every core), at least one job's request.
+    local_cpus = max(spec.workers or os.cpu_count() or 1, math.ceil(spec.cpus_per_training))
+    ray = connect_ray(spec, local_cpus=local_cpus, source=str(experiment.source))
     check_capacity(ray, cpus=spec.cpus_per_training, gpus=spec.gpus_per_training, what="training job")
     remote = ray.remote(num_cpus=spec.cpus_per_training, num_gpus=spec.gpus_per_training,
                         max_retries=spec.retries)(run_training_job)  # fmt: skip
