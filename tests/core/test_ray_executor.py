@@ -35,15 +35,17 @@ def local_ray(tmp_path_factory):
     site = tmp_path_factory.mktemp("site")
     install_fake_distribution(site)
     saved_path, saved_env = list(sys.path), os.environ.get("PYTHONPATH")
-    sys.path[:0] = [str(site), str(TESTS_CORE)]
-    os.environ["PYTHONPATH"] = os.pathsep.join([str(site), str(TESTS_CORE)] + ([saved_env] if saved_env else []))
-    get_registry(refresh=True)
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
-             runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "PYTHONPATH": os.environ["PYTHONPATH"]}})  # fmt: skip
     try:
+        sys.path[:0] = [str(site), str(TESTS_CORE)]
+        os.environ["PYTHONPATH"] = os.pathsep.join([str(site), str(TESTS_CORE)] + ([saved_env] if saved_env else []))
+        get_registry(refresh=True)
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+                 runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "PYTHONPATH": os.environ["PYTHONPATH"]}})  # fmt: skip
         yield ray
     finally:
-        ray.shutdown()
+        # Also when Ray fails to start: the fake distribution must not leak into later tests.
+        if ray.is_initialized():
+            ray.shutdown()
         sys.path[:] = saved_path
         if saved_env is None:
             os.environ.pop("PYTHONPATH", None)
