@@ -32,6 +32,7 @@ from core.types import (
     EpisodeSpec,
     MotionSpec,
     Observation,
+    OdometryDelta,
     Pose,
     Transition,
 )
@@ -318,7 +319,10 @@ class ExplorationEnv(gymnasium.Env):
     def _process(self, raw: Observation, *, action: int | None):
         true_pose = self.backend.true_pose()
         noisy = raw
+        commanded = OdometryDelta() if action is None else self.motion.commanded(action)
         for model in self.noise:
+            if model.uses_commanded_motion:
+                model.set_commanded(commanded=commanded)
             noisy = model.apply(observation=noisy)
         if action is not None:
             # Without noise the estimate is the true pose (composing the true deltas would only

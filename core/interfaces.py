@@ -19,6 +19,7 @@ from core.types import (
     EpisodeContext,
     MotionSpec,
     Observation,
+    OdometryDelta,
     Pose,
     SceneObject,
     StepRecord,
@@ -211,6 +212,15 @@ class NoiseModel(Plugin):
     """Perturbs one sensor of an observation: ``kind`` is ``odometry`` or ``depth``."""
 
     kind: ClassVar[Literal["odometry", "depth"]]
+
+    uses_commanded_motion: ClassVar[bool] = False
+    """When True the env calls ``set_commanded(commanded=...)`` before each ``apply`` with the
+    motion the last action *commanded* (a :class:`core.types.OdometryDelta`: forward step, or
+    turn angle; all zero at reset), so noise can scale with it rather than with the measured
+    motion (a blocked forward move is still noisy: the paper's sigma = eta * Delta_a)."""
+
+    def set_commanded(self, *, commanded: OdometryDelta) -> None:  # noqa: B027 (optional hook)
+        """Receive the commanded motion of the step about to be perturbed (see above)."""
 
     @abstractmethod
     def reset(self, *, seed: int) -> None:

@@ -116,6 +116,13 @@ class MotionSpec:
 
         return get_profile("avd-like").motion
 
+    def commanded(self, action: int) -> OdometryDelta:
+        """The motion ``action`` asks for (0 forward, 1 turn left, 2 turn right), whether or not
+        it is carried out: the ``Delta_a`` that odometry noise scales with (paper, Sec. 5.3)."""
+        if action == 0:
+            return OdometryDelta(forward=self.forward_m)
+        return OdometryDelta(turn=(1.0 if action == 1 else -1.0) * math.radians(self.turn_deg))
+
 
 @dataclass(frozen=True)
 class Observation:

@@ -84,3 +84,33 @@ def test_noise_models_are_registered():
     reg = get_registry()
     assert reg.get("noise", "odometry-truncated-gaussian") is TruncatedGaussianOdometryNoise
     assert reg.get("noise", "depth-noise") is DepthNoise
+
+
+def test_odometry_noise_scales_with_the_commanded_motion():
+    """Paper: sigma = eta * Delta_a with Delta_a the action magnitude, truncated at +-eta * Delta_a."""
+    noise = TruncatedGaussianOdometryNoise(eta=0.2)
+    noise.reset(seed=5)
+    noise.set_commanded(commanded=OdometryDelta(forward=0.25))
+    blocked = [noise.apply(observation=_obs(delta=OdometryDelta())).delta for _ in range(400)]
+    forward = np.array([d.forward for d in blocked])
+    assert np.abs(forward).max() <= 0.2 * 0.25 + 1e-12  # truncated at eta * Delta_a
+    assert np.abs(forward).max() > 0.9 * 0.2 * 0.25 and forward.std() > 0.01  # a blocked move is noisy
+    assert all(d.left == 0.0 and d.turn == 0.0 for d in blocked)  # forward commands no turn
+
+
+def test_env_blocked_forward_move_still_drifts_the_estimate():
+    from core.env import ExplorationEnv
+    from core.testing.room_backend import SyntheticRoomBackend
+    from core.types import CameraSpec, MotionSpec, Pose
+
+    camera, motion = CameraSpec(width=32, height=32), MotionSpec.mp3d_like()
+    backend = SyntheticRoomBackend(camera=camera, motion=motion)
+    env = ExplorationEnv(backend=backend, camera=camera, motion=motion, max_steps=50,
+                         noise=[TruncatedGaussianOdometryNoise(eta=0.3)])  # fmt: skip
+    env.reset(seed=0, options={"start_pose": Pose(0.4, 2.5, np.pi)})  # facing the west wall
+    for _ in range(6):
+        _, _, _, _, info = env.step(0)
+    assert info["collided"]
+    true, est = info["true_pose"], info["estimated_pose"]
+    assert abs(true.x - est.x) > 1e-3  # measured motion 0 every blocked step, estimate drifted anyway
+    assert abs(true.x - est.x) <= 6 * 0.3 * 0.25 + 1e-9
