@@ -37,7 +37,7 @@ from core.types import (
     Transition,
 )
 from core.viewcache import ViewFrameCache, ViewResultCache
-from core.visitation import ObjectsInView, landmarks_in_view
+from core.visitation import ObjectsInView, box_visited_mask, boxes_from_instances, landmarks_in_view
 
 
 def resolve_backend(
@@ -188,7 +188,8 @@ class ExplorationEnv(gymnasium.Env):
                 "collision": spaces.Discrete(2),
             }
         )
-        # Declared backend capabilities (core.interfaces.SceneBackend): discrete views, own object rule.
+        # Declared backend capabilities (core.interfaces.SceneBackend): discrete views, own object
+        # boxes (used on avd-like profiles only: the objects rule follows the profile).
         self._current_view = self.backend.current_view if type(self.backend).has_views else None
         self._backend_visited_objects = self.backend.visited_objects if type(self.backend).annotates_objects else None
         self._loaded_scene: str | None = None
@@ -262,6 +263,7 @@ class ExplorationEnv(gymnasium.Env):
         )
         self._navgrid = navgrid
         self._object_ids = [int(o.instance_id) for o in objects]
+        self._object_id_set = frozenset(self._object_ids)
         self._objects_in_view = ObjectsInView(
             centers=np.array([o.center for o in objects], np.float64).reshape(-1, 3),
             sizes=np.array([o.size for o in objects], np.float64).reshape(-1, 3),
@@ -395,12 +397,32 @@ class ExplorationEnv(gymnasium.Env):
             return self.map.update(depth=depth, pose=est, camera=self.camera)
         return self._view_frames.update(occupancy=self.map, view=view, depth=depth, pose=est, camera=self.camera)
 
-    def _update_visits(self, raw: Observation, true_pose: Pose, view: tuple[int, int] | None = None) -> None:
+    def _object_rule(self, raw: Observation) -> str:
+        """Which objects-visited rule this episode uses: it follows the profile (core.visitation)."""
+        if not self.profile_spec.objects.box_rule:
+            return "geometric"
         if self._backend_visited_objects is not None:
+            return "backend-boxes"  # the backend's own per-view boxes (AVD annotations)
+        return "segmentation-boxes" if raw.semantic is not None else "geometric"
+
+    def _update_visits(self, raw: Observation, true_pose: Pose, view: tuple[int, int] | None = None) -> None:
+        if self._step == 0:
+            self._objects_rule = self._object_rule(raw)
+        rule = self._objects_rule
+        if rule == "backend-boxes":
             # The backend annotates objects per view (AVD-style boxes: area > 70 px^2 AND < 1.5 m).
             seen = self._backend_visited_objects()
             if seen:
                 self._objects_visited = self._objects_visited | frozenset(int(i) for i in seen)
+        elif rule == "segmentation-boxes":
+            rows = boxes_from_instances(semantic=raw.semantic, depth=raw.depth)
+            shape = raw.depth.shape
+            hit = rows[
+                box_visited_mask(rows=rows, width=shape[1], height=shape[0], criteria=self.profile_spec.objects), 0
+            ]
+            seen = self._object_id_set.intersection(int(i) for i in hit)
+            if seen:
+                self._objects_visited = self._objects_visited | frozenset(seen)
         elif self._object_ids:
             seen = self._objects_in_view.indices(pose=true_pose, depth=raw.depth)
             if seen:

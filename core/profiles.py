@@ -78,6 +78,7 @@ class ObjectCriteria:
     depth_tolerance_m: float = 0.3
     box_min_area_px: float = 70.0
     box_max_distance_m: float = 1.5
+    box_rule: bool = False  # use the box rule where the scene has boxes (annotations or segmentation)
 
 
 @dataclass(frozen=True)
@@ -139,7 +140,7 @@ _PROFILES: dict[str, Profile] = {
             success_radius_m=0.5,
             t_nav=200,
             landmarks=LandmarkCriteria(max_angle_deg=30.0, max_distance_m=1.0, occlusion_tolerance_m=None),
-            objects=ObjectCriteria(),
+            objects=ObjectCriteria(box_rule=True),
             learning=LearningDefaults(
                 ppo_num_mini_batch=4, rollout_length=50, num_actors=32, imitation_eps_end=0.3, imitation_eps_every=100
             ),

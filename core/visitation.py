@@ -1,8 +1,19 @@
-"""Ground-truth visitation tests for objects and landmark views (SPEC section 6, paper appendix).
+"""Ground-truth visitation tests for objects and landmark views (paper, Sec. 4.2 and Appendix B).
 
 These read the *true* pose and the *clean* depth; they feed ``info['objects_visited']`` and
 ``info['landmarks_visited']`` for metrics, oracles and the objects/landmarks-coverage rewards.
 Both are vectorised over all objects / landmarks of a scene.
+
+Which object rule applies follows the map *profile*, not the backend (one implementation each):
+
+* ``mp3d-like``: the geometric rule of Appendix B: top-down distance ``d`` from the agent to the
+  object centre < 3 m, top-down angle ``theta`` to the optical axis <= 60 deg, the centre projects
+  inside the image, and ``|depth - d cos(theta)| < 0.3 m`` where ``depth`` is the median valid
+  reading of a small patch around the projected centre (one pixel is at the mercy of an edge).
+* ``avd-like``: the annotation rule of AVD: an object's box in the view covers more than 70 px^2
+  of an 84x84 image **and** the object is closer than 1.5 m (the codebase used OR). Boxes come
+  from the backend where it has them (AVD annotations) or from the instance segmentation; a
+  backend with neither falls back to the geometric rule.
 """
 
 from __future__ import annotations
@@ -10,14 +21,23 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import ndimage
 
 from core.navgrid import NavGrid
-from core.profiles import LandmarkCriteria, Profile, get_profile
+from core.profiles import LandmarkCriteria, ObjectCriteria, Profile, get_profile
 from core.types import CameraSpec, Pose
+
+MIN_BOX_AREA_PX_84 = ObjectCriteria().box_min_area_px
+"""AVD rule: box area threshold in pixels of an 84x84 image (about 1% of the image)."""
+MAX_BOX_DISTANCE_M = ObjectCriteria().box_max_distance_m
+"""AVD rule: an object counts as visited only closer than this (metres)."""
+BOX_COLUMNS = ("instance_id", "x1", "y1", "x2", "y2", "distance_m")
+DEPTH_PATCH_PX_84 = 5
+"""Side of the depth patch (pixels of an 84x84 image) read around an object's projected centre."""
 
 
 class ObjectsInView:
-    """The objects-visited test of :func:`objects_in_view` for one scene's fixed object list.
+    """The geometric objects-visited test of :func:`objects_in_view` for one scene's object list.
 
     Built once per episode; each call checks one pose and depth frame. It runs on every env step,
     so it is plain Python over the objects (a few dozen in a house): after the renderer has run,
@@ -53,6 +73,7 @@ class ObjectsInView:
         self.depth_tolerance = float(depth_tolerance)
         self.reference = reference
         self._intrinsics = camera.intrinsics()
+        self._half_patch = max(0, round(DEPTH_PATCH_PX_84 * camera.width / 84.0) // 2)
 
     def indices(self, *, pose: Pose, depth: np.ndarray) -> list[int]:
         """Indices (ascending) of the objects visited from ``pose`` with this ``depth`` frame."""
@@ -68,18 +89,25 @@ class ObjectsInView:
         for i, (ox, oy, dz, dz2) in enumerate(self._objects):
             dx, dy = ox - px, oy - py
             fwd = ch * dx + sh * dy
-            dist = math.sqrt(dx * dx + dy * dy + dz2)
+            # Top-down distance and angle (the paper's figure is a top-down view): a tall object's
+            # height does not count against it; its centre must still project into the image.
+            dist = math.sqrt(dx * dx + dy * dy)
             if not (dist < max_d and fwd > 1e-6 and fwd >= dist * cos_max):
                 continue
             left = -sh * dx + ch * dy
             u = round(cx - left * fx / fwd)
             v = round(cy - dz * fy / fwd)
             if 0 <= u < width and 0 <= v < height:
-                candidates.append((i, fwd, dist, v * width + u))
+                candidates.append((i, fwd, math.sqrt(dist * dist + dz2), (v, u)))
         if not candidates:
             return []
-        flat = np.asarray(depth, np.float32).reshape(-1)
-        measured = [float(flat[pixel]) for _, _, _, pixel in candidates]
+        image = np.asarray(depth, np.float32).reshape(height, width)
+        k = self._half_patch
+        measured = []
+        for _, _, _, (v, u) in candidates:
+            patch = image[max(0, v - k) : v + k + 1, max(0, u - k) : u + k + 1]
+            valid = patch[patch > 0]
+            measured.append(float(np.median(valid)) if valid.size else 0.0)
         if self.reference == "centre":
             expected = [fwd for _, fwd, _, _ in candidates]
         else:
@@ -125,10 +153,11 @@ def objects_in_view(
 ) -> np.ndarray:
     """Boolean (N,) mask of objects visited from ``pose`` under the paper's four criteria.
 
-    ``d`` is the Euclidean distance camera -> object centre and ``theta`` the angle between the
-    optical axis and that ray; the object is visited when ``d < max_distance``, ``theta <=
-    max_angle_deg``, the centre projects inside the image and ``|depth[pixel] - d cos(theta)| <
-    depth_tolerance``. With ``reference='box-entry'`` the expected depth is where the central ray
+    ``d`` is the top-down distance agent -> object centre and ``theta`` the top-down angle between
+    the optical axis and that direction; the object is visited when ``d < max_distance``, ``theta
+    <= max_angle_deg``, the centre projects inside the image and ``|depth - d cos(theta)| <
+    depth_tolerance`` with ``depth`` the median valid reading of a ``DEPTH_PATCH_PX_84`` patch
+    (scaled to the image width) around the projected centre. With ``reference='box-entry'`` the expected depth is where the central ray
     enters the object's box instead of the centre itself (large objects; not the paper default).
     For many calls on one scene build an :class:`ObjectsInView` once.
     """
@@ -178,3 +207,48 @@ def landmarks_in_view(
     for i in np.nonzero(ok)[0]:  # few candidates pass the cheap tests; geodesics only for them
         ok[i] = navgrid.geodesic_distance((lm[i, 0], lm[i, 1]), (pose.x, pose.y)) < max_d
     return ok
+
+
+# --------------------------------------------------------------------------- the AVD box rule
+
+
+def boxes_from_instances(*, semantic: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """Box rows (B, 6) float64 ``(instance_id, x1, y1, x2, y2, distance_m)`` of every non-zero
+    instance in an instance-id image (``x2``/``y2`` exclusive); the distance is the median valid
+    depth of the instance's pixels (``inf`` when none is valid).
+
+    Vectorised with ``scipy.ndimage``: ``find_objects`` for the extents, ``median`` per label.
+    """
+    ids = np.unique(semantic)
+    ids = ids[ids > 0]
+    if ids.size == 0:
+        return np.zeros((0, len(BOX_COLUMNS)), dtype=np.float64)
+    # Relabel to 1..M so find_objects does not allocate one slot per possible instance id.
+    dense = np.searchsorted(ids, semantic).astype(np.int32) + 1
+    dense[semantic <= 0] = 0
+    slices = ndimage.find_objects(dense, max_label=ids.size)
+    valid_labels = np.where(depth > 0, dense, 0)
+    present = np.isin(np.arange(1, ids.size + 1), valid_labels)
+    med = np.full(ids.size, np.inf)
+    if present.any():
+        med[present] = ndimage.median(depth, labels=valid_labels, index=np.arange(1, ids.size + 1)[present])
+    rows = np.empty((ids.size, len(BOX_COLUMNS)), dtype=np.float64)
+    rows[:, 0] = ids
+    rows[:, 1] = [s[1].start for s in slices]
+    rows[:, 2] = [s[0].start for s in slices]
+    rows[:, 3] = [s[1].stop for s in slices]
+    rows[:, 4] = [s[0].stop for s in slices]
+    rows[:, 5] = med
+    return rows
+
+
+def box_visited_mask(
+    *, rows: np.ndarray, width: int, height: int, criteria: ObjectCriteria = ObjectCriteria()
+) -> np.ndarray:
+    """(B,) bool: which box rows satisfy the AVD rule (area rescaled to 84x84 > 70 px^2 **and**
+    distance < 1.5 m, or the profile's ``criteria``)."""
+    if rows.shape[0] == 0:
+        return np.zeros(0, dtype=bool)
+    scale = (84.0 * 84.0) / float(width * height)
+    area = np.clip(rows[:, 3] - rows[:, 1], 0, None) * np.clip(rows[:, 4] - rows[:, 2], 0, None) * scale
+    return (area > criteria.box_min_area_px) & (rows[:, 5] < criteria.box_max_distance_m)

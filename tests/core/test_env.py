@@ -276,3 +276,26 @@ def test_a_continuous_backend_gives_no_view_and_the_novelty_reward_computes_its_
 def test_bad_constructor_options_raise_config_errors(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         ExplorationEnv(backend=_backend(), **kwargs)
+
+
+def test_objects_rule_follows_the_profile():
+    # Box 1 is 0.6 m ahead of the start, big in the image: the AVD box rule (> 70 px^2 and < 1.5 m)
+    # holds. Box 2 at 2.5 m is hidden behind it. On avd-like the env uses boxes from the
+    # segmentation; on mp3d-like the geometric rule, whatever the backend offers.
+    start = Pose(0.9, 0.0, 0.0)
+    avd = ExplorationEnv(backend=_backend(boxes=BOXES), profile="avd-like")
+    _, info = avd.reset(seed=0, options={"start_pose": start})
+    assert info["objects_visited"] == frozenset({1})
+    far = ExplorationEnv(backend=_backend(boxes=BOXES), profile="avd-like")
+    _, info = far.reset(seed=0, options={"start_pose": Pose(-0.5, 0.0, 0.0)})  # 2 m away: too far for AVD
+    assert info["objects_visited"] == frozenset()
+
+    class _WithBoxes(BoxRoomBackend):
+        def visited_objects(self):
+            return frozenset({99})
+
+    mp3d = ExplorationEnv(backend=_WithBoxes(camera=CAM, motion=MotionSpec.mp3d_like(), boxes=BOXES),
+                          profile="mp3d-like")  # fmt: skip
+    _, info = mp3d.reset(seed=0, options={"start_pose": Pose(-0.5, 0.0, 0.0)})
+    assert 99 not in info["objects_visited"]  # the backend's boxes are not the mp3d-like rule
+    assert info["objects_visited"] == frozenset({1})  # geometric: 2 m, straight ahead, unoccluded

@@ -51,3 +51,49 @@ def test_large_objects_need_the_box_entry_reference():
     depth = 2.4 * (CAM.height_m - 0.6) / (CAM.height_m - 0.3)
     assert _visited(centers, sizes, depth) == [False]  # paper default: |1.6 - 2.4| >= 0.3
     assert _visited(centers, sizes, depth, reference="box-entry") == [True]
+
+
+def test_distance_and_angle_are_top_down():
+    # 2.9 m ahead on the floor plan, 1 m above the camera: 3-D distance 3.07 m > 3 m, but the
+    # paper's distance is the top-down one (its figure is a top-down view), so it is visited.
+    assert _visited([[2.9, 0.0, CAM.height_m + 1.0]], [[0.2] * 3], 2.9) == [True]
+    # 55 deg off-axis on the floor plan is inside 60 deg; the object is high above, so its 3-D
+    # angle would exceed 60 deg. With a 130 deg image the centre projects inside.
+    wide = CameraSpec(hfov_deg=130.0)
+    a = math.radians(55)
+    depth = np.full((wide.height, wide.width), 1.5 * math.cos(a), np.float32)
+    centre = [[1.5 * math.cos(a), 1.5 * math.sin(a), wide.height_m + 0.6]]
+    assert objects_in_view(centers=np.array(centre), sizes=np.ones((1, 3)), pose=Pose(0.0, 0.0, 0.0),
+                           depth=depth, camera=wide).tolist() == [True]  # fmt: skip
+
+
+def test_occlusion_check_reads_a_depth_patch_not_one_pixel():
+    at_eye = CAM.height_m
+    depth = np.full((CAM.height, CAM.width), 2.0, np.float32)
+    fx, fy, cx, cy = CAM.intrinsics()
+    u, v = round(cx), round(cy)
+    one_pixel = depth.copy()
+    one_pixel[v, u] = 0.7  # a thin occluder (or an edge) on exactly the centre pixel
+    hole = depth.copy()
+    hole[v, u] = 0.0  # no reading there
+    covered = depth.copy()
+    covered[v - 3 : v + 4, u - 3 : u + 4] = 0.7  # really occluded: the whole patch
+    kw = dict(centers=np.array([[2.0, 0.0, at_eye]]), sizes=np.full((1, 3), 0.2), pose=Pose(0, 0, 0), camera=CAM)
+    assert objects_in_view(depth=one_pixel, **kw).tolist() == [True]
+    assert objects_in_view(depth=hole, **kw).tolist() == [True]
+    assert objects_in_view(depth=covered, **kw).tolist() == [False]
+
+
+def test_avd_box_rule_is_area_and_distance():
+    from core.visitation import box_visited_mask, boxes_from_instances
+
+    semantic = np.zeros((84, 84), np.int32)
+    depth = np.full((84, 84), 1.2, np.float32)
+    semantic[10:20, 10:20] = 1  # 100 px^2 at 1.2 m: visited
+    semantic[40:48, 40:48] = 2  # 64 px^2: too small
+    semantic[60:80, 60:80] = 3
+    depth[60:80, 60:80] = 1.6  # large but 1.6 m away: not visited (the codebase's OR would say yes)
+    rows = boxes_from_instances(semantic=semantic, depth=depth)
+    assert rows[box_visited_mask(rows=rows, width=84, height=84), 0].tolist() == [1.0]
+    # Areas are rescaled to 84x84: the same 100 px^2 box at 168x168 is only 25 px^2 there.
+    assert not box_visited_mask(rows=np.array([[1, 0, 0, 10, 10, 1.0]]), width=168, height=168).any()
