@@ -95,6 +95,14 @@ class EnvSpec:
     # The agent's map: "inferred" (noisy depth at the estimated pose) or "ground-truth" (clean
     # depth at the true pose; the NRC's reference condition, paper section 5.4).
     occupancy: str = "inferred"
+    train_max_steps: int | None = None
+    """Episode length while training (``explore train``); ``max_steps`` is the evaluation length.
+    An experiment file defaults it to the profile's training length (200 avd-like / 500
+    mp3d-like) capped at ``max_steps``; None (built in code) means ``max_steps``."""
+
+    @property
+    def training_max_steps(self) -> int:
+        return self.max_steps if self.train_max_steps is None else self.train_max_steps
 
     def to_dict(self) -> dict[str, Any]:
         out = {
@@ -107,6 +115,8 @@ class EnvSpec:
         }
         if self.occupancy != "inferred":  # only when set: older run folders resume unchanged
             out["occupancy"] = self.occupancy
+        if self.training_max_steps != self.max_steps:  # likewise
+            out["train_max_steps"] = self.training_max_steps
         return out
 
 
@@ -318,7 +328,7 @@ _TOP_KEYS = (
     "name", "requires", "backend", "scenes", "env", "methods", "metrics", "tasks",
     "seeds", "episodes", "interval_steps", "output", "executor", "normalise", "nrc",
 )  # fmt: skip
-_ENV_KEYS = ("profile", "max_steps", "resolution", "hfov", "noise", "collision_penalty", "occupancy")
+_ENV_KEYS = ("profile", "max_steps", "train_max_steps", "resolution", "hfov", "noise", "collision_penalty", "occupancy")
 _METHOD_KEYS = ("name", "policy", "reward", "trainer", "checkpoint")
 
 
@@ -445,9 +455,13 @@ def _env(r: _Reader, value: Any) -> EnvSpec:
     raw = r.mapping(value if value is not None else {}, "env", allowed=_ENV_KEYS)
     profile = r.string(raw.get("profile", DEFAULT_PROFILE), "env.profile", choices=PROFILES)
     noise = r.sequence(raw.get("noise", []), "env.noise")
+    max_steps = r.integer(raw.get("max_steps", get_profile(profile).t_exp_eval), "env.max_steps", minimum=1)
+    # The paper trains with shorter episodes than it evaluates on MP3D (T = 500 vs 1000; Sec. 5).
+    train_default = min(max_steps, get_profile(profile).t_exp_train)
     return EnvSpec(
         profile=profile,
-        max_steps=r.integer(raw.get("max_steps", get_profile(profile).t_exp_eval), "env.max_steps", minimum=1),
+        max_steps=max_steps,
+        train_max_steps=r.integer(raw.get("train_max_steps", train_default), "env.train_max_steps", minimum=1),
         resolution=r.integer(raw.get("resolution", 84), "env.resolution", minimum=8),
         hfov=_hfov(r, raw.get("hfov", 90.0)),
         noise=tuple(r.component(n, f"env.noise[{i}]") for i, n in enumerate(noise)),

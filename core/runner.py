@@ -16,6 +16,7 @@ as its own Ray task) and records the checkpoint paths the runner then hands to t
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import inspect
 import json
@@ -368,6 +369,8 @@ def plan_training(*, experiment: Experiment, registry: Registry, run_dir: Path) 
         return []
     split = None if experiment.scenes.ids is not None else "train"
     scenes = resolve_scenes(experiment=experiment, registry=registry, split=split)
+    # Training episodes have their own length (the paper trains MP3D at T = 500, evaluates at 1000).
+    training_env = dataclasses.replace(experiment.env, max_steps=experiment.env.training_max_steps)
     jobs = []
     for method in methods:
         assert method.trainer is not None
@@ -376,7 +379,7 @@ def plan_training(*, experiment: Experiment, registry: Registry, run_dir: Path) 
         refs += [("reward", method.reward.id)] if method.reward else []
         landmarks = any(bool(getattr(registry.get(k, i), "needs_landmarks", False)) for k, i in refs)
         for seed in experiment.seeds:
-            make_env = EnvFactory(backend=experiment.backend, env=experiment.env, reward=method.reward,
+            make_env = EnvFactory(backend=experiment.backend, env=training_env, reward=method.reward,
                                   scenes=tuple(scenes), seed=seed, landmarks=landmarks, registry=registry)  # fmt: skip
             jobs.append(TrainingJob(method=method, seed=seed, make_env=make_env,
                                     output_dir=run_dir / "checkpoints" / _safe_name(method.name) / f"seed-{seed}",

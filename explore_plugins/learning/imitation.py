@@ -3,8 +3,10 @@
 The expert is any Policy plugin (by default ``oracle-landmarks``); it runs inside each env worker
 where it sees the episode's ground truth, and reports its action for every observation. The
 executed action is the expert's with probability ``1 - eps``, else a sample of the agent's
-policy; the loss is the cross-entropy between the agent's logits and the expert's action at
-every step, with inflection weighting (steps where the expert's action changes weigh
+policy; the loss is the cross-entropy between the agent's logits and the expert's action on the
+steps where the expert's action was executed (paper/SPEC: "cross-entropy on expert steps"; the
+policy's own samples only steer the agent into states the expert then labels on later steps),
+with inflection weighting (steps where the expert's action changes weigh
 ``T / #inflections``, an EMA (0.9) clamped to [1, 10]). ``eps`` rises from ``eps_start`` by
 ``eps_increment`` every ``eps_every`` updates up to ``eps_end`` (AVD 0 -> 0.3 every 100).
 """
@@ -37,6 +39,13 @@ def inflection_weights(*, expert_actions: torch.Tensor, masks: torch.Tensor, coe
     previous = torch.cat([torch.full_like(expert_actions[:1], -1), expert_actions[:-1]])
     changed = (expert_actions != previous) | (masks == 0)
     return torch.where(changed, torch.full_like(masks, coefficient), torch.ones_like(masks))
+
+
+def expert_step_loss(*, ce: torch.Tensor, weights: torch.Tensor, executed: torch.Tensor) -> torch.Tensor:
+    """Weighted mean cross-entropy over the steps where the expert's action was executed
+    (``executed`` 1); 0 (with a gradient path) when no step of the batch was the expert's."""
+    w = weights * executed
+    return (ce * w).sum() / w.sum().clamp_min(1e-8)
 
 
 def expert_class(expert: str | type[Policy]) -> type[Policy]:
@@ -93,6 +102,7 @@ class _ImitationLoop(LearningLoop):
         self.inflection_weighting, self.inflection_ema = inflection_weighting, inflection_ema
         self.entropy_coef = entropy_coef
         self.inflection_coef: float | None = None
+        self._from_expert: torch.Tensor | None = None
 
     def expert_factory(self) -> Callable[[], Policy]:
         return self._expert
@@ -105,7 +115,11 @@ class _ImitationLoop(LearningLoop):
             raise ConfigError("imitation: the envs report no expert action; is the expert a Policy plugin?")
         sampled = torch.multinomial(torch.softmax(logits, dim=-1), 1, generator=self.generator).squeeze(1)
         use_policy = torch.rand(expert.shape, generator=self.generator) < self.epsilon(update)
+        self._from_expert = (~use_policy).float()
         return torch.where(use_policy, sampled, expert)
+
+    def expert_executed(self) -> torch.Tensor | None:
+        return self._from_expert
 
     def extra_state(self) -> dict[str, Any]:
         return {"inflection_coef": self.inflection_coef, "expert": getattr(self, "expert_id", None)}
@@ -139,7 +153,7 @@ class _ImitationLoop(LearningLoop):
                     expert_actions=batch.expert_actions, masks=batch.masks, coefficient=coefficient
                 )
                 ce = F.cross_entropy(logits.flatten(0, 1), batch.expert_actions.flatten(), reduction="none")
-                ce_loss = (ce * weights.flatten()).sum() / weights.sum()
+                ce_loss = expert_step_loss(ce=ce, weights=weights.flatten(), executed=batch.expert_executed.flatten())
                 entropy = torch.distributions.Categorical(logits=logits).entropy().mean()
                 total = ce_loss - self.entropy_coef * entropy
                 agree = (logits.argmax(-1) == batch.expert_actions).float().mean()
@@ -189,6 +203,7 @@ class ImitationTrainer(Trainer):
         keep_checkpoints: int = 3,
         torch_threads: int = 1,
         update_threads: int | None = None,
+        init_checkpoint: str | None = None,
     ) -> None:
         check_positive(algorithm=self.id, total_steps=total_steps, num_envs=num_envs, num_workers=num_workers, rollout_length=rollout_length,
                        num_mini_batch=num_mini_batch, epochs=epochs, eps_every=eps_every, lr=lr,

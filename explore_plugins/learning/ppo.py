@@ -149,6 +149,7 @@ class PPOTrainer(Trainer):
         keep_checkpoints: int = 3,
         torch_threads: int = 1,
         update_threads: int | None = None,
+        init_checkpoint: str | None = None,
     ) -> None:
         check_positive(
             algorithm=self.id,

@@ -60,6 +60,7 @@ class MiniBatch:
     advantages: torch.Tensor
     returns: torch.Tensor
     expert_actions: torch.Tensor
+    expert_executed: torch.Tensor  # 1.0 where the executed action was the expert's (imitation)
 
 
 class RolloutStorage:
@@ -86,6 +87,7 @@ class RolloutStorage:
         self.masks = torch.zeros(steps + 1, num_envs)
         self.actions = torch.zeros(steps, num_envs, dtype=torch.long)
         self.expert_actions = torch.full((steps, num_envs), -1, dtype=torch.long)
+        self.expert_executed = torch.zeros(steps, num_envs)
         self.log_probs = torch.zeros(steps, num_envs)
         self.values = torch.zeros(steps, num_envs)
         self.rewards = torch.zeros(steps, num_envs)
@@ -114,6 +116,7 @@ class RolloutStorage:
         rewards: torch.Tensor,
         dones: torch.Tensor,
         expert_actions: torch.Tensor | None = None,
+        expert_executed: torch.Tensor | None = None,
     ) -> None:
         t = self.step
         for key, value in next_obs.items():
@@ -128,6 +131,8 @@ class RolloutStorage:
         self.dones[t].copy_(dones)
         if expert_actions is not None:
             self.expert_actions[t].copy_(expert_actions)
+        if expert_executed is not None:
+            self.expert_executed[t].copy_(expert_executed)
         self.step = t + 1
 
     def last(self) -> tuple[dict[str, torch.Tensor], torch.Tensor, torch.Tensor]:
@@ -183,6 +188,7 @@ class RolloutStorage:
                 advantages=take(self.advantages),
                 returns=take(self.returns),
                 expert_actions=take(self.expert_actions),
+                expert_executed=take(self.expert_executed),
             )
 
 

@@ -77,6 +77,10 @@ class LoopConfig:
     """How many recent checkpoints to keep."""
     torch_threads: int = 1
     """Intra-op threads of the learner while collecting rollouts (env workers use one each)."""
+    init_checkpoint: str | None = None
+    """Start from the weights of this checkpoint (a file, or a training folder: its latest one),
+    e.g. ``ppo`` from an ``imitation`` run as the paper pre-trains; optimizer and counters start
+    fresh. Ignored when ``train`` resumes its own output folder."""
     update_threads: int | None = None
     """Intra-op threads during updates (default ``torch_threads``). More can help on an idle
     many-core machine; on a shared one, OpenMP threads oversubscribed cores and slowed updates
@@ -111,6 +115,11 @@ class LearningLoop(ABC):
     @abstractmethod
     def select_actions(self, *, logits: torch.Tensor, expert: torch.Tensor | None, update: int) -> torch.Tensor:
         """Actions to execute, given the policy's logits and (if any) the expert's actions."""
+
+    def expert_executed(self) -> torch.Tensor | None:
+        """(N,) float, 1 where the actions :meth:`select_actions` just chose are the expert's own
+        (imitation's loss covers only those steps); None when there is no expert."""
+        return None
 
     @abstractmethod
     def update(self, *, storage: RolloutStorage, update: int) -> dict[str, torch.Tensor]:
@@ -156,6 +165,7 @@ class LearningLoop(ABC):
             "config": {k: v for k, v in asdict(self.config).items() if _plain(v)},
             "architecture": architecture_signature(self.net),
             "trainer_state": self.extra_state(),
+            "initialised_from": None if self.initialised_from is None else str(self.initialised_from),
         }
         if self.reward is not None and hasattr(self.reward, "state_dict"):
             payload["reward_state"] = self.reward.state_dict()
@@ -181,6 +191,26 @@ class LearningLoop(ABC):
             self.reward.load_state_dict(payload["reward_state"])
         self.resumed_from = path
         return int(payload["update"])
+
+    def _initialise_from(self, source: str) -> None:
+        """Load only the network weights of another run's checkpoint (see ``init_checkpoint``)."""
+        if not isinstance(source, (str, Path)):
+            raise ConfigError(f"{self.algorithm} options.init_checkpoint: expected a path, got {source!r}")
+        path = Path(source).expanduser()
+        if path.is_dir():
+            found = latest_checkpoint(output_dir=path)
+            if found is None:
+                raise ConfigError(f"{self.algorithm} options.init_checkpoint: no checkpoint in folder {path}")
+            path = found
+        elif not path.is_file():
+            raise ConfigError(
+                f"{self.algorithm} options.init_checkpoint: no file or folder at {path}; expected a checkpoint "
+                "written by `explore train` (e.g. RUN_DIR/checkpoints/<method>/seed-<seed>/)"
+            )
+        payload = read_checkpoint(path=path)
+        check_architecture(path=path, payload=payload, model=self.net)
+        load_model_state(path=path, model=self.net, state=payload["model"])
+        self.initialised_from = path
 
     # --------------------------------------------------------------- the loop
 
@@ -210,7 +240,10 @@ class LearningLoop(ABC):
         self.net = ExplorationPolicyNet(config=PolicyNetConfig.from_options(policy_options))
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=cfg.adam_eps, foreach=True)
         self.env_steps = 0
+        self.initialised_from: Path | None = None
         start_update = self._resume()
+        if self.resumed_from is None and cfg.init_checkpoint is not None:
+            self._initialise_from(cfg.init_checkpoint)
         if self.env_steps >= cfg.total_steps:
             return checkpoint_path(output_dir=self.output_dir, update=start_update)
 
@@ -285,6 +318,7 @@ class LearningLoop(ABC):
                     rewards=torch.from_numpy(np.asarray(rewards, dtype=np.float32)),
                     dones=torch.from_numpy(done.astype(np.float32)),
                     expert_actions=expert,
+                    expert_executed=self.expert_executed(),
                 )
                 expert = next_expert
                 self.env_steps += n

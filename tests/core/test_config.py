@@ -76,6 +76,13 @@ def test_defaults_follow_the_profile(tmp_path):
     text = patched(env={"profile": "mp3d-like"}, interval_steps=None, output=None)
     exp = load_experiment(write(tmp_path, text))
     assert exp.env.max_steps == 1000 and exp.interval_steps == (1000,)
+    assert exp.env.train_max_steps == 500  # the paper trains MP3D at T = 500, evaluates at 1000
+    avd = load_experiment(write(tmp_path, patched(env={"profile": "avd-like"}, interval_steps=None)))
+    assert avd.env.max_steps == avd.env.train_max_steps == 200
+    short = load_experiment(
+        write(tmp_path, patched(env={"profile": "mp3d-like", "max_steps": 60}, interval_steps=None))
+    )
+    assert short.env.train_max_steps == 60  # capped at the evaluation length unless given
     assert exp.output == tmp_path.resolve() / "runs" / "quick"
 
 
@@ -96,8 +103,8 @@ MALFORMED = [
     (
         "unknown-nested-key",
         patched(env={"max_step": 10}),
-        "env.max_step: unknown key; did you mean 'max_steps'? (allowed keys: profile, max_steps, resolution, "
-        "hfov, noise, collision_penalty, occupancy)",
+        "env.max_step: unknown key; did you mean 'max_steps'? (allowed keys: profile, max_steps, train_max_steps, "
+        "resolution, hfov, noise, collision_penalty, occupancy)",
     ),
     ("missing-required", patched(backend=None), "backend: missing required key"),
     ("missing-policy", patched(methods=[{"name": "a"}]), "methods[0].policy: missing required key"),

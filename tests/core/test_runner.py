@@ -13,6 +13,7 @@ import subprocess
 import sys
 import textwrap
 from pathlib import Path
+from typing import ClassVar
 
 import pytest
 import yaml
@@ -88,6 +89,7 @@ class CheckpointPolicy(Policy):
 
 class FileTrainer(Trainer):
     id = "file-trainer"
+    episode_lengths: ClassVar[list[int]] = []
 
     def __init__(self, *, budget: int = 1) -> None:
         self.budget = budget
@@ -96,6 +98,7 @@ class FileTrainer(Trainer):
         # The factory is picklable for trainer subprocesses (the in-memory registry stays behind).
         assert pickle.loads(pickle.dumps(make_env)).registry is None
         env = make_env(rank=0)  # the factory must build a working env
+        FileTrainer.episode_lengths.append(env.max_steps)
         obs, _ = env.reset(seed=seed, options={"scene_id": "box/test-000"})
         env.close()
         output_dir.mkdir(parents=True, exist_ok=True)
@@ -352,3 +355,12 @@ def test_process_pool_runs_episodes_in_spawned_workers(tmp_path, monkeypatch, re
     (tmp_path / "serial").mkdir()
     serial = run_experiment(load_experiment(write_experiment(tmp_path / "serial")), registry=registry, progress=False)
     assert _values(run_dir) == _values(serial)
+
+
+def test_training_episodes_have_their_own_length(tmp_path, registry):
+    methods = [{"name": "learned", "policy": "checkpoint-policy", "trainer": {"id": "file-trainer"}}]
+    env = {"profile": "mp3d-like", "max_steps": 12, "train_max_steps": 5, "resolution": 32}
+    FileTrainer.episode_lengths.clear()
+    train_experiment(load_experiment(write_experiment(tmp_path, methods=methods, seeds=[0], env=env)),
+                     registry=registry, progress=False)  # fmt: skip
+    assert FileTrainer.episode_lengths == [5]

@@ -73,3 +73,22 @@ def test_imitation_options_are_checked():
         from explore_plugins.learning.learned_policy import ImitationObjectsPolicy
 
         ImitationObjectsPolicy()
+
+
+def test_cross_entropy_covers_only_expert_executed_steps():
+    from explore_plugins.learning.imitation import expert_step_loss
+
+    ce = torch.tensor([1.0, 2.0, 4.0, 8.0])
+    weights = torch.tensor([1.0, 1.0, 3.0, 1.0])
+    executed = torch.tensor([1.0, 0.0, 1.0, 0.0])  # steps 1 and 3 ran the policy's own sample
+    assert expert_step_loss(ce=ce, weights=weights, executed=executed).item() == pytest.approx((1 + 12) / 4)
+    assert expert_step_loss(ce=ce, weights=weights, executed=torch.zeros(4)).item() == 0.0
+
+
+@pytest.mark.parametrize("eps, nonzero", [(1.0, False), (0.0, True)])
+def test_imitation_records_which_steps_the_expert_executed(tmp_path, eps, nonzero):
+    # eps = 1: every executed action is the policy's sample, so no step enters the loss.
+    trainer = ImitationTrainer(expert=ToyForwardExpert, total_steps=80, num_envs=2, vectorization="sync",
+                               rollout_length=20, eps_start=eps, eps_end=eps, checkpoint_every=20)  # fmt: skip
+    trainer.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path, seed=0)
+    assert (trainer.last_loop.last_logs["loss/cross_entropy"] > 0) is nonzero

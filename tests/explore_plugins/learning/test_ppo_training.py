@@ -195,3 +195,33 @@ def test_curiosity_is_computed_on_gru_states_trained_online_and_checkpointed(tmp
     assert any(not torch.equal(before[k], after[k]) for k in before)  # F learned online
     saved = read_checkpoint(path=path)["reward_state"]
     assert all(torch.equal(saved["model"][k], after[k]) for k in after)
+
+
+def test_ppo_starts_from_an_imitation_checkpoint(tmp_path):
+    from core.errors import ConfigError
+    from explore_plugins.learning.imitation import ImitationTrainer
+    from explore_plugins.learning.toy_env import ToyForwardExpert
+
+    imitation = ImitationTrainer(expert=ToyForwardExpert, total_steps=200, num_envs=2, vectorization="sync",
+                                 rollout_length=20, lr=2e-3, checkpoint_every=5)  # fmt: skip
+    cloned = imitation.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None,
+                             output_dir=tmp_path / "imitation", seed=1)  # fmt: skip
+    start = read_checkpoint(path=cloned)["model"]
+    # lr 1e-9: one Adam step moves each weight by ~1e-9, so the PPO weights are the imitation's.
+    ppo = _trainer(total_steps=40, lr=1e-9, init_checkpoint=str(tmp_path / "imitation"))  # a folder: its latest
+    path = ppo.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path / "ppo", seed=2)
+    payload = read_checkpoint(path=path)
+    assert payload["initialised_from"] == str(cloned) and payload["env_steps"] == 40
+    for name, tensor in payload["model"].items():
+        torch.testing.assert_close(tensor.float(), start[name].float(), atol=1e-6, rtol=0)
+    fresh = _trainer(total_steps=40, lr=1e-9).train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None,
+                                                    output_dir=tmp_path / "fresh", seed=2)  # fmt: skip
+    assert not torch.allclose(read_checkpoint(path=fresh)["model"]["actor.0.weight"], start["actor.0.weight"])
+
+    with pytest.raises(CheckpointError, match="another architecture"):
+        _trainer(total_steps=40, init_checkpoint=str(cloned)).train(
+            make_env=ToyExplorationEnv, policy_options={**TINY, "hidden_dim": 48}, reward=None,
+            output_dir=tmp_path / "other", seed=2)  # fmt: skip
+    with pytest.raises(ConfigError, match="init_checkpoint: no file or folder"):
+        _trainer(total_steps=40, init_checkpoint=str(tmp_path / "nowhere")).train(
+            make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path / "x", seed=2)  # fmt: skip
