@@ -5,7 +5,10 @@ by an FC layer to 512-D; the previous action and the collision bit get 32-D lear
 all is concatenated, mapped by FC to 512, fed to a 512-unit GRU, and read by an actor and a critic
 head of two FC layers each. The default image encoder is a small CNN that runs on a CPU; the
 paper's ResNet-18 (written here with torch only, since torchvision does not install beside this
-torch) is an option, optionally frozen and initialised from a *local* ImageNet state-dict file.
+torch) is an option. As in the paper (Sec. 2.3: "independent pre-trained ResNet-18 models"), a
+*local* ImageNet state-dict file initialises all three trunks (the maps' 2-channel ``conv1`` gets
+the averaged RGB filters); ``freeze_encoders`` freezes exactly those pretrained trunks; every
+ResNet input is normalised with the ImageNet statistics the weights were trained with.
 """
 
 from __future__ import annotations
@@ -48,7 +51,8 @@ class PolicyNetConfig:
     num_actions: int = NUM_ACTIONS
     """Size of the discrete action space."""
     freeze_encoders: bool = False
-    """Freeze the ResNet-18 trunks (the paper froze its ImageNet encoders)."""
+    """Freeze the pretrained ResNet-18 trunks (the paper froze its ImageNet encoders); needs
+    ``pretrained_path`` (freezing random weights would train only the projections)."""
     pretrained_path: str | None = None
     """A local torchvision-format ResNet-18 state dict (``.pth``); nothing is ever downloaded."""
     downsample: int = 1
@@ -71,6 +75,11 @@ class PolicyNetConfig:
             raise ConfigError(f"{where}.downsample: expected an integer >= 1, got {config.downsample!r}")
         if config.pretrained_path is not None and config.encoder != "resnet18":
             raise ConfigError(f"{where}.pretrained_path: only the resnet18 encoder takes ImageNet weights")
+        if config.freeze_encoders and config.pretrained_path is None:
+            raise ConfigError(
+                f"{where}.freeze_encoders: only pretrained trunks are frozen; give encoder 'resnet18' and "
+                "pretrained_path (a local ImageNet ResNet-18 state dict), or drop freeze_encoders"
+            )
         return config
 
 
@@ -168,16 +177,35 @@ class ResNet18Trunk(nn.Module):
             )
 
 
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+def imagenet_statistics(in_channels: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(mean, std) of shape (1, C, 1, 1): ImageNet's per channel for RGB; for other inputs
+    (the 2-channel maps, whose ``conv1`` averages the RGB filters) the channel-averaged values."""
+    mean, std = torch.tensor(IMAGENET_MEAN), torch.tensor(IMAGENET_STD)
+    if in_channels != 3:
+        mean, std = mean.mean().repeat(in_channels), std.mean().repeat(in_channels)
+    return mean.view(1, -1, 1, 1), std.view(1, -1, 1, 1)
+
+
 class ResNetEncoder(nn.Module):
-    """ResNet-18 trunk (optionally frozen, kept in eval mode then) and a trainable projection."""
+    """ImageNet-normalised ResNet-18 trunk (frozen only when pretrained and asked; a frozen
+    trunk stays in eval mode) and a trainable projection."""
 
     def __init__(self, *, in_channels: int, out_dim: int, frozen: bool, pretrained_path: str | None) -> None:
         super().__init__()
         self.trunk = ResNet18Trunk(in_channels=in_channels)
         if pretrained_path is not None:
             self.trunk.load_imagenet(path=pretrained_path)
-        self.frozen = frozen
-        if frozen:
+        # Normalised whether or not weights are loaded here: an evaluation rebuilds the net from
+        # its checkpoint without the ImageNet file and must see the inputs training saw.
+        mean, std = imagenet_statistics(in_channels)
+        self.register_buffer("input_mean", mean, persistent=False)
+        self.register_buffer("input_std", std, persistent=False)
+        self.frozen = bool(frozen and pretrained_path is not None)
+        if self.frozen:
             self.trunk.requires_grad_(False)
         self.proj = nn.Sequential(nn.Linear(512, out_dim), nn.ReLU(inplace=True))
 
@@ -188,6 +216,7 @@ class ResNetEncoder(nn.Module):
         return self
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = (x - self.input_mean) / self.input_std
         if self.frozen:
             with torch.no_grad():
                 feats = self.trunk(x)
@@ -198,12 +227,11 @@ class ResNetEncoder(nn.Module):
 
 def _make_encoder(config: PolicyNetConfig, *, in_channels: int) -> nn.Module:
     if config.encoder == "resnet18":
-        pretrained = config.pretrained_path if in_channels == 3 else None
         return ResNetEncoder(
             in_channels=in_channels,
             out_dim=config.feature_dim,
             frozen=config.freeze_encoders,
-            pretrained_path=pretrained,
+            pretrained_path=config.pretrained_path,
         )
     return SmallCNN(in_channels=in_channels, out_dim=config.feature_dim)
 

@@ -1,7 +1,7 @@
 """The ``curiosity`` paradigm (SPEC section 3): forward-dynamics prediction error on the GRU state.
 
 A forward model F predicts the policy's next (detached) GRU state h_{t+1} from (h_t, onehot a_t):
-Linear(512+A, 256) + LeakyReLU, four residual MLP blocks, Linear(256, 512). The reward is
+Linear(512+A, 256) + LeakyReLU, four residual MLP blocks each fed the action again, Linear(256, 512). The reward is
 ``||F(h_t, a_t) - h_{t+1}||^2`` divided by the running standard deviation of its discounted
 returns (per env, gamma 0.99), times ``scale``. The policy's state exists only in the trainer,
 so the trainer computes this reward on whole rollouts (:meth:`batch_rewards`, flagged by
@@ -24,28 +24,37 @@ from explore_plugins.paradigms.coverage import _ScaledReward
 
 
 class _ResidualBlock(nn.Module):
-    def __init__(self, width: int) -> None:
+    """``x + W2 [LeakyReLU(W1 [x, a]), a]``: the action enters both layers of every block."""
+
+    def __init__(self, width: int, num_actions: int) -> None:
         super().__init__()
-        self.net = nn.Sequential(nn.Linear(width, width), nn.LeakyReLU(), nn.Linear(width, width))
+        self.fc1 = nn.Linear(width + num_actions, width)
+        self.fc2 = nn.Linear(width + num_actions, width)
         self.act = nn.LeakyReLU()
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.act(x + self.net(x))
+    def forward(self, x: torch.Tensor, onehot: torch.Tensor) -> torch.Tensor:
+        hidden = self.act(self.fc1(torch.cat([x, onehot], dim=-1)))
+        return x + self.fc2(torch.cat([hidden, onehot], dim=-1))
 
 
 class ForwardDynamics(nn.Module):
-    """F(h, a) -> predicted next h, the SPEC architecture."""
+    """F(h, a) -> predicted next h: Linear(512+A, 256) + LeakyReLU, four residual blocks that each
+    see the one-hot action again (as the reference's forward model, after Burda et al.'s
+    large-scale curiosity, does; otherwise the action's signal fades with depth), Linear(256, 512)."""
 
     def __init__(self, *, feature_dim: int, num_actions: int, width: int = 256, blocks: int = 4) -> None:
         super().__init__()
         self.num_actions = num_actions
         self.inp = nn.Sequential(nn.Linear(feature_dim + num_actions, width), nn.LeakyReLU())
-        self.blocks = nn.Sequential(*[_ResidualBlock(width) for _ in range(blocks)])
+        self.blocks = nn.ModuleList([_ResidualBlock(width, num_actions) for _ in range(blocks)])
         self.out = nn.Linear(width, feature_dim)
 
     def forward(self, features: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        onehot = nn.functional.one_hot(actions.long(), self.num_actions).float()
-        return self.out(self.blocks(self.inp(torch.cat([features, onehot], dim=-1))))
+        onehot = nn.functional.one_hot(actions.long(), self.num_actions).to(features.dtype)
+        x = self.inp(torch.cat([features, onehot], dim=-1))
+        for block in self.blocks:
+            x = block(x, onehot)
+        return self.out(x)
 
 
 class RunningMeanStd:

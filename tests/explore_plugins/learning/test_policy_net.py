@@ -86,3 +86,36 @@ def test_options_are_checked_and_runtime_options_ignored():
         PolicyNetConfig.from_options({"hiden_dim": 64})
     with pytest.raises(ConfigError, match="encoder: expected one of"):
         PolicyNetConfig.from_options({"encoder": "vgg"})
+
+
+def test_resnet18_imagenet_weights_reach_every_encoder_and_only_pretrained_trunks_freeze(tmp_path):
+    trunk = ResNet18Trunk(in_channels=3)
+    state = {k: torch.full_like(v, 0.02) if v.is_floating_point() else v for k, v in trunk.state_dict().items()}
+    path = tmp_path / "resnet18.pth"
+    torch.save(state, path)
+    net = ExplorationPolicyNet(config=PolicyNetConfig(encoder="resnet18", freeze_encoders=True,
+                                                      pretrained_path=str(path)))  # fmt: skip
+    for encoder in (net.rgb_encoder, net.fine_encoder, net.coarse_encoder):  # the paper: all three
+        assert torch.allclose(encoder.trunk.layer3[0].conv1.weight, torch.tensor(0.02))
+        assert torch.allclose(encoder.trunk.conv1.weight, torch.tensor(0.02))  # 2-channel: averaged filters
+        assert not any(p.requires_grad for p in encoder.trunk.parameters())
+        assert all(p.requires_grad for p in encoder.proj.parameters())
+    scratch = ExplorationPolicyNet(config=PolicyNetConfig(encoder="resnet18"))
+    assert all(p.requires_grad for p in scratch.rgb_encoder.trunk.parameters())  # random trunks train
+    with pytest.raises(ConfigError, match="freeze_encoders: only pretrained trunks"):
+        PolicyNetConfig.from_options({"encoder": "resnet18", "freeze_encoders": True})
+
+
+def test_resnet18_inputs_get_imagenet_normalisation():
+    from explore_plugins.learning.policy_net import ResNetEncoder
+
+    encoder = ResNetEncoder(in_channels=3, out_dim=8, frozen=False, pretrained_path=None).eval()
+    seen = []
+    encoder.trunk.conv1.register_forward_hook(lambda module, inputs, output: seen.append(inputs[0]))
+    x = torch.rand(2, 3, 32, 32)
+    encoder(x)
+    mean = torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1)
+    std = torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1)
+    torch.testing.assert_close(seen[0], (x - mean) / std)
+    # Not part of the state dict: checkpoints keep their shapes and load as before.
+    assert not any("input_mean" in k for k in encoder.state_dict())

@@ -15,6 +15,19 @@ def test_forward_model_layout():
     assert model.inp[0].in_features == 515 and model.inp[0].out_features == 256
     assert len(model.blocks) == 4 and model.out.out_features == 512
     assert model(torch.zeros(2, 512), torch.tensor([0, 2])).shape == (2, 512)
+    # Every residual block sees the action again: both of its layers take 256 + A inputs.
+    assert all(b.fc1.in_features == b.fc2.in_features == 259 for b in model.blocks)
+
+
+def test_every_residual_block_receives_the_action():
+    model = ForwardDynamics(feature_dim=16, num_actions=3, width=8)
+    seen = []
+    for block in model.blocks:
+        block.fc2.register_forward_hook(lambda module, inputs, output: seen.append(inputs[0][:, -3:].clone()))
+    model(torch.randn(2, 16), torch.tensor([1, 2]))
+    assert len(seen) == 4
+    for onehot in seen:  # the last A inputs of each block's second layer are the one-hot action
+        torch.testing.assert_close(onehot, torch.tensor([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]))
 
 
 def _batch(h, a, h_next, steps=8, envs=2):
