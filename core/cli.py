@@ -54,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("file", metavar="FILE", type=Path)
         p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    p = sub.add_parser("report", help="render tables and figures of a run folder")
+    p = sub.add_parser("report", help="render tables, figures and report.html of a run folder")
     p.add_argument("run_dir", metavar="RUN_DIR", type=Path)
 
     p = sub.add_parser("scenes", help="scene utilities")
@@ -219,6 +219,9 @@ def _cmd_report(args: argparse.Namespace) -> int:
     summary = args.run_dir / "summary.md"
     if summary.is_file():
         print(summary.read_text(encoding="utf-8"))
+    page = args.run_dir / "report.html"
+    if page.is_file():
+        print(f"report: {page}")
     return EXIT_OK
 
 

@@ -2,7 +2,7 @@
 
 The runner's workers draw a trajectory map for the first episodes of each method (the agent's
 occupancy map — unknown, free, occupied — with the path coloured by time); ``explore report``
-draws one curve per metric with mean +- std bands over seeds. Every PNG is written atomically.
+draws one curve per metric with mean +- std bands over seeds and the radar chart of skills. Every PNG is written atomically.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from core.results import SummaryRow, atomic_write_bytes
+from core.skills import SkillTable
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -125,4 +126,33 @@ def save_metric_curves(
     ax.set_ylabel(metric)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
+    _save(figure=figure, path=path)
+
+
+def save_radar_chart(*, path: Path, table: SkillTable, methods: Sequence[str] | None = None) -> None:
+    """The paper's radar of skills: one polygon per method over the table's skills; 0 is
+    random-actions and 1 the best oracle (core.skills). Needs at least one skill."""
+    skills = table.skills
+    if not skills:
+        raise ValueError("save_radar_chart: the skill table has no skill to draw")
+    methods = [m for m in (methods or list(table.scores)) if table.scores.get(m)]
+    angles = np.linspace(0.0, 2.0 * np.pi, len(skills), endpoint=False)
+    closed = np.concatenate([angles, angles[:1]])
+    figure = _new_figure(size=(5.2, 4.6))
+    ax = figure.add_subplot(1, 1, 1, projection="polar")
+    values = [v for m in methods for v in table.scores[m].values()]
+    top = max(1.0, max(values, default=1.0)) * 1.05
+    low = min(0.0, min(values, default=0.0))
+    for method in methods:
+        score = np.array([table.scores[method].get(s, np.nan) for s in skills], dtype=np.float64)
+        ring = np.concatenate([score, score[:1]])
+        (line,) = ax.plot(closed, ring, marker="o", markersize=3, label=method)
+        ax.fill(closed, np.nan_to_num(ring, nan=low), color=line.get_color(), alpha=0.12)
+    ax.plot(np.linspace(0, 2 * np.pi, 100), np.ones(100), color="0.4", linestyle="--", linewidth=0.8)
+    ax.set_xticks(angles)
+    ax.set_xticklabels(skills, fontsize=8)
+    ax.set_ylim(low, top)
+    ax.tick_params(axis="y", labelsize=7)
+    ax.set_title("skills: (method - random) / (oracle - random); dashed = oracle", fontsize=8)
+    ax.legend(loc="upper right", bbox_to_anchor=(1.35, 1.12), fontsize=7)
     _save(figure=figure, path=path)
