@@ -22,7 +22,7 @@ from gymnasium import spaces
 
 from core.errors import ConfigError, InvalidAction
 from core.interfaces import NoiseModel, Reward, SceneBackend
-from core.landmarks import LandmarkView, mine_landmarks
+from core.landmarks import LandmarkView, episode_landmarks, mine_landmarks
 from core.occupancy import OccupancyMap
 from core.profiles import DEFAULT_PROFILE, Profile, get_profile
 from core.types import (
@@ -277,10 +277,12 @@ class ExplorationEnv(gymnasium.Env):
         self._objects_visited: frozenset[int] = frozenset()
         self._landmarks: tuple[LandmarkView, ...] = ()
         if self.use_landmarks:
-            self._landmarks = mine_landmarks(backend=self.backend, navgrid=navgrid, scene_id=scene_id, seed=0)
+            mined = mine_landmarks(backend=self.backend, navgrid=navgrid, scene_id=scene_id, seed=0)
+            self._landmarks = episode_landmarks(landmarks=mined, navgrid=navgrid, start=true_pose)
         rows = np.array([lm.as_row() for lm in self._landmarks], np.float64).reshape(-1, 4)
         if not np.array_equal(rows, getattr(self, "_landmark_rows", None)):
-            self._view_landmarks.clear()  # per-view landmark tests hold for these landmarks only
+            # per-view landmark tests hold for these landmarks only (the set is per episode)
+            self._view_landmarks.clear()
         self._landmark_rows = rows
         self._landmarks_visited: frozenset[int] = frozenset()
         self.context = EpisodeContext(
@@ -441,7 +443,7 @@ class ExplorationEnv(gymnasium.Env):
                     profile=self.profile_spec.landmarks,
                 )
 
-            # A fixed view's landmark test depends on the view alone (landmarks are mined once per scene).
+            # A fixed view's landmark test depends on the view alone while the episode's set is unchanged.
             mask = test() if view is None else self._view_landmarks.get(view, test)
             if mask.any():
                 self._landmarks_visited = self._landmarks_visited | frozenset(np.nonzero(mask)[0].tolist())

@@ -109,6 +109,12 @@ class SceneBackend(Plugin):
             f"backend {type(self).__name__} does not annotate visits (annotates_objects is False)"
         )
 
+    def candidate_views(self) -> list[Pose] | None:
+        """Every pose this backend renders exactly, where that set is finite (a viewpoint graph:
+        one pose per node and heading), else None (any navigable pose renders). The landmark
+        miner samples its views from this set when there is one. Optional; default None."""
+        return None
+
     def close(self) -> None:
         """Release simulator resources."""
 

@@ -273,6 +273,11 @@ class GraphBackend(SceneBackend):
     def navigability(self) -> NavGrid:
         return self._loaded().navgrid
 
+    def candidate_views(self) -> list[Pose]:
+        """Every (node, heading) view of the loaded scene: the only poses it renders exactly."""
+        graph = self._loaded().graph
+        return [graph.view_pose(n, k) for n in range(graph.num_nodes) for k in range(graph.num_headings)]
+
     def objects(self) -> list[SceneObject]:
         return list(self._loaded().objects)
 

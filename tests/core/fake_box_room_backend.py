@@ -146,3 +146,22 @@ class BoxRoomBackend(SceneBackend):
 
     def true_pose(self) -> Pose:
         return self._pose
+
+
+class TintedBoxRoomBackend(BoxRoomBackend):
+    """The box room where every view taken from inside a tinted rectangle ``(x0, x1, y0, y1,
+    rgb)`` shows that colour (shaded by depth, so views differ a little): a place that looks
+    unique, or, with one colour in two rectangles, a look that repeats across the room."""
+
+    def __init__(self, *, tints: tuple = (), **kw) -> None:
+        super().__init__(**kw)
+        self.tints = tints
+
+    def _observe(self, pose: Pose, delta: OdometryDelta, collided: bool) -> Observation:
+        obs = super()._observe(pose, delta, collided)
+        for x0, x1, y0, y1, rgb in self.tints:
+            if x0 <= pose.x <= x1 and y0 <= pose.y <= y1:
+                shade = np.clip(1.2 - obs.depth / 10.0, 0.5, 1.0)[..., None]
+                tinted = (np.asarray(rgb, np.float32) * shade).astype(np.uint8)
+                return Observation(rgb=tinted, depth=obs.depth, semantic=None, delta=delta, collided=collided)
+        return Observation(rgb=obs.rgb, depth=obs.depth, semantic=None, delta=delta, collided=collided)

@@ -177,17 +177,15 @@ def test_objects_visited_with_occlusion():
 
 
 def test_landmarks_mined_cached_and_visited():
-    boxes = tuple(
-        (i + 1, (x, y, 0.5), (0.4, 0.4, 1.0))
-        for i, (x, y) in enumerate([(2.0, 2.0), (-2.0, 2.0), (2.0, -2.0), (-2.0, -2.0), (0.0, 2.3), (2.3, 0.0)])
-    )
-    backend = _backend(half_x=3.0, half_y=3.0, boxes=boxes)
+    from fake_box_room_backend import TintedBoxRoomBackend
+
+    tints = ((-0.8, 0.8, 1.0, 2.8, (40, 60, 230)),)  # a corner that looks like nothing else
+    backend = TintedBoxRoomBackend(camera=CAM, motion=MotionSpec.mp3d_like(), half_x=3.0, half_y=3.0, tints=tints)
     env = ExplorationEnv(backend=backend, landmarks=True)
-    env.reset(seed=0)
+    env.reset(seed=0, options={"start_pose": Pose(0.0, 0.0, 0.0)})
     views = env.context.extras["landmark_views"]
     assert len(views) >= 1 and len(env.context.landmarks) == len(views)
-    sigs = [v.signature for v in views]
-    assert all(sigs) and len(set(sigs)) == len(sigs)
+    assert any(-0.8 <= v.pose.x <= 0.8 and 1.0 <= v.pose.y <= 2.8 for v in views)
     navgrid = backend.navigability()
     assert all(navgrid.is_traversable(v.pose.x, v.pose.y) for v in views)
     calls = backend.render_calls
