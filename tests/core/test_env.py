@@ -289,6 +289,8 @@ def test_objects_rule_follows_the_profile():
     assert info["objects_visited"] == frozenset()
 
     class _WithBoxes(BoxRoomBackend):
+        annotates_objects = True
+
         def visited_objects(self):
             return frozenset({99})
 
