@@ -323,7 +323,7 @@ class ExplorationEnv(gymnasium.Env):
     def _process(self, raw: Observation, *, action: int | None):
         true_pose = self.backend.true_pose()
         noisy = raw
-        commanded = OdometryDelta() if action is None else self.motion.commanded(action)
+        commanded = OdometryDelta() if action is None or not self.noise else self.motion.commanded(action)
         for model in self.noise:
             if model.uses_commanded_motion:
                 model.set_commanded(commanded=commanded)
@@ -416,7 +416,7 @@ class ExplorationEnv(gymnasium.Env):
             seen = self._backend_visited_objects()
             if seen:
                 self._objects_visited = self._objects_visited | frozenset(int(i) for i in seen)
-        elif rule == "segmentation-boxes":
+        elif rule == "segmentation-boxes" and self._object_ids:
             rows = boxes_from_instances(semantic=raw.semantic, depth=raw.depth)
             shape = raw.depth.shape
             hit = rows[

@@ -42,7 +42,7 @@ def _read_config(run_dir: Path) -> dict:
 
 def _method_order(run_dir: Path) -> list[str] | None:
     config = _read_config(run_dir)
-    return [m.get("name") for m in config.get("methods", []) if isinstance(m, dict)] or None
+    return [str(m["name"]) for m in config.get("methods", []) if isinstance(m, dict) and m.get("name")] or None
 
 
 def _higher_is_better(rows: list[dict]) -> dict[str, bool]:
