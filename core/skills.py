@@ -49,11 +49,14 @@ class SkillTable:
 
 
 def method_policies(rows: Iterable[dict[str, Any]]) -> dict[str, str]:
-    """``{method: policy id}`` as recorded in the episode rows (``plugins.policy.id``)."""
+    """``{method: policy id}`` as recorded in the episode rows (``plugins.policy.id``); the NRC's
+    ground-truth-occupancy twins (``<name>@gt-occupancy``) are another condition, not methods."""
+    from core.protocol import GT_SUFFIX
+
     out: dict[str, str] = {}
     for row in rows:
         policy = ((row.get("plugins") or {}).get("policy") or {}).get("id")
-        if policy and row.get("method") is not None:
+        if policy and row.get("method") is not None and not str(row["method"]).endswith(GT_SUFFIX):
             out.setdefault(str(row["method"]), str(policy))
     return out
 
@@ -64,7 +67,7 @@ def skill_scores(
     """The radar's skill table for a run summary (see the module docstring)."""
     randoms = [m for m, p in policies.items() if p == RANDOM_POLICY]
     oracles = [m for m, p in policies.items() if p.startswith(ORACLE_PREFIX)]
-    others = [m for m in dict.fromkeys(r.method for r in summary) if m not in randoms and m not in oracles]
+    others = [m for m in dict.fromkeys(r.method for r in summary) if m in policies and m not in randoms + oracles]
     if method_order:
         others = [m for m in method_order if m in others] + [m for m in others if m not in method_order]
     mean = {(r.method, r.metric, r.step): r.mean for r in summary}
