@@ -2,8 +2,8 @@
 
 Commands that need other parts of the system (``run``, ``train``, ``report``, ``scenes build``)
 import them lazily, so a checkout missing one part still lists plugins and validates files.
-Exit codes: 0 success, 1 failure (a failed check, a broken plugin in use, a run error), 2 usage
-or configuration error. Errors are printed to stderr as one message without a traceback unless
+Exit codes: 0 success, 1 failure (a failed check, a broken plugin in use, a run error, any failed
+episode of ``explore run`` unless ``--allow-partial``), 2 usage or configuration error. Errors are printed to stderr as one message without a traceback unless
 ``--debug`` is given.
 """
 
@@ -53,6 +53,12 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=text)
         p.add_argument("file", metavar="FILE", type=Path)
         p.add_argument("--no-progress", action="store_true", help="no progress bar")
+        if name == "run":
+            p.add_argument(
+                "--allow-partial",
+                action="store_true",
+                help="exit 0 when some episodes finished even if others failed (the failures are still listed)",
+            )
 
     p = sub.add_parser("report", help="render tables, figures and report.html of a run folder")
     p.add_argument("run_dir", metavar="RUN_DIR", type=Path)
@@ -199,7 +205,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
     experiment, registry = _load(args.file)
     run_dir = _call(run_experiment, experiment, registry=registry, progress=not args.no_progress)
     print(f"results: {run_dir}")
-    return EXIT_OK
+    return _run_exit_code(experiment, Path(run_dir), allow_partial=args.allow_partial)
+
+
+def _run_exit_code(experiment: Any, run_dir: Path, *, allow_partial: bool) -> int:
+    """1 when any episode failed (each distinct error printed once on stderr), unless
+    ``--allow-partial`` and at least one episode finished."""
+    from core.outcome import run_outcome_of
+    from core.results import EPISODES_FILE
+
+    outcome = run_outcome_of(run_dir, interval_steps=experiment.interval_steps,
+                             methods=[m.name for m in experiment.methods])  # fmt: skip
+    if not outcome.failed:
+        return EXIT_OK
+    print(f"explore run: {outcome.describe(log_path=run_dir / EPISODES_FILE)}", file=sys.stderr)
+    return EXIT_OK if allow_partial and outcome.finished else EXIT_FAILURE
 
 
 def _cmd_train(args: argparse.Namespace) -> int:

@@ -152,11 +152,24 @@ def latest_attempts(rows: Iterable[dict[str, Any]]) -> dict[EpisodeKey, list[dic
     return by_key
 
 
-def finished_episodes(rows: Iterable[dict[str, Any]]) -> set[EpisodeKey]:
-    """Episodes whose latest attempt completed without an error (a resume skips these)."""
-    return {
-        key for key, attempt in latest_attempts(rows).items() if attempt and not any(r.get("error") for r in attempt)
-    }
+def attempt_is_complete(attempt: list[dict[str, Any]], interval_steps: Iterable[int] | None = None) -> bool:
+    """An attempt finished: rows without an error and, where ``interval_steps`` is given, a
+    reading at every one of those steps (a crash can leave only the first rows of an episode)."""
+    if not attempt or any(r.get("error") for r in attempt):
+        return False
+    if interval_steps is None:
+        return True
+    seen = {r.get("step") for r in attempt}
+    return all(step in seen for step in interval_steps)
+
+
+def finished_episodes(
+    rows: Iterable[dict[str, Any]], *, interval_steps: Iterable[int] | None = None
+) -> set[EpisodeKey]:
+    """Episodes whose latest attempt completed without an error and, given ``interval_steps``,
+    with a reading at each of them (a resume skips these; it reruns torn or incomplete ones)."""
+    steps = tuple(interval_steps) if interval_steps is not None else None
+    return {key for key, attempt in latest_attempts(rows).items() if attempt_is_complete(attempt, steps)}
 
 
 # --------------------------------------------------------------------------- summary

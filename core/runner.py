@@ -298,7 +298,7 @@ def run_experiment(experiment: Experiment, *, registry: Registry | None = None, 
     log = EpisodeLog(path=run_dir / EPISODES_FILE)
     previous = log.read()
     log.repair()
-    done = finished_episodes(previous)
+    done = finished_episodes(previous, interval_steps=experiment.interval_steps)
     todo = [j for j in jobs if j.key not in done]
     failures = 0
 
