@@ -112,7 +112,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from core.testing import run_checks
 
     try:
-        options = json.loads(args.options)
+        options = json.loads(args.options, object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as exc:
         raise ConfigError(f"explore check --options: expected a JSON object, got {args.options!r} ({exc})") from None
     if not isinstance(options, dict):
@@ -135,6 +135,15 @@ def _cmd_check(args: argparse.Namespace) -> int:
             print(f"  {mark} {result.name}{detail}")
     print(f"{'all checks passed' if not failed else f'{failed} check(s) failed'}")
     return EXIT_OK if not failed else EXIT_FAILURE
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ConfigError(f"explore check --options: duplicate key {key!r} (JSON would keep only the last one)")
+        out[key] = value
+    return out
 
 
 def _raise_unknown_any_kind(registry: Any, plugin_id: str) -> None:

@@ -19,10 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import yaml
-
 from core.errors import ConfigError, UnknownComponent
 from core.profiles import DEFAULT_PROFILE, PROFILE_NAMES, get_profile
+from core.yamlio import brief, load_yaml
 
 if TYPE_CHECKING:
     from core.plugins import Registry
@@ -275,21 +274,23 @@ class _Reader:
 
     def string(self, value: Any, key: str, *, choices: tuple[str, ...] | None = None) -> str:
         if not isinstance(value, str) or not value:
-            raise self.error(key, f"expected a non-empty string, got {_type_name(value)} {value!r}")
+            raise self.error(key, f"expected a non-empty string, got {_type_name(value)} {brief(value)}")
         if choices is not None and value not in choices:
-            raise self.error(key, f"expected one of {', '.join(choices)}, got {value!r}{did_you_mean(value, choices)}")
+            raise self.error(
+                key, f"expected one of {', '.join(choices)}, got {brief(value)}{did_you_mean(value, choices)}"
+            )
         return value
 
     def integer(self, value: Any, key: str, *, minimum: int | None = None) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(key, f"expected an integer, got {_type_name(value)} {value!r}")
+            raise self.error(key, f"expected an integer, got {_type_name(value)} {brief(value)}")
         if minimum is not None and value < minimum:
             raise self.error(key, f"expected an integer >= {minimum}, got {value}")
         return value
 
     def number(self, value: Any, key: str, *, minimum: float | None = None) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(key, f"expected a number, got {_type_name(value)} {value!r}")
+            raise self.error(key, f"expected a number, got {_type_name(value)} {brief(value)}")
         if minimum is not None and value < minimum:
             raise self.error(key, f"expected a number >= {minimum}, got {value}")
         return float(value)
@@ -314,7 +315,7 @@ class _Reader:
             raise self.error(f"{key}.options", f"expected a mapping, got {_type_name(options)}")
         for k in options:
             if not isinstance(k, str):
-                raise self.error(f"{key}.options", f"expected string option names, got {_type_name(k)} {k!r}")
+                raise self.error(f"{key}.options", f"expected string option names, got {_type_name(k)} {brief(k)}")
         return ComponentSpec(id=self.string(raw["id"], f"{key}.id"), options=dict(options))
 
     def path(self, value: Any, key: str) -> Path:
@@ -340,13 +341,7 @@ def load_experiment(path: str | Path) -> Experiment:
         text = source.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise r.error("", f"cannot read the experiment file: {exc}") from exc
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise r.error("", f"{where}invalid YAML: {problem}") from exc
+    raw = load_yaml(text, source=source)  # strict: duplicate keys, YAML 1.1 surprises, alias bombs
     if not isinstance(raw, dict):
         raise r.error("", f"expected a mapping of experiment keys at the top level, got {_type_name(raw)}")
     raw = r.mapping(raw, "", allowed=_TOP_KEYS, required=("name", "backend", "scenes", "methods"))

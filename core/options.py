@@ -15,6 +15,7 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 from core.errors import ConfigError
+from core.yamlio import brief
 
 # Constructor arguments the framework fills in itself, per plugin kind: a user must not set them
 # under ``options:`` and their absence there is not an error.
@@ -54,14 +55,14 @@ def _check_type(annotation: Any, value: Any, where: str) -> Any:
         result = adapter.validate_python(value)
     except pydantic.ValidationError as exc:
         detail = exc.errors()[0].get("msg", "invalid value")
-        raise ConfigError(f"{where}: expected {_describe(annotation)}, got {got} {value!r} ({detail})") from None
+        raise ConfigError(f"{where}: expected {_describe(annotation)}, got {got} {brief(value)} ({detail})") from None
     # Lax mode would turn "3" into 3 and true into 1: in a YAML file those are mistakes, not data.
     if (
         isinstance(value, str)
         and isinstance(result, (bool, int, float))
         or (isinstance(value, bool) and not isinstance(result, bool))
     ):
-        raise ConfigError(f"{where}: expected {_describe(annotation)}, got {got} {value!r}")
+        raise ConfigError(f"{where}: expected {_describe(annotation)}, got {got} {brief(value)}")
     return result
 
 
