@@ -173,6 +173,7 @@ def _load(file: Path) -> tuple[Any, Any]:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
+    from core.preflight import check_experiment
     from core.task_models import with_task_checkpoints
     from core.tasks import check_tasks
 
@@ -180,6 +181,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     # Tasks are built here, so a missing model or data file named in their options fails now
     # (a task model that `explore train` has not trained yet included).
     check_tasks(specs=with_task_checkpoints(experiment).tasks, registry=registry, where=f"{args.file}: ")
+    check_experiment(experiment, registry=registry)  # what `explore run` checks before it writes
     print(
         f"{args.file}: OK — experiment '{experiment.name}': {len(experiment.methods)} method(s), "
         f"{len(experiment.metrics)} metric(s), {len(experiment.seeds)} seed(s), output {experiment.output}"

@@ -435,15 +435,28 @@ def _scenes(r: _Reader, value: Any) -> ScenesSpec:
         if extra:
             raise r.error(f"scenes.{extra[0]}", "expected either 'ids' or 'set'/'split'/'count', not both")
         ids = r.sequence(raw["ids"], "scenes.ids", non_empty=True)
-        return ScenesSpec(ids=tuple(r.string(s, f"scenes.ids[{i}]") for i, s in enumerate(ids)))
+        return ScenesSpec(ids=tuple(_scene_ref(r, r.string(s, f"scenes.ids[{i}]")) for i, s in enumerate(ids)))
     if "set" not in raw:
         raise r.error("scenes.set", "missing required key (give 'set' and 'split', or a list of 'ids')")
     count = raw.get("count")
     return ScenesSpec(
-        set=r.string(raw["set"], "scenes.set"),
+        set=_scene_ref(r, r.string(raw["set"], "scenes.set")),
         split=r.string(raw.get("split", "test"), "scenes.split", choices=SPLITS),
         count=None if count is None else r.integer(count, "scenes.count", minimum=1),
     )
+
+
+_PATH_SCENE_PREFIXES = ("graph:mesh:", "avd:", "mesh:")  # scene ids (and sets) that carry a file path
+
+
+def _scene_ref(r: _Reader, text: str) -> str:
+    """A relative ``avd:`` / ``mesh:`` path resolves against the experiment file's folder, like
+    every other path in the file (not against the current directory)."""
+    for prefix in _PATH_SCENE_PREFIXES:
+        if text.startswith(prefix) and text[len(prefix) :]:
+            path = Path(text[len(prefix) :]).expanduser()
+            return prefix + str(path if path.is_absolute() else (r.source.parent / path).resolve())
+    return text
 
 
 def _env(r: _Reader, value: Any) -> EnvSpec:

@@ -38,6 +38,7 @@ from core.types import (
 )
 from core.viewcache import ViewFrameCache, ViewResultCache
 from core.visitation import ObjectsInView, box_visited_mask, boxes_from_instances, landmarks_in_view
+from core.yamlio import brief
 
 
 def resolve_backend(
@@ -81,6 +82,20 @@ def _expand_scenes(backend: SceneBackend, scenes: Sequence[str] | None) -> list[
     if not out:
         raise ConfigError("ExplorationEnv scenes: the scene list is empty")
     return out
+
+
+def _as_seed(seed: Any) -> int | None:
+    """A reset seed as a Python int (numpy integers included); ConfigError for anything else,
+    booleans too (``seed=True`` would silently mean seed 1)."""
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise ConfigError(
+            f"reset() expects seed=None or a non-negative int, got {brief(seed)} of type {type(seed).__name__}"
+        )
+    if int(seed) < 0:
+        raise ConfigError(f"reset() expects a non-negative seed, got {int(seed)}")
+    return int(seed)
 
 
 def _as_action(action: Any) -> int:
@@ -236,7 +251,7 @@ class ExplorationEnv(gymnasium.Env):
         return pose
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
+        super().reset(seed=_as_seed(seed))
         options = dict(options or {})
         unknown = set(options) - {"scene_id", "start_pose"}
         if unknown:

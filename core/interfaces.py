@@ -71,6 +71,12 @@ class SceneBackend(Plugin):
     def load(self, *, scene_id: str) -> None:
         """Load (or build) a scene; raises SceneLoadError / UnknownComponent on bad ids."""
 
+    def check_scene(self, *, scene_id: str) -> None:
+        """Raise UnknownComponent (an id this backend does not know) or SceneLoadError (its files
+        are missing) if ``load`` would fail on ``scene_id``, without loading it: ``explore
+        validate`` and ``explore run`` call it for every scene before anything is written. The
+        default accepts every id (``load`` stays the final word); backends override it."""
+
     @abstractmethod
     def reset(self, *, pose: Pose | None = None, seed: int | None = None) -> Observation:
         """Place the agent at ``pose`` (or a seeded random navigable pose) and observe."""

@@ -39,6 +39,7 @@ from core.episode import (
 )
 from core.errors import CheckpointError, ConfigError, TrainingError, UnknownComponent
 from core.executors import check_capacity, connect_ray, run_processes, run_ray, run_serial
+from core.preflight import check_experiment, check_trained
 from core.protocol import add_normalised, nrc_jobs, run_oracle_normalisers, write_test_episodes
 from core.results import (
     CONFIG_FILE,
@@ -103,6 +104,11 @@ def resolve_scenes(*, experiment: Experiment, registry: Registry, split: str | N
         raise UnknownComponent(
             f"{experiment.source}: scenes.set: backend '{experiment.backend.id}' has no scenes of set "
             f"'{spec.set}' in split '{split}'; its sets there: {', '.join(sets) or 'none'}"
+        )
+    if spec.count is not None and spec.count > len(scenes):
+        raise ConfigError(
+            f"{experiment.source}: scenes.count: expected at most {len(scenes)} (set '{spec.set}' has "
+            f"{len(scenes)} scenes in split '{split}'), got {spec.count}"
         )
     return scenes[: spec.count] if spec.count is not None else scenes
 
@@ -274,8 +280,10 @@ def run_experiment(experiment: Experiment, *, registry: Registry | None = None, 
     as_written, experiment = experiment, with_task_checkpoints(experiment)
     # A task that cannot be built (a missing model checkpoint) fails now, not in every episode.
     check_tasks(specs=experiment.tasks, registry=registry, where=f"{experiment.source}: ")
+    # Everything the run would trip over is found before the run folder is touched.
+    scenes = check_experiment(experiment, registry=registry)
+    check_trained(experiment, checkpoints_file=Path(experiment.output) / CHECKPOINTS_FILE)
     run_dir = prepare_run_dir(experiment=as_written)
-    scenes = resolve_scenes(experiment=experiment, registry=registry)
     jobs = plan_jobs(experiment=experiment, scenes=scenes, run_dir=run_dir, registry=registry,
                      checkpoints=_read_checkpoints(run_dir))  # fmt: skip
     jobs += nrc_jobs(jobs, experiment=experiment)  # ground-truth-occupancy twins for the NRC
@@ -436,6 +444,9 @@ def train_experiment(
     if custom_registry and experiment.executor.type == "ray":
         raise ConfigError(f"{experiment.source}: executor.type: a registry passed to train_experiment() "
                           "cannot reach Ray workers; use executor type 'serial' or 'process'")  # fmt: skip
+    if not any(m.trainer is not None for m in experiment.methods):
+        raise ConfigError(f"{experiment.source}: methods: no method names a 'trainer'; nothing to train")
+    check_experiment(experiment, registry=registry)  # before the run folder is touched
     run_dir = prepare_run_dir(experiment=experiment)
     if trained_tasks(experiment):  # the task models first: a method's reward may need one
         split = None if experiment.scenes.ids is not None else "train"

@@ -15,7 +15,7 @@ name: ppo-smooth-coverage-cpu
 backend:
   id: graph
   options: {source_backend: pybullet, progress: false}
-scenes: {set: "graph:procedural-small", split: test, count: 40}   # training takes the train split
+scenes: {set: "graph:procedural-small", split: test}   # all of a split: training takes the 40 train scenes, evaluation the 10 test ones
 env:
   profile: avd-like
   max_steps: 200

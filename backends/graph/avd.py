@@ -234,6 +234,20 @@ def _instance_names(folder: Path) -> dict[int, str]:
     return names
 
 
+AVD_LAYOUT = ("image_structs.mat", "jpg_rgb", "high_res_depth", "annotations.json", "cameras.txt")
+
+
+def check_avd_folder(folder: Path) -> None:
+    """The cheap layout checks (``explore validate`` runs them without reading any image)."""
+    if folder.exists() and not folder.is_dir():
+        raise SceneLoadError(f"AVD scene {folder} is a file; expected a scene folder (e.g. .../Home_001_1)")
+    if not folder.is_dir():
+        raise SceneLoadError(f"AVD scene folder {folder} does not exist")
+    for rel in AVD_LAYOUT:
+        if not (folder / rel).exists():
+            raise SceneLoadError(f"AVD scene {folder}: missing {rel} (expected the dataset's scene layout)")
+
+
 def build_avd_cache(
     *, folder: Path, scene_id: str, path: Path, params: dict[str, Any], camera: CameraSpec, progress: bool = True
 ) -> Path:
@@ -241,11 +255,7 @@ def build_avd_cache(
     from backends.graph.build import make_progress
 
     folder = Path(folder)
-    if not folder.is_dir():
-        raise SceneLoadError(f"AVD scene folder {folder} does not exist")
-    for rel in ("image_structs.mat", "jpg_rgb", "high_res_depth", "annotations.json", "cameras.txt"):
-        if not (folder / rel).exists():
-            raise SceneLoadError(f"AVD scene {folder}: missing {rel} (expected the dataset's scene layout)")
+    check_avd_folder(folder)
     records, scale = read_image_structs(folder / "image_structs.mat")
     rings = group_rings(records, scene=str(folder))
     xy, heads = _frame(records, rings, scale)

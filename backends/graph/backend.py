@@ -20,7 +20,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from backends.graph.avd import AVD_SPLITS, build_avd_cache
+from backends.graph.avd import AVD_SPLITS, build_avd_cache, check_avd_folder
 from backends.graph.build import build_from_source, check_source_id
 from backends.graph.cache import CacheInvalid, SceneCache, cache_file
 from backends.graph.objects import ObjectBox, box_rows_to_objects, visited_mask
@@ -89,6 +89,11 @@ class GraphBackend(SceneBackend):
         self._source: SceneBackend | None = source_backend if isinstance(source_backend, SceneBackend) else None
         self.source_backend = source_backend.id if isinstance(source_backend, SceneBackend) else str(source_backend)
         self.source_options = dict(source_options or {})
+        if avd_root is not None and not Path(avd_root).expanduser().is_dir():
+            what = "is a file" if Path(avd_root).expanduser().exists() else "does not exist"
+            raise ConfigError(
+                f"backend 'graph' option avd_root: expected the AVD dataset folder, but {avd_root} {what}"
+            )
         self.cache_dir, self.avd_root = cache_dir, avd_root
         self.forward_cone_deg, self.jitter = float(forward_cone_deg), float(jitter)
         self.rebuild, self.max_cached_views, self.progress = rebuild, int(max_cached_views), bool(progress)
@@ -147,6 +152,13 @@ class GraphBackend(SceneBackend):
             "compression": "lzf",
         }
         return "source", ref, f"graph:{ref}", params
+
+    def check_scene(self, *, scene_id: str) -> None:
+        kind, ref, _, _ = self._resolve(scene_id)
+        if kind == "avd":
+            check_avd_folder(Path(ref))
+        else:
+            self._make_source().check_scene(scene_id=ref)
 
     def cache_path(self, *, scene_id: str) -> Path:
         _, _, canonical, params = self._resolve(scene_id)

@@ -25,6 +25,7 @@ from backends.pybullet.layout import HouseLayout
 from backends.pybullet.motion import COLLISION_MODES, KinematicAgent
 from backends.pybullet.navigability import largest_region, layout_navgrid
 from backends.pybullet.procedural import box_room, generate_house
+from backends.pybullet.quiet import stdout_to_stderr
 from backends.pybullet.scene_sets import check_scene_set, parse_scene_id, scene_ids
 from core.errors import ConfigError, InvalidAction, SceneLoadError
 from core.interfaces import SceneBackend
@@ -120,7 +121,8 @@ class PyBulletBackend(SceneBackend):
         return scene_ids(scene_set=self.scene_set, split=split)
 
     def _new_client(self) -> None:
-        self._client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        with stdout_to_stderr():  # PyBullet printf()s 'argv[0]=' on connect
+            self._client = bullet_client.BulletClient(connection_mode=p.DIRECT)
         self._cid = self._client._client
         # Disconnect at the latest when the interpreter exits, while modules still exist:
         # BulletClient.__del__ run during shutdown fails noisily ('NoneType' has no 'getpid').
@@ -153,6 +155,13 @@ class PyBulletBackend(SceneBackend):
         else:
             self._new_client()
         return False
+
+    def check_scene(self, *, scene_id: str) -> None:
+        ref = parse_scene_id(scene_id)
+        if ref.kind == "mesh":
+            from backends.pybullet.mesh import check_scan_file
+
+            check_scan_file(Path(ref.path))
 
     def load(self, *, scene_id: str) -> None:
         ref = parse_scene_id(scene_id)

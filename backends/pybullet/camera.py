@@ -42,7 +42,10 @@ def load_egl(*, client_id: int) -> int:
             "plugin (pkgutil.get_loader('eglRenderer') is None); use renderer: tiny, or install a PyBullet "
             "wheel built with EGL"
         )
-    plugin = p.loadPlugin(path, "_eglRendererPlugin", physicsClientId=client_id)
+    from backends.pybullet.quiet import stdout_to_stderr
+
+    with stdout_to_stderr():  # the plugin printf()s its EGL report
+        plugin = p.loadPlugin(path, "_eglRendererPlugin", physicsClientId=client_id)
     if plugin < 0:
         raise BackendCheckError(
             f"pybullet backend: renderer 'egl' was requested but the eglRenderer plugin at {path} failed to "

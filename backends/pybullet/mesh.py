@@ -61,18 +61,25 @@ def _fail(path: Path, what: str) -> SceneLoadError:
     return SceneLoadError(f"mesh scan {path}: {what}")
 
 
+def check_scan_file(path: Path) -> None:
+    """The cheap checks (type, existence, non-empty) ``explore validate`` runs without loading."""
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise _fail(path, f"unsupported file type {path.suffix!r}; expected one of {', '.join(MESH_SUFFIXES)}")
+    if path.is_dir():
+        raise _fail(path, f"is a folder; expected a {path.suffix} mesh file")
+    if not path.is_file():
+        raise _fail(path, f"file not found (expected a {path.suffix} mesh at this absolute path)")
+    if path.stat().st_size == 0:
+        raise _fail(path, "file is empty (expected a mesh with triangles)")
+
+
 def read_scan(
     *, path: str | Path, scale: float = 1.0, up_axis: str = "auto"
 ) -> tuple[list[tuple[trimesh.Trimesh, tuple]], np.ndarray]:
     """The scan's sub-meshes in the world frame with their RGBA colours, and the 3x3 linear map
     applied (scale and axis turn) for annotations. Raises SceneLoadError for bad files."""
     path = Path(path)
-    if path.suffix.lower() not in MESH_SUFFIXES:
-        raise _fail(path, f"unsupported file type {path.suffix!r}; expected one of {', '.join(MESH_SUFFIXES)}")
-    if not path.is_file():
-        raise _fail(path, f"file not found (expected a {path.suffix} mesh at this absolute path)")
-    if path.stat().st_size == 0:
-        raise _fail(path, "file is empty (expected a mesh with triangles)")
+    check_scan_file(path)
     try:
         loaded = trimesh.load(str(path), force="scene")
         geoms = loaded.dump()
