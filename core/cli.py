@@ -91,7 +91,7 @@ def _cmd_plugins(args: argparse.Namespace) -> int:
     for column in ("id", "kind", "distribution", "version", "status"):
         table.add_column(column, no_wrap=column != "status")
     for e in entries:
-        status = "ok" if e.status == "ok" else f"[red]broken[/red]: {_first_line(e.error, args.debug)}"
+        status = "ok" if e.status == "ok" else f"[red]{e.status}[/red]: {_first_line(e.error, args.debug)}"
         table.add_row(e.id or f"({e.plugin})", e.kind or "-", e.distribution, e.version, status)
     Console(width=200 if not sys.stdout.isatty() else None).print(table)
     if any(e.status != "ok" for e in entries) and not args.debug:
@@ -127,6 +127,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
     failed = 0
     for kind, cls in classes:
         print(f"{kind} '{args.plugin_id}' ({cls.__module__}.{cls.__qualname__}):")
+        for note in registry.refused_claims(kind, args.plugin_id):
+            print(f"  note: another claim to this id was refused: {note.splitlines()[0]}")
         registry.validate_options(kind, args.plugin_id, options, where="explore check --options")
         for result in run_checks((cls, options)):
             mark = "PASS" if result.passed else "FAIL"
@@ -182,6 +184,12 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     # (a task model that `explore train` has not trained yet included).
     check_tasks(specs=with_task_checkpoints(experiment).tasks, registry=registry, where=f"{args.file}: ")
     check_experiment(experiment, registry=registry)  # what `explore run` checks before it writes
+    from core.config import iter_components
+
+    for kind, key, spec in iter_components(experiment):
+        for note in registry.refused_claims(kind, spec.id):
+            print(f"explore validate: note: {key}.id '{spec.id}': another claim to this id was refused: "
+                  f"{note.splitlines()[0]}", file=sys.stderr)  # fmt: skip
     print(
         f"{args.file}: OK — experiment '{experiment.name}': {len(experiment.methods)} method(s), "
         f"{len(experiment.metrics)} metric(s), {len(experiment.seeds)} seed(s), output {experiment.output}"
@@ -245,7 +253,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     render_report = _optional("core.report", "render_report", "explore report")
     if not args.run_dir.is_dir():
-        raise ConfigError(f"{args.run_dir}: expected a run folder (written by `explore run`), it does not exist")
+        what = "is a file" if args.run_dir.exists() else "does not exist"
+        raise ConfigError(f"{args.run_dir}: expected a run folder (written by `explore run`), but it {what}")
     render_report(args.run_dir)
     summary = args.run_dir / "summary.md"
     if summary.is_file():

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from core.errors import ConfigError, UnknownComponent
+from core.paths import check_distinct, safe_component
 from core.profiles import DEFAULT_PROFILE, PROFILE_NAMES, get_profile
 from core.yamlio import brief, load_yaml
 
@@ -375,8 +376,8 @@ def load_experiment(path: str | Path) -> Experiment:
         output = r.path(raw["output"], "output")
         if not output.parent.is_dir():
             raise r.error("output", f"expected a path whose parent folder exists, but {output.parent} does not exist")
-    else:
-        output = source.parent / "runs" / name  # the runner creates it
+    else:  # the runner creates it; a name like '../x' or 'a/b' must not leave runs/
+        output = source.parent / "runs" / safe_component(name)
     executor = _executor(r, raw.get("executor", {}))
     normalise = r.string(raw.get("normalise", "none"), "normalise", choices=NORMALISERS)
     nrc = _nrc(r, raw.get("nrc", False), methods)
@@ -507,6 +508,8 @@ def _methods(r: _Reader, value: Any) -> tuple[MethodSpec, ...]:
                 checkpoint=None if checkpoint is None else r.path(checkpoint, f"{key}.checkpoint"),
             )
         )
+    # Names become folder and file names: two names must never map to one path.
+    check_distinct({f"{r.source}: methods[{j}].name": n for n, j in seen.items()}, what="folder and file name")
     return tuple(out)
 
 

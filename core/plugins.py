@@ -109,7 +109,7 @@ class PluginEntry:
     distribution: str
     version: str
     plugin: str
-    status: str  # "ok" or "broken"
+    status: str  # "ok", "broken", or "refused" (a duplicate id claimed by a later distribution)
     error: str | None = None
     cls: type | None = None  # None while a lazily registered component is not yet imported
     lazy: LazyComponent | None = None
@@ -169,6 +169,29 @@ def _wanted(ep: importlib.metadata.EntryPoint, dist: str) -> bool:
     return True
 
 
+def _check_requested_plugins() -> None:
+    """``EXPLORE_PLUGINS`` naming nothing installed is an error, not a silently smaller registry."""
+    only = os.environ.get("EXPLORE_PLUGINS", "").strip()
+    if not only or os.environ.get("EXPLORE_DISABLE_PLUGIN_AUTOLOAD", "").strip() not in ("", "0"):
+        return
+    known: set[str] = set()
+    for ep in importlib.metadata.entry_points(group=PROJECT):
+        known.add(ep.name)
+        if ep.dist is not None:
+            known.add(ep.dist.name)
+    missing = sorted({n.strip() for n in only.split(",") if n.strip()} - known)
+    if missing:
+        from core.config import did_you_mean
+
+        third = sorted(known - {BUILTIN_DISTRIBUTION})
+        hint = did_you_mean(missing[0], third)
+        raise PluginValidationError(
+            f"EXPLORE_PLUGINS names {', '.join(repr(m) for m in missing)}, which is no installed distribution "
+            f"or '{PROJECT}' entry point{hint or '.'} Installed: {', '.join(third) or 'none'}. pip install it, "
+            "or fix EXPLORE_PLUGINS."
+        )
+
+
 def get_plugin_manager(*, builtins: bool = True) -> ExplorePluginManager:
     """Build a fresh manager and load the ``explore`` entry points (built-ins first, then third
     parties sorted by distribution). ``builtins=False`` skips distribution explore-bench, for
@@ -182,6 +205,7 @@ def get_plugin_manager(*, builtins: bool = True) -> ExplorePluginManager:
             continue
         if _wanted(ep, dist):
             eps.append((dist != BUILTIN_DISTRIBUTION, dist, ep.name, version, ep))
+    _check_requested_plugins()
     for _, dist, name, version, ep in sorted(eps, key=lambda e: e[:3]):
         provenance = Provenance(name=name, module=ep.value, distribution=dist, version=version)
         try:
@@ -204,6 +228,7 @@ class Registry:
         self._ok: dict[tuple[str, str], PluginEntry] = {}
         self._broken_ids: dict[tuple[str, str], PluginEntry] = {}
         self._broken: list[BrokenPlugin] = list(plugin_manager.broken)
+        self._refused: dict[tuple[str, str], list[PluginEntry]] = {}
         for name, provenance in list(plugin_manager.provenance.items()):
             self._collect(plugin_manager.get_plugin(name), provenance)
 
@@ -262,13 +287,26 @@ class Registry:
                     if holder.lazy is not None
                     else "?"
                 )
-                raise PluginValidationError(
+                message = (
                     f"{who}: {kind} id '{cid}' ({qual}) is already registered by distribution "
                     f"{holder.distribution} {holder.version} (plugin '{holder.plugin}', "
                     f"{held}); ids are never overridden: "
                     f"give the class in {provenance.distribution} another id, or uninstall one of "
                     f"{holder.distribution} / {provenance.distribution}"
                 )
+                # Only this claim is refused; the plugin's other components stay usable.
+                self._refused.setdefault(key, []).append(
+                    PluginEntry(
+                        id=cid,
+                        kind=kind,
+                        distribution=provenance.distribution,
+                        version=provenance.version,
+                        plugin=provenance.name,
+                        status="refused",
+                        error=message,
+                    )  # fmt: skip
+                )
+                return
             staged.append(
                 PluginEntry(
                     id=cid,
@@ -299,6 +337,12 @@ class Registry:
         if broken is not None:
             raise PluginValidationError(f"{kind} '{id}' belongs to a broken plugin: {broken.error}")
         ids = self.ids(kind)
+        other_kinds = sorted(k for (k, cid) in self._ok if cid == id)
+        if other_kinds:  # e.g. a metric id given as a reward: say what it is
+            raise UnknownComponent(
+                f"'{id}' is a {' and a '.join(other_kinds)}, not a {kind}; installed {KIND_PLURALS[kind]}: "
+                f"{', '.join(ids) if ids else 'none'}"
+            )
         close = difflib.get_close_matches(id, ids, n=1, cutoff=0.6)
         message = f"unknown {kind} '{id}'" + (f"; did you mean '{close[0]}'?" if close else ".")
         message += f" Installed {KIND_PLURALS[kind]}: {', '.join(ids) if ids else 'none'}."
@@ -357,12 +401,18 @@ class Registry:
         rows = sorted(self._ok.values(), key=lambda e: (e.kind, e.id))
         staged_plugins = {e.plugin for e in self._broken_ids.values()}
         rows += sorted(self._broken_ids.values(), key=lambda e: (e.kind, e.id))
+        rows += [e for key in sorted(self._refused) for e in self._refused[key]]
         for b in self._broken:
             if b.provenance.name not in staged_plugins:
                 p = b.provenance
                 rows.append(PluginEntry(id=None, kind=None, distribution=p.distribution, version=p.version,
                                         plugin=p.name, status="broken", error=str(b.error)))  # fmt: skip
         return rows
+
+    def refused_claims(self, kind: str, id: str) -> list[str]:
+        """Why other distributions' registrations of ``(kind, id)`` were refused (the first
+        registration keeps the id)."""
+        return [e.error or "" for e in self._refused.get((kind, id), [])]
 
     def broken(self) -> list[BrokenPlugin]:
         return list(self._broken)

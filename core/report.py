@@ -9,13 +9,13 @@ CLI then prints ``summary.md``.
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import yaml
 
 from core.errors import ConfigError, ExploreError
 from core.figures import save_metric_curves, save_radar_chart
+from core.paths import safe_component
 from core.report_html import RADAR_FIGURE, REPORT_FILE, render_report_html
 from core.results import (
     CONFIG_FILE,
@@ -75,7 +75,7 @@ def render_report(run_dir: Path) -> None:
     write_summary(run_dir=run_dir, rows=rows, method_order=order)
     summary, failed = summarise(rows=rows)
     for metric in dict.fromkeys(r.metric for r in summary):
-        name = re.sub(r"[^A-Za-z0-9_.-]+", "_", metric)
+        name = safe_component(metric)  # injective: two metric names never share a figure
         save_metric_curves(
             path=run_dir / FIGURES_DIR / f"curve-{name}.png", summary=summary, metric=metric, method_order=order
         )

@@ -81,6 +81,31 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
+# Fields every row has (the key of its episode and what it measured), with their types.
+ROW_FIELDS: dict[str, tuple[type, ...]] = {"method": (str,), "scene_id": (str,), "seed": (int,), "episode": (int,)}
+
+
+def _checked_row(row: Any, *, where: str) -> dict[str, Any]:
+    """A row read back, or ConfigError naming the line and the missing or mistyped field."""
+    if not isinstance(row, dict):
+        raise ConfigError(f"{where}: expected a JSON object (one row), got {type(row).__name__}")
+    for name, types in ROW_FIELDS.items():
+        if name not in row:
+            raise ConfigError(f"{where}: row lacks the field '{name}' (every row has {', '.join(ROW_FIELDS)})")
+        value = row[name]
+        if isinstance(value, bool) or not isinstance(value, types):
+            raise ConfigError(f"{where}: field '{name}' should be {types[0].__name__}, got {value!r}")
+    if (
+        "step" in row
+        and row["step"] is not None
+        and (isinstance(row["step"], bool) or not isinstance(row["step"], int))
+    ):
+        raise ConfigError(f"{where}: field 'step' should be an int or null, got {row['step']!r}")
+    if not isinstance(row.get("metrics") or {}, dict):
+        raise ConfigError(f"{where}: field 'metrics' should be an object, got {row['metrics']!r}")
+    return row
+
+
 class EpisodeLog:
     """Append-only ``episodes.jsonl``: one JSON object per line, one fsync per episode."""
 
@@ -99,7 +124,7 @@ class EpisodeLog:
             if not line.strip():
                 continue
             try:
-                rows.append(json.loads(line))
+                row = json.loads(line)
             except json.JSONDecodeError as err:
                 is_last = all(not rest.strip() for rest in lines[number:])
                 if is_last and not raw.endswith(b"\n"):
@@ -108,6 +133,7 @@ class EpisodeLog:
                     f"{self.path}:{number}: not a JSON object ({err.msg}); the episode log was "
                     "edited or corrupted. Remove that line (or the run folder) and run again."
                 ) from err
+            rows.append(_checked_row(row, where=f"{self.path}:{number}"))
         return rows
 
     def repair(self) -> None:

@@ -22,7 +22,6 @@ import inspect
 import json
 import math
 import os
-import re
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -39,6 +38,7 @@ from core.episode import (
 )
 from core.errors import CheckpointError, ConfigError, TrainingError, UnknownComponent
 from core.executors import check_capacity, connect_ray, run_processes, run_ray, run_serial
+from core.paths import inside, safe_component
 from core.preflight import check_experiment, check_trained
 from core.protocol import add_normalised, nrc_jobs, run_oracle_normalisers, write_test_episodes
 from core.results import (
@@ -114,7 +114,8 @@ def resolve_scenes(*, experiment: Experiment, registry: Registry, split: str | N
 
 
 def _safe_name(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")
+    # Injective (core.paths): "ppo a" and "ppo_a" never share a checkpoint folder or a figure.
+    return safe_component(text)
 
 
 def plan_jobs(
@@ -390,7 +391,8 @@ def plan_training(*, experiment: Experiment, registry: Registry, run_dir: Path) 
             make_env = EnvFactory(backend=experiment.backend, env=training_env, reward=method.reward,
                                   scenes=tuple(scenes), seed=seed, landmarks=landmarks, registry=registry)  # fmt: skip
             jobs.append(TrainingJob(method=method, seed=seed, make_env=make_env,
-                                    output_dir=run_dir / "checkpoints" / _safe_name(method.name) / f"seed-{seed}",
+                                    output_dir=inside(run_dir, run_dir / "checkpoints" / _safe_name(method.name)
+                                                      / f"seed-{seed}", what=f"methods[{experiment.methods.index(method)}].name"),
                                     where=f"{experiment.source}: methods[{experiment.methods.index(method)}]"))  # fmt: skip
     return jobs
 

@@ -16,9 +16,10 @@ CCW); the node position is the mean of its views' ``world_pos`` times ``scale`` 
 join nodes linked by any translate link. AVD's world has Y pointing along gravity, so the floor
 plane is X/Z: ExploreBench x = X and y = +-Z, the sign chosen per scene so that ``rotate_ccw``
 increases the heading (CCW in a z-up frame); heading = atan2(y-component, x-component) of
-``direction``. Images are centre-cropped to the camera's aspect ratio and resized to its size (a
-warning says when the crop's field of view differs from the camera's); boxes follow the same
-transform. Disconnected graphs keep their largest component with a warning. The split is the one of
+``direction``. Images are centre-cropped to the camera's aspect ratio and resized to its size; the
+crop's field of view (from ``cameras.txt``) must be the camera's within 2 degrees, else every load
+is refused with the ``env.hfov`` to set. Boxes follow the same transform. A truncated JPEG and a
+translate link naming an image missing from ``image_structs.mat`` are errors naming the file. Disconnected graphs keep their largest component with a warning. The split is the one of
 the exploring-exploration codebase (20 scans: 12 train, 3 val, 5 test).
 """
 
@@ -26,7 +27,6 @@ from __future__ import annotations
 
 import json
 import math
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -79,10 +79,6 @@ TRANSLATE_LINKS = ("translate_forward", "translate_backward", "translate_left", 
 VIEWS_PER_NODE = 12
 NAV_RADIUS_M = 0.15  # half the node spacing: the floor the robot's stops stand for
 NAV_CELL_M = 0.05
-
-
-class AVDFieldOfViewWarning(UserWarning):
-    """The AVD images cropped to the camera's aspect ratio do not have the camera's HFOV."""
 
 
 def _text(value: Any) -> str:
@@ -248,6 +244,29 @@ def check_avd_folder(folder: Path) -> None:
             raise SceneLoadError(f"AVD scene {folder}: missing {rel} (expected the dataset's scene layout)")
 
 
+FOV_TOLERANCE_DEG = 2.0
+
+
+def avd_crop_hfov(folder: Path, camera: CameraSpec) -> float:
+    """Horizontal field of view (degrees) of the scene's images once cropped to the camera's
+    aspect ratio, from ``cameras.txt``."""
+    native_w, native_h, fx, _, _, _ = read_cameras(folder / "cameras.txt")
+    _, _, cw, _ = _crop_window(native_w, native_h, camera)
+    return math.degrees(2 * math.atan(cw / 2.0 / fx))
+
+
+def check_avd_fov(folder: Path, camera: CameraSpec) -> None:
+    """The camera's HFOV must be the images' (from ``cameras.txt``): a map drawn with another
+    HFOV is silently wrong. Checked at every load, not only when the cache is built."""
+    crop_hfov = avd_crop_hfov(folder, camera)
+    if abs(crop_hfov - camera.hfov_deg) > FOV_TOLERANCE_DEG:
+        raise SceneLoadError(
+            f"AVD scene {folder}: its images cropped to {camera.width}x{camera.height} span {crop_hfov:.1f} deg "
+            f"(cameras.txt), but the camera's HFOV is {camera.hfov_deg} deg; set env.hfov: {crop_hfov:.1f} in the "
+            "experiment file"
+        )
+
+
 def build_avd_cache(
     *, folder: Path, scene_id: str, path: Path, params: dict[str, Any], camera: CameraSpec, progress: bool = True
 ) -> Path:
@@ -260,6 +279,12 @@ def build_avd_cache(
     rings = group_rings(records, scene=str(folder))
     xy, heads = _frame(records, rings, scale)
     node_of = {name: i for i, ring in enumerate(rings) for name in ring}
+    for name in sorted(records):
+        for field, target in zip(TRANSLATE_LINKS, records[name]["links"], strict=False):
+            if target and target not in records:
+                raise SceneLoadError(
+                    f"AVD scene {folder}: {field} of image {name} names {target!r}, which is not in image_structs.mat"
+                )
     pairs = {
         (min(node_of[n], node_of[t]), max(node_of[n], node_of[t]))
         for n in records
@@ -275,14 +300,7 @@ def build_avd_cache(
         raise SceneLoadError(f"AVD scene {folder}: annotations.json is not valid JSON ({err})") from err
     native_w, native_h, fx, _, _, _ = read_cameras(folder / "cameras.txt")
     x0, y0, cw, ch = _crop_window(native_w, native_h, camera)
-    crop_hfov = math.degrees(2 * math.atan(cw / 2.0 / fx))
-    if abs(crop_hfov - camera.hfov_deg) > 2.0:
-        warnings.warn(
-            f"AVD scene {folder}: images cropped to {camera.width}x{camera.height} span {crop_hfov:.1f} deg, "
-            f"the camera says {camera.hfov_deg} deg; set camera hfov_deg to match for a faithful map",
-            AVDFieldOfViewWarning,
-            stacklevel=2,
-        )
+    check_avd_fov(folder, camera)
     sx, sy = camera.width / cw, camera.height / ch
     names = _instance_names(folder)
     writer = None
@@ -368,6 +386,20 @@ def _record_sightings(
             )
 
 
+def _check_complete_jpeg(folder: Path, path: Path) -> None:
+    """A truncated JPEG decodes to a half-grey image with only a libjpeg warning that names no
+    file: refuse it by its missing end-of-image marker (``FF D9``, possibly followed by padding)."""
+    if path.suffix.lower() not in (".jpg", ".jpeg") or not path.is_file():
+        return  # a missing file is reported by the reader below
+    with open(path, "rb") as handle:
+        head = handle.read(2)
+        handle.seek(max(0, path.stat().st_size - 64))
+        tail = handle.read()
+    if head != b"\xff\xd8" or b"\xff\xd9" not in tail:
+        what = "is not a JPEG (no start marker)" if head != b"\xff\xd8" else "is truncated (no JPEG end marker)"
+        raise SceneLoadError(f"AVD scene {folder}: RGB image {path} {what}; re-extract it from the dataset archive")
+
+
 def _read_view(
     folder: Path, name: str, window: tuple[int, int, int, int], camera: CameraSpec
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -376,6 +408,7 @@ def _read_view(
     depth_path = (
         folder / "high_res_depth" / (name[:-6] + "03.png" if name.endswith("01.jpg") else Path(name).stem + ".png")
     )
+    _check_complete_jpeg(folder, rgb_path)
     bgr = cv2.imread(str(rgb_path), cv2.IMREAD_COLOR)
     if bgr is None:
         raise SceneLoadError(f"AVD scene {folder}: cannot read RGB image {rgb_path}")

@@ -20,9 +20,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from backends.graph.avd import AVD_SPLITS, build_avd_cache, check_avd_folder
+from backends.graph.avd import AVD_SPLITS, build_avd_cache, check_avd_folder, check_avd_fov
 from backends.graph.build import build_from_source, check_source_id
-from backends.graph.cache import CacheInvalid, SceneCache, cache_file
+from backends.graph.cache import CacheInvalid, SceneCache, build_lock, cache_file, source_digest
 from backends.graph.objects import ObjectBox, box_rows_to_objects, visited_mask
 from backends.graph.viewgraph import ViewGraph
 from core.errors import ConfigError, InvalidAction, SceneLoadError
@@ -99,6 +99,7 @@ class GraphBackend(SceneBackend):
         self.rebuild, self.max_cached_views, self.progress = rebuild, int(max_cached_views), bool(progress)
         self._cache: SceneCache | None = None
         self._visited_by_view: dict[int, frozenset[int]] = {}
+        self._digests: dict[str, str] = {}
         self.scene_id: str | None = None
         self._node = self._k = 0
         self._rng = np.random.default_rng(0)
@@ -134,7 +135,8 @@ class GraphBackend(SceneBackend):
         camera = asdict(self.camera)
         if scene_id.startswith("avd:"):
             folder = os.path.abspath(os.path.expanduser(scene_id[4:]))
-            params = {"kind": "avd", "folder": folder, "camera": camera, "num_headings": self.num_headings}
+            params = {"kind": "avd", "folder": folder, "camera": camera, "num_headings": self.num_headings,
+                      "source_digest": self._source_digest(Path(folder))}  # fmt: skip
             return "avd", folder, f"avd:{folder}", params
         ref = scene_id[6:] if scene_id.startswith("graph:") else scene_id
         check_source_id(ref)
@@ -151,12 +153,25 @@ class GraphBackend(SceneBackend):
             "camera": camera,
             "compression": "lzf",
         }
+        if ref.startswith("mesh:"):  # a scan file: its content is part of the key
+            params["source_digest"] = self._source_digest(Path(ref[5:].partition("?")[0]))
         return "source", ref, f"graph:{ref}", params
+
+    def _source_digest(self, path: Path) -> str | None:
+        """The source files' digest (None while they are missing: check_scene reports that),
+        computed once per backend and path."""
+        key = str(path)
+        if key not in self._digests:
+            if not path.exists():
+                return None
+            self._digests[key] = source_digest(path)
+        return self._digests[key]
 
     def check_scene(self, *, scene_id: str) -> None:
         kind, ref, _, _ = self._resolve(scene_id)
         if kind == "avd":
             check_avd_folder(Path(ref))
+            check_avd_fov(Path(ref), self.camera)
         else:
             self._make_source().check_scene(scene_id=ref)
 
@@ -167,16 +182,28 @@ class GraphBackend(SceneBackend):
     def build(self, *, scene_id: str, force: bool = False) -> Path:
         """Make sure a valid cache of ``scene_id`` exists (building it if needed); its path."""
         kind, ref, canonical, params = self._resolve(scene_id)
+        if kind == "avd":  # every load, cached or not: a wrong HFOV is an error each time
+            self.check_scene(scene_id=scene_id)
         path = cache_file(cache_dir=self.cache_dir, scene_id=canonical, params=params)
-        if not force:
-            try:
-                SceneCache(path=path).close()
+        if not force and self._valid_cache(path, canonical):
+            return path
+        with build_lock(path):  # one builder per cache; the others wait and reuse its file
+            if not force and self._valid_cache(path, canonical):
                 return path
-            except CacheInvalid as err:
-                if self.rebuild == "never":
-                    raise SceneLoadError(
-                        f"{err}; backend 'graph' has rebuild='never', so scene {canonical!r} is refused"
-                    ) from err
+            return self._build_unlocked(kind=kind, ref=ref, canonical=canonical, params=params, path=path)
+
+    def _valid_cache(self, path: Path, canonical: str) -> bool:
+        try:
+            SceneCache(path=path).close()
+            return True
+        except CacheInvalid as err:
+            if self.rebuild == "never":
+                raise SceneLoadError(
+                    f"{err}; backend 'graph' has rebuild='never', so scene {canonical!r} is refused"
+                ) from err
+            return False
+
+    def _build_unlocked(self, *, kind: str, ref: str, canonical: str, params: dict[str, Any], path: Path) -> Path:
         if kind == "avd":
             if self.num_headings != 12:
                 raise SceneLoadError(

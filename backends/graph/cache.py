@@ -23,12 +23,15 @@ garbage.
 from __future__ import annotations
 
 import argparse
+import fcntl
 import hashlib
 import json
 import os
 import re
 import zlib
 from collections import OrderedDict
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -66,6 +69,37 @@ def cache_file(*, cache_dir: str | Path | None, scene_id: str, params: dict[str,
     digest = hashlib.sha1(key.encode()).hexdigest()[:16]
     safe = re.sub(r"[^A-Za-z0-9._-]+", "_", scene_id).strip("_")[-80:]
     return folder / f"{safe}-{digest}.h5"
+
+
+@contextmanager
+def build_lock(path: Path) -> Iterator[None]:
+    """An exclusive lock on ``<cache>.lock`` while one process builds ``path``: a second worker
+    that needs the same scene waits, then finds the finished cache instead of building it again."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.with_name(path.name + ".lock"), "a+b") as handle:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
+
+
+def source_digest(path: Path, *, content_limit: int = 256 * 2**20) -> str:
+    """A digest of a scene's source files, part of its cache key, so a regenerated source is never
+    served the old cache. Small files (metadata, meshes) by content; a folder's many images by
+    name, size and modification time (reading every JPEG of an AVD scan would take minutes)."""
+    path = Path(path)
+    h = hashlib.sha256()
+    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
+    for f in files:
+        st = f.stat()
+        h.update(f"{f.relative_to(path) if path.is_dir() else f.name}\0{st.st_size}\0".encode())
+        if f.suffix.lower() in (".jpg", ".jpeg", ".png") or st.st_size > content_limit:
+            h.update(str(st.st_mtime_ns).encode())
+        else:
+            h.update(f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def _meta_digest(arrays: list[np.ndarray]) -> str:

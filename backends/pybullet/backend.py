@@ -179,8 +179,8 @@ class PyBulletBackend(SceneBackend):
             scan = load_mesh_scene(
                 client=c,
                 path=ref.path,
-                scale=self.mesh_scale,
-                up_axis=self.mesh_up_axis,
+                scale=ref.mesh_scale if ref.mesh_scale is not None else self.mesh_scale,
+                up_axis=ref.mesh_up_axis if ref.mesh_up_axis is not None else self.mesh_up_axis,
                 motion=self.motion,
                 agent_height=self.agent_height,
                 files_only=self.renderer == "egl",

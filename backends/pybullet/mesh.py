@@ -109,6 +109,70 @@ def _main_color(mesh: trimesh.Trimesh) -> tuple[float, float, float, float]:
     return (float(c[0]), float(c[1]), float(c[2]), 1.0)
 
 
+# Plausible sizes of an indoor scan in metres: its largest extent, and how much taller than its
+# narrowest horizontal extent it may be (storeys are lower than floor plans are wide).
+PLAUSIBLE_EXTENT_M = (1.0, 300.0)
+MAX_HEIGHT_TO_WIDTH = 1.25
+_UNIT_NAMES = {0.001: "millimetres", 0.01: "centimetres", 0.1: "decimetres", 1.0: "metres", 10.0: "decametres",
+               100.0: "hectometres", 1000.0: "kilometres"}  # fmt: skip
+
+
+def _g(value: float) -> str:
+    return f"{value:.3g}"
+
+
+def check_plausible(mesh: trimesh.Trimesh, *, path: Path, scale: float, up_axis: str, linear: np.ndarray) -> None:
+    """Fail fast on a scan read in the wrong units or with the wrong up axis (before the floor
+    search and the navigability raster, which a 100x too large scan makes take minutes and GBs).
+
+    The message says what was measured and which option to set (per backend, or per scene as
+    ``mesh:/path?mesh_scale=0.01&mesh_up_axis=z``)."""
+    extent = mesh.bounds[1] - mesh.bounds[0]
+    spans = f"spans {_g(extent[0])} x {_g(extent[1])} x {_g(extent[2])} m (x, y, z after mesh_scale {_g(scale)})"
+    largest = float(extent.max())
+    low, high = PLAUSIBLE_EXTENT_M
+    if not low <= largest <= high:
+        # The power of ten (or inch) that brings the largest extent nearest a 10 m flat.
+        factors = sorted(_UNIT_NAMES, key=lambda f: abs(math.log10(largest * f / 10.0)))
+        factor = next(f for f in factors if low <= largest * f <= high)
+        fixed = scale * factor
+        unit = _UNIT_NAMES.get(round(fixed, 9), f"units of {_g(fixed)} m")  # what one file unit then is
+        raise _fail(
+            path,
+            f"{spans}, implausible for an indoor scan (expected its largest extent within {_g(low)}-{_g(high)} m); "
+            f"if the file is in {unit}, set mesh_scale: {_g(fixed)}",
+        )
+    width = float(min(extent[0], extent[1]))
+    if extent[2] > 1.0 and extent[2] > MAX_HEIGHT_TO_WIDTH * width:
+        raw = np.abs(np.linalg.inv(linear)) @ extent  # extents along the file's own axes
+        smallest = "xyz"[int(np.argmin(raw))]
+        hint = (
+            f"set mesh_up_axis: {smallest}"
+            if smallest in "yz" and smallest != up_axis
+            else "re-export the scan with y or z up (mesh_up_axis takes 'y' or 'z')"
+        )
+        raise _fail(
+            path,
+            f"read with mesh_up_axis '{up_axis}' the scan is {_g(extent[0])} x {_g(extent[1])} m across and "
+            f"{_g(extent[2])} m tall, taller than it is wide: the up axis is probably wrong (its smallest extent "
+            f"lies along the file's {smallest} axis); {hint}",
+        )
+
+
+def check_objects_inside(objects: list[SceneObject], mesh: trimesh.Trimesh, *, sidecar: Path, tol: float = 0.5) -> None:
+    """Each annotated object's centre lies within the scan's bounds (grown by ``tol`` metres)."""
+    lo, hi = mesh.bounds[0] - tol, mesh.bounds[1] + tol
+    for i, obj in enumerate(objects):
+        c = np.asarray(obj.center, float)
+        if np.any(c < lo) or np.any(c > hi):
+            box = ", ".join(f"{a} [{_g(l_)}, {_g(h_)}]" for a, l_, h_ in zip("xyz", mesh.bounds[0], mesh.bounds[1]))
+            raise SceneLoadError(
+                f"object annotations {sidecar}: [{i}] ({obj.category}): centre ({', '.join(_g(v) for v in c)}) lies "
+                f"outside the scan ({box} m, after mesh_scale and mesh_up_axis); the sidecar must use the "
+                "scan file's own units and axes"
+            )
+
+
 def find_floor(mesh: trimesh.Trimesh, *, path: Path, min_area: float = 1.0) -> float:
     """Height of the lowest large horizontal upward surface (area-weighted 2 cm histogram)."""
     normals = mesh.face_normals
@@ -297,8 +361,11 @@ def load_mesh_scene(
         raise _fail(path, "mesh scene ids need an absolute path: 'mesh:/abs/path/scan.glb'")
     parts, linear = read_scan(path=path, scale=scale, up_axis=up_axis)
     whole = trimesh.util.concatenate([m for m, _ in parts])
+    resolved_axis = up_axis if up_axis != "auto" else ("y" if path.suffix.lower() in (".glb", ".gltf") else "z")
+    check_plausible(whole, path=path, scale=scale, up_axis=resolved_axis, linear=linear)
     floor_z = find_floor(whole, path=path)
     objects = read_sidecar(path=path, linear=linear)
+    check_objects_inside(objects, whole, sidecar=path.with_suffix(".objects.json"))
     built = BuiltScene()
     # a private folder for the .obj files PyBullet reads (large meshes); removed after loading
     with tempfile.TemporaryDirectory(prefix="explore-mesh-") as tmp:

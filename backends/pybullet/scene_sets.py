@@ -12,6 +12,7 @@ versions, unlike ``hash``), so the same id always builds the same house.
 from __future__ import annotations
 
 import difflib
+import math
 import re
 import zlib
 from dataclasses import dataclass
@@ -38,6 +39,8 @@ class SceneRef:
     seed: int = 0
     box: tuple[float, float] = (0.0, 0.0)
     path: str = ""
+    mesh_scale: float | None = None  # per-scene settings of a mesh id (``?mesh_scale=...``)
+    mesh_up_axis: str | None = None
 
 
 def check_scene_set(scene_set: str) -> None:
@@ -53,12 +56,45 @@ def scene_ids(*, scene_set: str, split: str) -> list[str]:
     return [f"{scene_set}/{split}-{i:03d}" for i in range(SCENE_SETS[scene_set][split])]
 
 
+MESH_SETTINGS = ("mesh_scale", "mesh_up_axis")
+
+
+def _mesh_settings(scene_id: str, query: str) -> dict:
+    """Per-scene ``mesh_scale`` / ``mesh_up_axis`` of ``mesh:/scan.obj?mesh_scale=0.01&mesh_up_axis=z``
+    (they override the backend options, so one experiment can mix scans)."""
+    out: dict = {}
+    for item in filter(None, query.split("&")):
+        key, _, value = item.partition("=")
+        if key not in MESH_SETTINGS:
+            raise UnknownComponent(
+                f"pybullet scene id {scene_id!r}: unknown scene setting {key!r}; allowed: {', '.join(MESH_SETTINGS)}"
+            )
+        if key == "mesh_up_axis":
+            if value not in ("auto", "y", "z"):
+                raise UnknownComponent(
+                    f"pybullet scene id {scene_id!r}: mesh_up_axis must be 'auto', 'y' or 'z', got {value!r}"
+                )
+            out[key] = value
+        else:
+            try:
+                scale = float(value)
+            except ValueError:
+                scale = math.nan
+            if not (math.isfinite(scale) and scale > 0):
+                raise UnknownComponent(
+                    f"pybullet scene id {scene_id!r}: mesh_scale must be a positive number, got {value!r}"
+                )
+            out[key] = scale
+    return out
+
+
 def parse_scene_id(scene_id: str) -> SceneRef:
     """Parse and validate a scene id; unknown sets, splits or indices raise UnknownComponent."""
     if not isinstance(scene_id, str):
         raise UnknownComponent(f"pybullet scene id must be a string, got {type(scene_id).__name__}")
     if scene_id.startswith(MESH_PREFIX):
-        return SceneRef(scene_id=scene_id, kind="mesh", path=scene_id[len(MESH_PREFIX) :])
+        path, _, query = scene_id[len(MESH_PREFIX) :].partition("?")
+        return SceneRef(scene_id=scene_id, kind="mesh", path=path, **_mesh_settings(scene_id, query))
     set_name, _, rest = scene_id.partition("/")
     if set_name == BOX_SET:
         m = re.fullmatch(r"(\d+(?:\.\d+)?)x(\d+(?:\.\d+)?)", rest)

@@ -78,6 +78,17 @@ def save_checkpoint(*, path: Path, payload: dict[str, Any], keep_last: int | Non
     return path
 
 
+def _torch_reason(error: Exception) -> str:
+    """torch's reason in one line, without its advice to load with ``weights_only=False`` (that
+    would run whatever code the file holds: never the fix for a corrupt file)."""
+    text = str(error)
+    if "WeightsUnpickler error:" in text:
+        detail = next((ln.strip() for ln in text.split("WeightsUnpickler error:", 1)[1].splitlines() if ln.strip()), "")
+        return f"it holds more than tensors and plain values, or is no torch file at all: {detail}".rstrip(": ")
+    first = text.split(". ")[0].splitlines()[0] if text else type(error).__name__
+    return f"{type(error).__name__}: {first}"
+
+
 def read_checkpoint(*, path: Path) -> dict[str, Any]:
     """Read a checkpoint file; a missing, truncated or foreign file is a CheckpointError."""
     path = Path(path)
@@ -87,8 +98,9 @@ def read_checkpoint(*, path: Path) -> dict[str, Any]:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # torch raises pickle, zip and runtime errors for bad files
         raise CheckpointError(
-            f"checkpoint {path}: corrupt or not a checkpoint ({type(error).__name__}: {error})"
-        ) from error
+            f"checkpoint {path}: corrupt or not an ExploreBench checkpoint ({_torch_reason(error)}); "
+            "re-create it with `explore train`"
+        ) from None
     if not isinstance(payload, dict) or "model" not in payload or "architecture" not in payload:
         raise CheckpointError(f"checkpoint {path}: not an ExploreBench learning checkpoint (no model/architecture)")
     if payload.get("format_version") != FORMAT_VERSION:

@@ -182,7 +182,7 @@ def test_validate_and_check_in_process(in_process, capsys, tmp_path):
         and "explore check --options.scael: unknown option for reward 'cli-bonus'; did you mean 'scale'?" in err
     )
     code, out, err = run_main(capsys, "check", "cli-bonus", "--kind", "metric")
-    assert code == 2 and err.startswith("explore check: error: unknown metric 'cli-bonus'")
+    assert code == 2 and err.startswith("explore check: error: 'cli-bonus' is a reward, not a metric")
 
 
 def test_plugins_table_in_process(in_process, capsys, monkeypatch):

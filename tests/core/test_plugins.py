@@ -98,7 +98,9 @@ def test_duplicate_id_names_both_distributions_and_keeps_the_first(make_dist):
     make_dist("fake-beta", GOOD_REWARD.format(cls="BetaReward", rid="shared-id"))
     reg = _registry()
     assert reg.get("reward", "shared-id").__name__ == "AlphaReward"  # never overridden
-    message = _broken_errors(reg)["fake-beta"]
+    assert "fake-beta" not in _broken_errors(reg)  # only its claim to the id is refused
+    (message,) = reg.refused_claims("reward", "shared-id")
+    assert [e.plugin for e in reg.entries() if e.status == "refused"] == ["fake-beta"]
     assert "reward id 'shared-id'" in message
     assert "fake-alpha 0.1" in message and "fake-beta" in message
     assert "give the class in fake-beta another id" in message
@@ -339,7 +341,7 @@ def test_lazy_id_clash_is_caught_at_registration(make_dist, tmp_path):
     reg = _registry()
     assert (
         "reward id 'alpha-bonus' (anything:Whatever) is already registered by distribution fake-alpha"
-        in _broken_errors(reg)["fake-lazy"]
+        in reg.refused_claims("reward", "alpha-bonus")[0]
     )
 
 

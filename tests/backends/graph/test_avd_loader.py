@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from backends.graph.avd import AVD_SCENES, AVD_SPLITS, AVDFieldOfViewWarning
+from backends.graph.avd import AVD_SCENES, AVD_SPLITS
 from backends.graph.avd_synthetic import image_name, view_colour, view_depth_mm, write_synthetic_avd_scene
 from backends.graph.backend import GraphBackend
 from backends.graph.lattice import DisconnectedGraphWarning
@@ -118,10 +118,15 @@ def test_disconnected_graph_keeps_largest_component(tmp_path):
     b.close()
 
 
-def test_fov_mismatch_warns(tmp_path):
+def test_fov_mismatch_is_an_error_naming_env_hfov_at_every_load(tmp_path):
     folder = write_synthetic_avd_scene(folder=tmp_path / "s", nodes_xz=GRID, hfov_deg=60.0)
-    with pytest.warns(AVDFieldOfViewWarning, match="60.0 deg"):
-        load(tmp_path, folder).close()
+    with pytest.raises(
+        SceneLoadError, match=r"span 60.0 deg \(cameras.txt\), but the camera's HFOV is 90.0 deg; set env.hfov: 60.0"
+    ):
+        load(tmp_path, folder)
+    load(tmp_path, folder, camera=CameraSpec(width=32, height=18, hfov_deg=60.0)).close()  # builds the cache
+    with pytest.raises(SceneLoadError, match="set env.hfov: 60.0"):  # refused again with a cache there
+        load(tmp_path, folder)
 
 
 def test_official_split_and_scene_listing(tmp_path, scene):

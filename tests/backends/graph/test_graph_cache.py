@@ -170,4 +170,5 @@ def test_interrupted_build_leaves_no_cache(tmp_path):
     backend = GraphBackend(camera=CAM, source_backend=src, cache_dir=str(tmp_path))
     with pytest.warns(DisconnectedGraphWarning), pytest.raises(RuntimeError, match="renderer died"):
         backend.load(scene_id=SCENE)
-    assert list(tmp_path.iterdir()) == []
+    # Nothing but the (empty) build lock: no cache file, no temporary file.
+    assert [p.name for p in tmp_path.iterdir() if not p.name.endswith(".h5.lock")] == []

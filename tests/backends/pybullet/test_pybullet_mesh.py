@@ -90,11 +90,11 @@ def test_up_axis_and_scale_options(procedural, tmp_path):
             )
         backend.close()
     assert np.allclose(extents[1], 2.0 * extents[0], atol=0.1), extents
-    # a z-up file read as y-up stands on its side: the house's height becomes its y extent
+    # a z-up file read as y-up would stand on its side (its height its y extent): refused at load,
+    # naming the option to set (it used to load, with a floor on a wall face)
     wrong = PyBulletBackend(camera=CAM, motion=MOTION, mesh_up_axis="y")
-    wrong.load(scene_id=f"mesh:{path}")
-    depth_extent = wrong.navigability().shape[0] * 0.05 - 1.0
-    assert depth_extent == pytest.approx(procedural.layout.ceiling_height + 0.1, abs=0.1)
+    with pytest.raises(SceneLoadError, match="the up axis is probably wrong .* set mesh_up_axis: z"):
+        wrong.load(scene_id=f"mesh:{path}")
     wrong.close()
 
 
@@ -141,6 +141,7 @@ def test_unsupported_suffix_relative_path_and_no_floor(tmp_path):
     with pytest.raises(SceneLoadError, match="absolute path"):
         backend.load(scene_id="mesh:relative/scan.glb")
     pole = trimesh.creation.cylinder(radius=0.05, height=2.0)  # no large horizontal surface
+    pole.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))  # lying down
     path = tmp_path / "pole.ply"
     pole.export(path)
     with pytest.raises(SceneLoadError, match="floor"):

@@ -1,0 +1,98 @@
+"""Mesh scans that are read in the wrong units or with the wrong up axis fail fast, right after
+loading, with a message naming ``mesh_scale`` / ``mesh_up_axis`` and what was measured; an
+object sidecar outside the scan is an error; up axis and units can be set per scene."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+import trimesh
+
+from backends.pybullet.backend import PyBulletBackend
+from core.errors import SceneLoadError, UnknownComponent
+from core.types import CameraSpec, MotionSpec
+
+CAM = CameraSpec(width=32, height=32)
+
+
+def room(path, *, width=6.0, depth=4.0, height=2.5, unit=1.0):
+    """A floor slab and four walls, z up, in ``unit`` per metre (100 for centimetres)."""
+    parts = [trimesh.creation.box(extents=[width, depth, 0.1], transform=_at(width / 2, depth / 2, -0.05))]
+    for cx, cy, ex, ey in ((width / 2, -0.05, width, 0.1), (width / 2, depth + 0.05, width, 0.1),
+                           (-0.05, depth / 2, 0.1, depth), (width + 0.05, depth / 2, 0.1, depth)):  # fmt: skip
+        parts.append(trimesh.creation.box(extents=[ex, ey, height], transform=_at(cx, cy, height / 2)))
+    mesh = trimesh.util.concatenate(parts)
+    mesh.apply_scale(unit)
+    mesh.export(path)
+    return path
+
+
+def _at(x, y, z):
+    t = trimesh.transformations.translation_matrix([x, y, z])
+    return t
+
+
+def load_error(scene_id, **options) -> str:
+    backend = PyBulletBackend(camera=CAM, motion=MotionSpec(), **options)
+    try:
+        with pytest.raises(SceneLoadError) as info:
+            backend.load(scene_id=scene_id)
+    finally:
+        backend.close()
+    return str(info.value)
+
+
+def test_centimetre_file_read_as_metres_fails_fast_naming_mesh_scale(tmp_path):
+    path = room(tmp_path / "flat_cm.obj", unit=100.0)
+    started = time.perf_counter()
+    message = load_error(f"mesh:{path}")
+    assert time.perf_counter() - started < 5.0  # was 56 s and a MemoryError
+    assert message.startswith(f"mesh scan {path}: ")
+    assert "spans 620 x 420 x 260 m" in message and "mesh_scale: 0.01" in message
+    assert "centimetres" in message
+
+
+def test_metre_file_read_as_centimetres_names_mesh_scale(tmp_path):
+    path = room(tmp_path / "flat.obj")
+    message = load_error(f"mesh:{path}", mesh_scale=0.01)
+    assert "spans 0.062 x 0.042 x 0.026 m" in message and "if the file is in metres, set mesh_scale: 1" in message
+
+
+def test_wrong_up_axis_names_mesh_up_axis(tmp_path):
+    path = room(tmp_path / "flat.obj")  # z up
+    message = load_error(f"mesh:{path}", mesh_up_axis="y")
+    assert "read with mesh_up_axis 'y'" in message and "set mesh_up_axis: z" in message
+    assert "6.2 x 2.6 m across and 4.2 m tall" in message  # measured: its depth became its height
+
+
+def test_object_sidecar_outside_the_scan_is_an_error(tmp_path):
+    path = room(tmp_path / "flat.obj")
+    sidecar = tmp_path / "flat.objects.json"
+    sidecar.write_text(json.dumps([
+        {"instance_id": 1, "category": "bed", "center": [2.0, 2.0, 0.4], "size": [2.0, 1.5, 0.8]},
+        {"instance_id": 2, "category": "lamp", "center": [250.0, 90.0, 120.0], "size": [40, 40, 150]},
+    ]))  # fmt: skip
+    message = load_error(f"mesh:{path}")
+    assert message.startswith(f"object annotations {sidecar}: [1] (lamp): centre (250, 90, 120) lies outside")
+    assert "mesh_scale" in message
+
+
+def test_up_axis_and_units_per_scene_in_the_scene_id(tmp_path):
+    metres = room(tmp_path / "m.obj")
+    centimetres = room(tmp_path / "cm.obj", unit=100.0)
+    backend = PyBulletBackend(camera=CAM, motion=MotionSpec())
+    try:
+        areas = []
+        for scene_id in (f"mesh:{metres}", f"mesh:{centimetres}?mesh_scale=0.01"):
+            backend.load(scene_id=scene_id)
+            areas.append(backend.navigability().traversable.sum())
+        assert abs(areas[0] - areas[1]) <= 0.02 * areas[0]
+        backend.check_scene(scene_id=f"mesh:{centimetres}?mesh_scale=0.01&mesh_up_axis=z")
+        with pytest.raises(UnknownComponent, match=r"unknown scene setting 'scale'.*mesh_scale, mesh_up_axis"):
+            backend.check_scene(scene_id=f"mesh:{centimetres}?scale=0.01")
+        with pytest.raises(UnknownComponent, match="mesh_up_axis must be 'auto', 'y' or 'z', got 'x'"):
+            backend.check_scene(scene_id=f"mesh:{centimetres}?mesh_up_axis=x")
+    finally:
+        backend.close()
