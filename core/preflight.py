@@ -119,7 +119,11 @@ def check_scenes(experiment: Experiment, *, registry: Registry) -> list[str]:
         if prefix and text.startswith(prefix):
             raise
         raise type(exc)(f"{prefix}scenes.set: {text}") from None
-    backend = EnvFactory(backend=experiment.backend, env=experiment.env).build_backend(registry=registry)
+    try:
+        backend = EnvFactory(backend=experiment.backend, env=experiment.env).build_backend(registry=registry)
+    except ExploreError as exc:  # an option the constructor itself refused (a folder that is missing...)
+        text = str(exc)
+        raise type(exc)(text if prefix and text.startswith(prefix) else f"{prefix}backend.options: {text}") from None
     try:
         for i, scene_id in enumerate(scenes):
             key = f"scenes.ids[{i}]" if spec.ids is not None else f"scenes.set ({scene_id})"

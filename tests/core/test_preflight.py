@@ -112,6 +112,7 @@ def test_graph_avd_root_that_does_not_exist(capsys, tmp_path):
     path = tmp_path / "exp.yaml"
     path.write_text(text)
     assert main(["validate", str(path)]) == 2
-    assert "backend 'graph' option avd_root: expected the AVD dataset folder, but nowhere does not exist" in (
-        capsys.readouterr().err
+    assert (
+        f"{path}: backend.options: backend 'graph' option avd_root: expected the AVD dataset folder, but "
+        "nowhere does not exist" in capsys.readouterr().err
     )
