@@ -154,7 +154,8 @@ def test_an_address_that_does_not_answer_fails_fast_with_a_clear_message():
 
 def test_explore_run_with_a_dead_ray_address_fails_quickly_with_a_config_error(tmp_path):
     port = _free_port()
-    path = experiment_file(tmp_path, backend={"id": "graph", "options": {}}, scenes={"ids": ["x/y"]},
+    # A scene id that passes the pre-run checks (nothing is built: the run stops at connecting).
+    path = experiment_file(tmp_path, backend={"id": "graph", "options": {}}, scenes={"ids": ["graph:procedural-box/3x3"]},
                            metrics=["area-visited"],
                            executor={"type": "ray", "address": f"10.255.255.1:{port}", "connect_timeout_s": 2})  # fmt: skip
     started = time.monotonic()
