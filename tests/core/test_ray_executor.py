@@ -108,7 +108,7 @@ def test_ray_retries_a_killed_worker_once_then_records_the_failure(tmp_path, loc
 @pytest.mark.slow  # two training tasks, one killed and re-run
 def test_ray_training_jobs_run_as_tasks_and_resume_after_a_death(tmp_path, local_ray):
     trainer = {"id": "resuming-trainer", "options": {"steps": 4, "die_after": 2, "marker": str(tmp_path / "m")}}
-    methods = [{"name": "learned", "policy": "random-actions", "trainer": trainer}]
+    methods = [{"name": "learned", "policy": "learned", "trainer": trainer}]
     path = experiment_file(tmp_path, methods=methods, seeds=[0, 1],
                            executor={"type": "ray", "cpus_per_training": 1})  # fmt: skip
     trained = train_experiment(load_experiment(path), progress=False)
