@@ -39,7 +39,7 @@ def check(capsys, tmp_path, text, *, expected, key):
 def test_missing_checkpoint_file(capsys, tmp_path):
     text = BASE.replace("policy: random-actions}", "policy: learned, checkpoint: nets/final.pt}")
     check(capsys, tmp_path, text, key="methods[0].checkpoint",
-          expected=f"checkpoint file {tmp_path / 'nets' / 'final.pt'} does not exist")  # fmt: skip
+          expected=f"names checkpoint {tmp_path / 'nets' / 'final.pt'}, which does not exist")  # fmt: skip
 
 
 def test_checkpoint_that_is_a_folder(capsys, tmp_path):
