@@ -446,8 +446,6 @@ def train_experiment(
     if custom_registry and experiment.executor.type == "ray":
         raise ConfigError(f"{experiment.source}: executor.type: a registry passed to train_experiment() "
                           "cannot reach Ray workers; use executor type 'serial' or 'process'")  # fmt: skip
-    if not any(m.trainer is not None for m in experiment.methods):
-        raise ConfigError(f"{experiment.source}: methods: no method names a 'trainer'; nothing to train")
     check_experiment(experiment, registry=registry)  # before the run folder is touched
     run_dir = prepare_run_dir(experiment=experiment)
     if trained_tasks(experiment):  # the task models first: a method's reward may need one
