@@ -41,6 +41,8 @@ __all__ = [
     "TaskScene",
     "TaskUnavailable",
     "check_task_values",
+    "check_tasks",
+    "record_exploration",
 ]
 
 
@@ -241,3 +243,39 @@ def check_tasks(*, specs: Sequence[Any], registry: Registry, where: str = "") ->
     task's options fails before any episode (``explore validate``, ``explore run``)."""
     for i, spec in enumerate(specs):
         registry.instantiate("task", spec.id, dict(spec.options), f"{where}tasks[{i}].options")
+
+
+def record_exploration(
+    *, env: Any, actions: Sequence[int], seed: int = 0, scene_id: str | None = None, views: bool = False
+) -> tuple[ExplorationRecord, TaskScene, GroundTruth]:
+    """Explore with ``env`` (an ExplorationEnv) by the given actions and return what a task gets
+    after the last one: for tests of tasks and the conformance checks (the runner keeps the same
+    record while it runs a policy, see core.episode.run_tasks)."""
+    options = {"scene_id": scene_id} if scene_id is not None else None
+    observation, info = env.reset(seed=seed, options=options)
+    rgb, depth = [observation["rgb"]], [observation["depth"][..., 0]]
+    true_poses, estimated, collided = [info["true_pose"].as_array()], [info["estimated_pose"].as_array()], []
+    taken: list[int] = []
+    for action in actions:
+        observation, _, terminated, truncated, info = env.step(int(action))
+        taken.append(int(action))
+        rgb.append(observation["rgb"])
+        depth.append(observation["depth"][..., 0])
+        true_poses.append(info["true_pose"].as_array())
+        estimated.append(info["estimated_pose"].as_array())
+        collided.append(bool(info["collided"]))
+        if terminated or truncated:
+            break
+    context = env.context
+    body = Embodiment(backend=env.backend, noise=env.noise, camera=env.camera, start_pose=context.episode.start_pose)
+    record = ExplorationRecord(
+        steps=len(taken), occupancy=info["map"].copy(), estimated_poses=np.asarray(estimated),
+        actions=np.asarray(taken, np.int64), collisions=np.asarray(collided, bool),
+        views=GatheredViews(rgb=tuple(rgb), depth=tuple(depth)) if views else None,
+    )  # fmt: skip
+    scene = TaskScene(scene_id=context.episode.scene_id, episode=context.episode, profile=context.map_profile,
+                      camera=context.camera, motion=context.motion, seed=int(seed), embodiment=body)  # fmt: skip
+    truth = GroundTruth(true_poses=np.asarray(true_poses), navgrid=context.navgrid, objects=tuple(context.objects),
+                        landmark_views=tuple(context.extras.get("landmark_views", ())), _render=body.render,
+                        _agent_pose=body.true_pose)  # fmt: skip
+    return record, scene, truth

@@ -46,6 +46,8 @@ def _target(entry) -> CheckTarget:
         options = {"checkpoint": _untrained_checkpoint(policy_id=entry.id)}
     if entry.kind == "backend" and entry.id == "graph":
         options = {"cache_dir": str(_TMP / "graph-cache")}
+    if entry.kind == "task" and entry.id == "pointnav":
+        options = {"cache_dir": str(_TMP / "pointnav-goals"), "goals": 1}
     return CheckTarget(cls=entry.cls, options=options)
 
 

@@ -372,6 +372,60 @@ def _backend_check(check: Callable[[SceneBackend, BackendSetup], None]) -> Calla
     return run
 
 
+# --------------------------------------------------------------------------- tasks
+
+
+def _task_values(task: Any, *, seed: int) -> tuple[dict[str, Any] | None, str]:
+    """Explore the synthetic room for STEPS seeded random steps (avd-like) and evaluate ``task``
+    on the record; (values, how it was driven), or (None, why) when the task says it cannot run
+    there (TaskUnavailable: the room lacks, e.g., landmark annotations)."""
+    from core.env import ExplorationEnv
+    from core.errors import TaskUnavailable
+    from core.profiles import get_profile
+    from core.tasks import record_exploration
+    from core.testing.room_backend import SyntheticRoomBackend
+
+    motion = get_profile("avd-like").motion
+    env = ExplorationEnv(backend=SyntheticRoomBackend(camera=CHECK_CAMERA, motion=motion), profile="avd-like",
+                         max_steps=STEPS, camera=CHECK_CAMERA, landmarks=type(task).needs_landmarks)  # fmt: skip
+    actions = np.random.default_rng(seed).choice(NUM_ACTIONS, size=STEPS, p=[0.6, 0.2, 0.2])
+    try:
+        record, scene, truth = record_exploration(env=env, actions=actions, seed=seed, views=type(task).needs_views)
+        try:
+            return task.evaluate(record=record, scene=scene, truth=truth), "a synthetic-room exploration (avd-like)"
+        except TaskUnavailable as exc:
+            return None, f"not evaluated: {exc}"
+    finally:
+        env.close()
+
+
+def check_task_values_in_range(target: CheckTarget) -> str:
+    from core.tasks import check_task_values
+
+    values, why = _task_values(target.build(), seed=0)
+    if values is None:
+        return why
+    checked = check_task_values(task_id=target.label, scene_id="synthetic/room-000", values=values)
+    ranges = target.cls.value_range
+    for name, value in checked.items():
+        if ranges and name not in ranges:
+            raise _fail(target, f"value '{name}' is not declared in value_range ({', '.join(ranges)})")
+        low, high = ranges.get(name, (-math.inf, math.inf))
+        if not (math.isnan(value) or low <= value <= high):
+            raise _fail(target, f"value '{name}' = {value} is outside its value_range [{low}, {high}] with {why}")
+    return f"driven by {why}"
+
+
+def check_task_reproducible(target: CheckTarget) -> str:
+    (first, why), (second, _) = _task_values(target.build(), seed=2), _task_values(target.build(), seed=2)
+    if first is None:
+        return why
+    if first != second:
+        raise _fail(target, f"two instances on the same exploration should give the same values, got {first} and "
+                            f"{second} with {why}")  # fmt: skip
+    return f"driven by {why}"
+
+
 COMMON_CHECKS = (check_id, check_keyword_only_init)
 CHECKS: dict[str, tuple[Callable[[CheckTarget], Any], ...]] = {
     "reward": (check_reward_finite, check_reward_reproducible, check_reward_reset_forgets),
@@ -385,7 +439,7 @@ CHECKS: dict[str, tuple[Callable[[CheckTarget], Any], ...]] = {
     ),  # fmt: skip
     "backend": tuple(_backend_check(c) for c in BACKEND_CHECKS),
     "trainer": (_interface_method_check("train"),),
-    "task": (_interface_method_check("evaluate"),),
+    "task": (_interface_method_check("evaluate"), check_task_values_in_range, check_task_reproducible),
 }
 
 
