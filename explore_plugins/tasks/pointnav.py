@@ -127,10 +127,10 @@ class PointNavTask(Task):
     id = "pointnav"
     description = "respawn at p0, A* to a goal on the exploration map; success and SPL on difficult episodes"
     value_range = {
-        "pointnav_success": (0.0, 1.0),
-        "pointnav_spl": (0.0, 1.0),
-        "pointnav_difficult_fraction": (0.0, 1.0),
-    }
+        name: (0.0, 1.0)
+        for name in ("pointnav_success", "pointnav_spl", "pointnav_difficult_fraction", "pointnav_success_difficult",
+                     "pointnav_spl_difficult")
+    }  # fmt: skip
 
     def __init__(
         self,
@@ -204,8 +204,12 @@ class PointNavTask(Task):
             for i, g in enumerate(goals)
         ]  # fmt: skip
         self.last_results, self.last_goals = results, goals
+        hard = [r for r, g in zip(results, goals) if g.difficult]
         return {
             "pointnav_success": float(np.mean([r.success for r in results])),
             "pointnav_spl": float(np.mean([r.spl for r in results])),
-            "pointnav_difficult_fraction": float(np.mean([g.difficult for g in goals])),
+            "pointnav_difficult_fraction": len(hard) / len(results),
+            # Over the difficult goals only; NaN (stored as null, left out of the means) if none.
+            "pointnav_success_difficult": float(np.mean([r.success for r in hard])) if hard else math.nan,
+            "pointnav_spl_difficult": float(np.mean([r.spl for r in hard])) if hard else math.nan,
         }

@@ -217,9 +217,15 @@ def test_evaluate_reports_success_spl_and_the_difficult_fraction(tmp_path):
                                actions=np.zeros(0, np.int64), collisions=np.zeros(0, bool))  # fmt: skip
     task = PointNavTask(goals=2, min_geodesic_m=1.0, cache_dir=str(tmp_path))
     values = task.evaluate(record=record, scene=scene, truth=truth)
-    assert set(values) == {"pointnav_success", "pointnav_spl", "pointnav_difficult_fraction"}
+    assert set(values) == {"pointnav_success", "pointnav_spl", "pointnav_difficult_fraction",
+                           "pointnav_success_difficult", "pointnav_spl_difficult"}  # fmt: skip
+    difficult = [r for r, g in zip(task.last_results, task.last_goals) if g.difficult]
+    assert values["pointnav_difficult_fraction"] == len(difficult) / 2
+    if not difficult:  # none in this small room: NaN (stored as null), never 0
+        assert math.isnan(values["pointnav_spl_difficult"])
     assert values["pointnav_success"] == 1.0 and 0.8 < values["pointnav_spl"] <= 1.0
-    assert values == task.evaluate(record=record, scene=scene, truth=truth)  # deterministic
+    again = task.evaluate(record=record, scene=scene, truth=truth)  # deterministic
+    assert {k: v for k, v in again.items() if v == v} == {k: v for k, v in values.items() if v == v}
 
 
 # --------------------------------------------------------------------------- in explore run
