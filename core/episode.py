@@ -332,7 +332,7 @@ def run_tasks(
     full_truth = GroundTruth(
         true_poses=np.asarray(true_poses, np.float64), navgrid=context.navgrid, objects=tuple(context.objects),
         landmark_views=tuple(context.extras.get("landmark_views", ())), _render=embodiment.render,
-        _agent_pose=embodiment.true_pose,
+        _agent_pose=embodiment.true_pose, _place=embodiment.place,
     )  # fmt: skip
     views = GatheredViews(rgb=tuple(trace.rgb), depth=tuple(trace.depth)) if trace.views else None
     est = np.asarray(estimated, np.float64)

@@ -16,6 +16,7 @@ reads ``truth.`` in the task's code. Tasks that cannot run raise :class:`TaskUna
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -144,6 +145,13 @@ class Embodiment:
     def true_pose(self) -> Pose:
         return self._backend.true_pose()
 
+    def place(self, *, x: float, y: float) -> tuple[float, float]:
+        """Where the agent stands when put at (x, y): the point itself on a continuous backend, the
+        nearest view's node on a discrete one (moves the agent; only after exploration)."""
+        self._backend.reset(pose=Pose(float(x), float(y), 0.0))
+        pose = self._backend.true_pose()
+        return float(pose.x), float(pose.y)
+
     def render(self, *, pose: Pose) -> Observation:
         return self._backend.render(pose=pose)
 
@@ -185,7 +193,9 @@ class GroundTruth:
     (geodesics, PointNav goals); ``objects``; ``landmark_views`` (core.landmarks.LandmarkView,
     mined when a task declares ``needs_landmarks``); ``render(pose=)`` a clean view of the
     scene (what a landmark image or a reconstruction query *looks* like); ``agent_pose()`` the
-    true pose of the agent a task moves with ``TaskScene.step`` (to score its path).
+    true pose of the agent a task moves with ``TaskScene.step`` (to score its path);
+    ``standable(x=, y=)`` where the agent would stand if put at (x, y) (a discrete backend's
+    nearest node), so that a goal is one the agent can reach.
     """
 
     true_poses: np.ndarray
@@ -194,6 +204,10 @@ class GroundTruth:
     landmark_views: tuple[Any, ...] = ()
     _render: Callable[..., Observation] | None = field(default=None, repr=False)
     _agent_pose: Callable[[], Pose] | None = field(default=None, repr=False)
+    _place: Callable[..., tuple[float, float]] | None = field(default=None, repr=False)
+
+    def standable(self, *, x: float, y: float) -> tuple[float, float]:
+        return (float(x), float(y)) if self._place is None else self._place(x=x, y=y)
 
     def render(self, *, pose: Pose) -> Observation:
         if self._render is None:
@@ -206,9 +220,7 @@ class GroundTruth:
         return self._agent_pose()
 
     def truncated(self, steps: int) -> GroundTruth:
-        return GroundTruth(true_poses=self.true_poses[: steps + 1], navgrid=self.navgrid, objects=self.objects,
-                           landmark_views=self.landmark_views, _render=self._render,
-                           _agent_pose=self._agent_pose)  # fmt: skip
+        return dataclasses.replace(self, true_poses=self.true_poses[: steps + 1])
 
 
 # --------------------------------------------------------------------------- runner helpers
@@ -277,5 +289,5 @@ def record_exploration(
                       camera=context.camera, motion=context.motion, seed=int(seed), embodiment=body)  # fmt: skip
     truth = GroundTruth(true_poses=np.asarray(true_poses), navgrid=context.navgrid, objects=tuple(context.objects),
                         landmark_views=tuple(context.extras.get("landmark_views", ())), _render=body.render,
-                        _agent_pose=body.true_pose)  # fmt: skip
+                        _agent_pose=body.true_pose, _place=body.place)  # fmt: skip
     return record, scene, truth

@@ -22,6 +22,7 @@ import json
 import math
 import os
 import re
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -45,6 +46,7 @@ class DifficultyCriterion:
     min_geodesic_m: float = 2.0  # goals nearer than this are not PointNav episodes
     max_geodesic_m: float = 30.0  # and goals farther than T_nav allows are left out
     candidates: int = 48  # goals drawn per start and tested
+    min_separation_m: float = 1.0  # goals of one start at least this far apart
 
 
 @dataclass(frozen=True)
@@ -120,8 +122,8 @@ def naive_path_length(*, navgrid: NavGrid, start: tuple[float, float], goal: tup
     """
     free = navgrid.traversable
     s = navgrid.cell_size
-    here, target = navgrid.world_to_cell(*start), navgrid.world_to_cell(*goal)
-    if not (navgrid.in_bounds(*here) and navgrid.in_bounds(*target)) or not free[target]:
+    here, target = navgrid.world_to_cell(*start), _free_cell_near(navgrid, *goal)
+    if not navgrid.in_bounds(*here) or target is None:
         return math.inf
     eyes = _Eyes(free, sensor_range_m / s)
     known = np.zeros(free.shape, bool)
@@ -155,10 +157,25 @@ def naive_path_length(*, navgrid: NavGrid, start: tuple[float, float], goal: tup
     return math.inf
 
 
+def _free_cell_near(navgrid: NavGrid, x: float, y: float) -> tuple[int, int] | None:
+    """The traversable cell of (x, y), or the nearest traversable one of its 3x3 neighbourhood (a
+    graph node may sit on a cell the grid's inflation marks blocked); None if there is none."""
+    r, c = navgrid.world_to_cell(x, y)
+    h, w = navgrid.shape
+    best, best_d = None, math.inf
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            rr, cc = r + dr, c + dc
+            if 0 <= rr < h and 0 <= cc < w and navgrid.traversable[rr, cc] and dr * dr + dc * dc < best_d:
+                best, best_d = (rr, cc), dr * dr + dc * dc
+    return best
+
+
 def classify(*, navgrid: NavGrid, start: tuple[float, float], goal: tuple[float, float],
              criterion: DifficultyCriterion = DifficultyCriterion()) -> PointNavGoal:  # fmt: skip
     """The goal with its geodesic, the unexplored agent's path and SPL, and whether it is difficult."""
-    geodesic = navgrid.geodesic_distance(start, goal)
+    cell = _free_cell_near(navgrid, *goal)
+    geodesic = math.inf if cell is None else float(navgrid.geodesic_from(*start)[cell])
     if not math.isfinite(geodesic):
         return PointNavGoal(goal[0], goal[1], math.inf, math.inf, 0.0, False)
     straight = math.hypot(goal[0] - start[0], goal[1] - start[1])
@@ -176,9 +193,12 @@ def _stable_seed(*parts: object) -> int:
 
 
 def find_goals(*, navgrid: NavGrid, scene_id: str, start: tuple[float, float], count: int,
-               criterion: DifficultyCriterion = DifficultyCriterion()) -> list[PointNavGoal]:  # fmt: skip
+               criterion: DifficultyCriterion = DifficultyCriterion(),
+               standable: Callable[[float, float], tuple[float, float]] | None = None) -> list[PointNavGoal]:  # fmt: skip
     """``count`` goals for a start: the difficult ones first (hardest first), then, if too few are
-    difficult, the least easy of the others. Deterministic in (scene id, start cell, grid)."""
+    difficult, the least easy of the others; goals at least ``min_separation_m`` apart.
+    ``standable(x, y)`` moves a candidate to where the agent can stand (a graph backend's node).
+    Deterministic in (scene id, start cell, grid)."""
     cell = navgrid.world_to_cell(*start)
     geo = navgrid.geodesic_from(*start)
     ok = np.isfinite(geo) & (geo >= criterion.min_geodesic_m) & (geo <= criterion.max_geodesic_m)
@@ -187,10 +207,20 @@ def find_goals(*, navgrid: NavGrid, scene_id: str, start: tuple[float, float], c
         return []
     rng = np.random.default_rng(_stable_seed("pointnav-goals", scene_id, cell[0], cell[1]))
     picked = cells[rng.choice(len(cells), size=min(criterion.candidates, len(cells)), replace=False)]
-    goals = [classify(navgrid=navgrid, start=start, goal=navgrid.cell_to_world(int(r), int(c)), criterion=criterion)
-             for r, c in picked]  # fmt: skip
+    points = [navgrid.cell_to_world(int(r), int(c)) for r, c in picked]
+    if standable is not None:
+        points = list(dict.fromkeys(standable(x, y) for x, y in points))  # snapped; duplicates dropped
+    goals = [classify(navgrid=navgrid, start=start, goal=p, criterion=criterion) for p in points]
+    goals = [g for g in goals if criterion.min_geodesic_m <= g.geodesic_m <= criterion.max_geodesic_m]
     order = sorted(range(len(goals)), key=lambda i: (not goals[i].difficult, goals[i].naive_spl, i))
-    return [goals[i] for i in order[:count]]
+    chosen: list[PointNavGoal] = []
+    for i in order:  # greedy: skip goals next to one already chosen (one episode, not four copies)
+        g = goals[i]
+        if all(math.hypot(g.x - o.x, g.y - o.y) >= criterion.min_separation_m for o in chosen):
+            chosen.append(g)
+        if len(chosen) == count:
+            break
+    return chosen
 
 
 # --------------------------------------------------------------------------- cache
@@ -227,7 +257,8 @@ class GoalCache:
         return self.directory / f"{safe}-{self._digest(navgrid, criterion, count)}.json"
 
     def goals(self, *, scene_id: str, navgrid: NavGrid, start: tuple[float, float], count: int,
-              criterion: DifficultyCriterion) -> list[PointNavGoal]:  # fmt: skip
+              criterion: DifficultyCriterion,
+              standable: Callable[[float, float], tuple[float, float]] | None = None) -> list[PointNavGoal]:  # fmt: skip
         from core.results import atomic_write_text
 
         path = self.path(scene_id=scene_id, navgrid=navgrid, criterion=criterion, count=count)
@@ -244,7 +275,8 @@ class GoalCache:
         cell = navgrid.world_to_cell(*start)
         start_key = f"{cell[0]},{cell[1]}"
         if start_key not in entries:
-            found = find_goals(navgrid=navgrid, scene_id=scene_id, start=start, count=count, criterion=criterion)
+            found = find_goals(navgrid=navgrid, scene_id=scene_id, start=start, count=count, criterion=criterion,
+                               standable=standable)  # fmt: skip
             entries[start_key] = [g.to_json() for g in found]
             if path is not None:
                 payload = {"scene_id": scene_id, "criterion": asdict(criterion), "count": count, "starts": entries}

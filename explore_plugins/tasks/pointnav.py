@@ -194,7 +194,8 @@ class PointNavTask(Task):
         start = record.start_pose
         # The goal is the task's given input (the paper's PointNav target), drawn on the true grid.
         goals = self.cache.goals(scene_id=scene.scene_id, navgrid=truth.navgrid, start=(start.x, start.y),
-                                 count=self.goals, criterion=self.criterion(profile=scene.profile))  # fmt: skip
+                                 count=self.goals, criterion=self.criterion(profile=scene.profile),
+                                 standable=lambda x, y: truth.standable(x=x, y=y))  # fmt: skip
         if not goals:
             raise TaskUnavailable(missing=f"PointNav goals: nothing reachable at least {self.min_geodesic_m} m from "
                                   f"the start ({start.x:.2f}, {start.y:.2f})")  # fmt: skip

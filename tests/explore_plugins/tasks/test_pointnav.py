@@ -274,3 +274,18 @@ def test_pointnav_in_explore_run_at_every_interval_step(tmp_path, registry):
     assert list((tmp_path / "cache").glob("*.json"))
     summary = (run_dir / "summary.md").read_text()
     assert "### pointnav_spl" in summary and "### pointnav_success" in summary
+
+
+def test_goals_are_where_the_agent_can_stand_and_spread_out():
+    """A discrete backend's agent stands on nodes only: goals are snapped there (here a 0.5 m
+    lattice) before they are tested, and the goals of one start are >= 1 m apart."""
+    walled, _ = _walled_room()
+
+    def lattice(x, y):
+        return round(x * 2) / 2, round(y * 2) / 2
+
+    goals = find_goals(navgrid=walled, scene_id="hand/walled", start=(2.0, 4.0), count=4,
+                       criterion=DifficultyCriterion(candidates=24), standable=lattice)  # fmt: skip
+    assert len(goals) == 4
+    assert all((g.x, g.y) == lattice(g.x, g.y) for g in goals)
+    assert all(math.hypot(a.x - b.x, a.y - b.y) >= 1.0 for i, a in enumerate(goals) for b in goals[i + 1 :])
