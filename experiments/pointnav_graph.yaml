@@ -29,4 +29,4 @@ tasks:
 seeds: [0, 1]
 episodes: 2
 interval_steps: [50, 100, 200]
-executor: {type: process, workers: 2}
+executor: {type: process, workers: 1}

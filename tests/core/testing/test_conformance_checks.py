@@ -345,9 +345,10 @@ class OldTrainer(Trainer):
 
 class GoodTask(Task):
     id = "toy-task"
+    value_range = {"toy_steps": (0.0, 100.0)}
 
     def evaluate(self, *, record, scene, truth):
-        return {}
+        return {"toy_steps": float(record.steps)}
 
 
 def test_trainer_and_task_signatures():
