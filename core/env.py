@@ -189,7 +189,7 @@ class ExplorationEnv(gymnasium.Env):
         self.map_px = int(map_px)
         self.render_mode = render_mode
         self.object_depth_reference = object_depth_reference
-        self.use_landmarks = bool(landmarks or getattr(reward, "needs_landmarks", False))
+        self.use_landmarks = bool(landmarks or (reward is not None and type(reward).needs_landmarks))
         h, w = camera.height, camera.width
         self.action_space = spaces.Discrete(NUM_ACTIONS)
         self.observation_space = spaces.Dict(

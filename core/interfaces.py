@@ -32,10 +32,18 @@ if TYPE_CHECKING:
 
 
 class Plugin(ABC):
-    """Common base: every plugin has a registry ``id`` and a one-line ``description``."""
+    """Common base: every plugin has a registry ``id`` and a one-line ``description``.
+
+    Capabilities are class attributes declared on the interface with their defaults, listed in
+    ``CAPABILITIES`` of each interface; :func:`capabilities` reads them (``explore info`` prints
+    them). ``needs_landmarks`` (any kind): the env mines landmark views at reset for episodes that
+    use this component (the landmark oracle, landmark metrics and rewards).
+    """
 
     id: ClassVar[str]
     description: ClassVar[str] = ""
+    needs_landmarks: ClassVar[bool] = False
+    CAPABILITIES: ClassVar[tuple[str, ...]] = ("needs_landmarks",)
 
 
 # --------------------------------------------------------------------------- scenes
@@ -59,6 +67,7 @@ class SceneBackend(Plugin):
 
     has_views: ClassVar[bool] = False
     annotates_objects: ClassVar[bool] = False
+    CAPABILITIES = ("has_views", "annotates_objects")
 
     @abstractmethod
     def __init__(self, *, camera: CameraSpec, motion: MotionSpec) -> None: ...
@@ -129,36 +138,89 @@ class SceneBackend(Plugin):
 
 
 class Reward(Plugin):
-    """An intrinsic reward (a paradigm). ``scale`` defaults follow SPEC section 3.
+    """An intrinsic reward (a paradigm, paper Section 3); the paper's scales per profile are in
+    ``explore_plugins/paradigms/scales.py``.
 
-    Rewards are pure functions of the transitions since the last ``reset`` plus their seed:
-    the same sequence of transitions gives the same rewards, and ``reset`` forgets everything
-    episode-specific.
+    In the env, ``__call__`` gets each step's :class:`~core.types.Transition` (poses, seen area,
+    cell counts, visit counts, the discrete ``view`` and the agent's ``observation`` dict) and
+    returns a float. ``reset`` forgets everything episode-specific; given the same transitions
+    after a reset a reward returns the same values, except that a *learned* reward keeps (and
+    goes on training) its parameters across episodes.
+
+    Capabilities (class attributes, defaults below; read by the env and the trainers):
+
+    * ``needs_landmarks`` -- the env mines landmark views at reset (see :class:`Plugin`).
+    * ``rewards_from_batch`` -- the trainer calls :meth:`batch_rewards` on each rollout and adds
+      the result to the env's reward; ``__call__`` in the env should then return 0 for that part
+      (the env runs in other processes and has neither the policy's state nor the current
+      parameters).
+    * ``uses_policy_features`` -- the trainer's batch carries ``features`` / ``next_features``
+      (the policy's GRU state before/after each step, (T, N, H) float32).
+    * ``needs_observations`` -- the trainer's batch carries ``observations`` and
+      ``next_observations``: dicts of (T, N, ...) uint8 arrays ``rgb`` (H, W, 3), ``fine_map``
+      and ``coarse_map`` (P, P, 2), what the policy saw before / after each step. They are views
+      of the rollout buffers (not copies), built only for rewards that declare this.
+
+    Every batch holds ``actions`` (T, N) int64 and ``valid`` (T, N) float32 (0 where step t ended
+    an episode, so ``next_*`` belong to the next one). A learned reward keeps its parameters in
+    :meth:`state_dict` (tensors and plain values; saved in the trainer's checkpoints and loaded
+    with ``torch.load(weights_only=True)``).
     """
 
-    @abstractmethod
-    def reset(self, *, context: EpisodeContext) -> None: ...
+    rewards_from_batch: ClassVar[bool] = False
+    uses_policy_features: ClassVar[bool] = False
+    needs_observations: ClassVar[bool] = False
+    CAPABILITIES = ("needs_landmarks", "rewards_from_batch", "uses_policy_features", "needs_observations")
 
     @abstractmethod
-    def __call__(self, *, transition: Transition) -> float: ...
+    def reset(self, *, context: EpisodeContext) -> None:
+        """Start an episode: ``context`` has the profile, camera, motion and (for oracles-style
+        rewards) the scene's ground truth."""
+
+    @abstractmethod
+    def __call__(self, *, transition: Transition) -> float:
+        """The reward of one env step (a finite float, already scaled)."""
+
+    def batch_rewards(self, *, batch: dict[str, Any]) -> np.ndarray:
+        """Only where ``rewards_from_batch``: the (T, N) float32 rewards of a rollout ``batch``
+        (see the class docstring for its keys); finite, same shape as ``batch['actions']``."""
+        raise NotImplementedError(f"reward {type(self).__name__} does not compute rewards from batches")
 
     def update(self, *, batch: dict[str, Any]) -> dict[str, float]:
-        """For rewards that learn (curiosity): one optimisation step on a rollout batch.
-
-        The trainer calls this; it returns scalar logs. Non-learning rewards return ``{}``.
-        """
+        """For rewards that learn: one optimisation step on a rollout batch (after
+        :meth:`batch_rewards`). Returns scalar logs; non-learning rewards return ``{}``."""
         return {}
+
+    def state_dict(self) -> dict[str, Any]:
+        """The learned state (tensors, numbers, strings, lists/dicts of them); ``{}`` if none."""
+        return {}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`state_dict` returned."""
+        if state:
+            raise NotImplementedError(f"reward {type(self).__name__} has no state to load, got keys {sorted(state)}")
 
 
 class Policy(Plugin):
-    """A baseline or learned agent: observes the env's observation dict and picks an action."""
+    """A baseline or learned agent: observes the env's observation dict and picks an action.
+
+    Capabilities: ``uses_ground_truth`` -- the policy reads ground truth (the oracles: the
+    context's navgrid and objects, ``info['ground_truth']``); a *fair* policy (the default) reads
+    only the observation, ``info['agent']`` and the context's episode, camera, motion and profile.
+    ``needs_landmarks`` as for every plugin.
+    """
+
+    uses_ground_truth: ClassVar[bool] = False
+    CAPABILITIES = ("needs_landmarks", "uses_ground_truth")
 
     @abstractmethod
-    def reset(self, *, context: EpisodeContext, seed: int) -> None: ...
+    def reset(self, *, context: EpisodeContext, seed: int) -> None:
+        """Start an episode (``seed`` seeds the policy's own randomness)."""
 
     @abstractmethod
     def act(self, *, observation: dict[str, np.ndarray], info: dict[str, Any]) -> int:
-        """Return an action in ``Discrete(3)``. ``info`` is the env's info dict of the last step."""
+        """Return an action in ``Discrete(3)`` given the env's observation and ``info`` of the
+        last step (docs/contracts.md, "info")."""
 
 
 class Trainer(Plugin):
@@ -181,20 +243,24 @@ class Trainer(Plugin):
 class Metric(Plugin):
     """A per-episode measurement read at the experiment's interval steps.
 
-    ``higher_is_better`` and ``value_range`` are declared per value name so conformance checks
-    and reports can use them.
+    ``value_range`` declares, per value name, the (low, high) range a value lies in (``inf``
+    allowed); conformance checks and reports use it. ``needs_landmarks`` as for every plugin.
     """
 
     value_range: ClassVar[dict[str, tuple[float, float]]] = {}
+    CAPABILITIES = ("needs_landmarks", "value_range")
 
     @abstractmethod
-    def reset(self, *, context: EpisodeContext) -> None: ...
+    def reset(self, *, context: EpisodeContext) -> None:
+        """Start an episode; ground truth (navgrid, objects, landmarks) is in ``context``."""
 
     @abstractmethod
-    def update(self, *, step: StepRecord) -> None: ...
+    def update(self, *, step: StepRecord) -> None:
+        """Observe one step: the env's observation, the action and its ``info``."""
 
     @abstractmethod
-    def value(self) -> dict[str, float]: ...
+    def value(self) -> dict[str, float]:
+        """The values so far, name -> float (names as in ``value_range``)."""
 
 
 class Task(Plugin):
@@ -241,6 +307,14 @@ class NoiseModel(Plugin):
     @abstractmethod
     def apply(self, *, observation: Observation) -> Observation:
         """Return a copy of ``observation`` with this model's sensor perturbed."""
+
+
+def capabilities(cls: type[Plugin] | Plugin) -> dict[str, Any]:
+    """The declared capabilities of a plugin class (or instance): name -> value, for every name
+    in its interface's ``CAPABILITIES``. The one place they are read generically."""
+    cls = cls if isinstance(cls, type) else type(cls)
+    names: tuple[str, ...] = cls.CAPABILITIES if issubclass(cls, Plugin) else ()
+    return {name: getattr(cls, name) for name in names}
 
 
 PLUGIN_KINDS: dict[str, type[Plugin]] = {

@@ -169,7 +169,7 @@ def needs_landmarks(*, experiment: Experiment, method: MethodSpec, registry: Reg
     views costs renders, so the env only does it when asked)."""
     refs = [("policy", method.policy.id)] + ([("reward", method.reward.id)] if method.reward else [])
     refs += [("metric", m.id) for m in experiment.metrics] + [("task", t.id) for t in experiment.tasks]
-    return any(bool(getattr(registry.get(kind, id), "needs_landmarks", False)) for kind, id in refs)
+    return any(registry.get(kind, id).needs_landmarks for kind, id in refs)
 
 
 def _checkpoint_for(*, method: MethodSpec, seed: int, checkpoints: dict[str, dict[str, str]]) -> str | None:
@@ -386,7 +386,7 @@ def plan_training(*, experiment: Experiment, registry: Registry, run_dir: Path) 
         # Mine landmark views only if what trains needs them (a landmarks oracle as expert).
         refs = [("policy", method.policy.id), ("trainer", method.trainer.id)]
         refs += [("reward", method.reward.id)] if method.reward else []
-        landmarks = any(bool(getattr(registry.get(k, i), "needs_landmarks", False)) for k, i in refs)
+        landmarks = any(registry.get(k, i).needs_landmarks for k, i in refs)
         for seed in experiment.seeds:
             make_env = EnvFactory(backend=experiment.backend, env=training_env, reward=method.reward,
                                   scenes=tuple(scenes), seed=seed, landmarks=landmarks, registry=registry)  # fmt: skip

@@ -22,6 +22,7 @@ from core.testing.backend_checker import check_backend, check_observation
 from core.testing.checks import CheckResult, CheckTarget, as_target, checks_for, run_checks
 from core.testing.synthetic import (
     iter_step_records,
+    make_batch,
     make_context,
     make_env_observation,
     make_observation,
@@ -53,6 +54,7 @@ __all__ = [
     "check_observation",
     "checks_for",
     "iter_step_records",
+    "make_batch",
     "make_context",
     "make_env_observation",
     "make_observation",

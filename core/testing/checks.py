@@ -164,6 +164,102 @@ def check_reward_reset_forgets(target: CheckTarget) -> None:
                             f"{second[:5]}..., before {first[:5]}...")  # fmt: skip
 
 
+def check_reward_batch_rewards(target: CheckTarget) -> str:
+    """Where ``rewards_from_batch``: ``batch_rewards`` on a synthetic (T, N) batch returns finite
+    floats of shape (T, N)."""
+    if not target.cls.rewards_from_batch:
+        return "not declared (rewards_from_batch is False)"
+    reward = target.build()
+    reward.reset(context=synthetic.make_context(seed=0))
+    batch = synthetic.make_batch(seed=0)
+    try:
+        out = np.asarray(reward.batch_rewards(batch=batch))
+    except ExploreError:
+        raise
+    except Exception as exc:
+        raise _fail(target, f"batch_rewards on a synthetic batch raised {type(exc).__name__}: {exc}") from exc
+    expected = batch["actions"].shape
+    if out.shape != expected:
+        raise _fail(target, f"batch_rewards should return shape {expected} (T, N), got {out.shape}")
+    if not np.issubdtype(out.dtype, np.number) or not np.all(np.isfinite(out)):
+        raise _fail(target, f"batch_rewards should return finite numbers, got dtype {out.dtype} {out.ravel()[:5]}...")
+    return f"shape {out.shape}"
+
+
+def check_reward_update(target: CheckTarget) -> None:
+    """``update`` on a synthetic batch returns a dict of finite floats (``{}`` for rewards that do
+    not learn), and ``__call__`` still gives finite rewards afterwards."""
+    reward = target.build()
+    reward.reset(context=synthetic.make_context(seed=0))
+    batch = synthetic.make_batch(seed=1)
+    if target.cls.rewards_from_batch:
+        reward.batch_rewards(batch=batch)
+    logs = reward.update(batch=batch)
+    if not isinstance(logs, dict):
+        raise _fail(target, f"update should return a dict of floats, got {type(logs).__name__}")
+    for key, value in logs.items():
+        if not isinstance(key, str) or isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+            raise _fail(target, f"update should return str -> float, got {key!r}: {value!r}")
+        if not math.isfinite(float(value)):
+            raise _fail(target, f"update returned a non-finite log {key!r}: {value}")
+    for t, r in enumerate(_rewards(reward, seed=2)):
+        if not math.isfinite(float(r)):
+            raise _fail(target, f"after update, __call__ returned {r} at step {t + 1}")
+
+
+def _same_state(a: Any, b: Any) -> bool:
+    import torch
+
+    if isinstance(a, torch.Tensor) or isinstance(b, torch.Tensor):
+        return isinstance(a, torch.Tensor) and isinstance(b, torch.Tensor) and torch.equal(a, b)
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and np.array_equal(a, b)
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same_state(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same_state(x, y) for x, y in zip(a, b, strict=True))
+    return bool(a == b)
+
+
+def check_reward_state_round_trip(target: CheckTarget) -> str:
+    """``state_dict`` (after an ``update``) survives ``torch.save`` / ``torch.load(weights_only=True)``
+    and ``load_state_dict`` into a fresh instance, which then gives the same batch rewards."""
+    reward = target.build()
+    reward.reset(context=synthetic.make_context(seed=0))
+    batch = synthetic.make_batch(seed=3)
+    if target.cls.rewards_from_batch:
+        reward.batch_rewards(batch=batch)
+    reward.update(batch=batch)
+    state = reward.state_dict()
+    if not isinstance(state, dict):
+        raise _fail(target, f"state_dict should return a dict, got {type(state).__name__}")
+    if not state:
+        return "no state"
+    import io
+
+    import torch
+
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    buffer.seek(0)
+    try:
+        loaded = torch.load(buffer, weights_only=True)
+    except Exception as exc:
+        raise _fail(target, f"state_dict does not load with torch.load(weights_only=True) "
+                            f"(use tensors and plain values only): {exc}") from exc  # fmt: skip
+    fresh = target.build()
+    fresh.reset(context=synthetic.make_context(seed=0))
+    fresh.load_state_dict(loaded)
+    if not _same_state(fresh.state_dict(), state):
+        raise _fail(target, "load_state_dict(state_dict()) on a fresh instance gave a different state_dict")
+    if target.cls.rewards_from_batch:
+        probe = synthetic.make_batch(seed=4)
+        a, b = np.asarray(reward.batch_rewards(batch=probe)), np.asarray(fresh.batch_rewards(batch=probe))
+        if not np.allclose(a, b, rtol=1e-5, atol=1e-7):
+            raise _fail(target, "a fresh instance with the loaded state gives different batch_rewards")
+    return f"{len(state)} entries"
+
+
 # --------------------------------------------------------------------------- policies
 
 _ENV_CACHE: dict[str, Any] = {}
@@ -428,7 +524,14 @@ def check_task_reproducible(target: CheckTarget) -> str:
 
 COMMON_CHECKS = (check_id, check_keyword_only_init)
 CHECKS: dict[str, tuple[Callable[[CheckTarget], Any], ...]] = {
-    "reward": (check_reward_finite, check_reward_reproducible, check_reward_reset_forgets),
+    "reward": (
+        check_reward_finite,
+        check_reward_reproducible,
+        check_reward_reset_forgets,
+        check_reward_batch_rewards,
+        check_reward_update,
+        check_reward_state_round_trip,
+    ),
     "policy": (check_policy_actions_in_space, check_policy_reproducible, check_policy_reset_reproducible),
     "metric": (check_metric_values_in_range, check_metric_reproducible, check_metric_reset_forgets),
     "noise": (

@@ -18,6 +18,7 @@ import numpy as np
 from core.navgrid import NavGrid
 from core.profiles import get_profile
 from core.types import (
+    NUM_ACTIONS,
     Action,
     CameraSpec,
     EpisodeContext,
@@ -191,6 +192,35 @@ def make_env_observation(
         "coarse_map": maps[1],
         "delta": obs.delta.as_array(),
         "collision": int(obs.collided),
+    }
+
+
+def make_batch(
+    *,
+    steps: int = 8,
+    envs: int = 2,
+    seed: int = 0,
+    feature_dim: int = FEATURE_SIZE,
+    image_px: int = 32,
+    map_px: int = 32,
+) -> dict[str, Any]:
+    """A seeded trainer batch as ``Reward.batch_rewards`` / ``update`` get it (core.interfaces.Reward):
+    ``actions`` (T, N), ``valid`` (T, N) with one episode end, ``features`` / ``next_features``
+    (T, N, feature_dim) and ``observations`` / ``next_observations`` (uint8 ``rgb``, ``fine_map``,
+    ``coarse_map``, (T, N, ...))."""
+    rng = np.random.default_rng(seed)
+    feats = rng.standard_normal((steps + 1, envs, feature_dim)).astype(np.float32)
+    shapes = {"rgb": (image_px, image_px, 3), "fine_map": (map_px, map_px, 2), "coarse_map": (map_px, map_px, 2)}
+    obs = {k: rng.integers(0, 256, size=(steps + 1, envs, *s), dtype=np.uint8) for k, s in shapes.items()}
+    valid = np.ones((steps, envs), np.float32)
+    valid[steps // 2, 0] = 0.0
+    return {
+        "actions": rng.integers(0, NUM_ACTIONS, size=(steps, envs)).astype(np.int64),
+        "valid": valid,
+        "features": feats[:-1],
+        "next_features": feats[1:],
+        "observations": {k: v[:-1] for k, v in obs.items()},
+        "next_observations": {k: v[1:] for k, v in obs.items()},
     }
 
 

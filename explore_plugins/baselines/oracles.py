@@ -58,6 +58,8 @@ class Goal:
 class _NavGridOracle(Policy):
     """Shared machinery: greedy nearest-first goal order, true shortest paths, path following."""
 
+    uses_ground_truth = True  # plans on the true navigability grid
+
     def __init__(
         self,
         *,

@@ -63,7 +63,7 @@ def env_factory_for_expert(*, make_env: Any, expert: type[Policy]) -> Any:
     imitation trainer clones is an option, so the trainer completes that decision here for a
     :class:`core.episode.EnvFactory` (a dataclass with a ``landmarks`` field).
     """
-    if (getattr(expert, "needs_landmarks", False) and dataclasses.is_dataclass(make_env)
+    if (expert.needs_landmarks and dataclasses.is_dataclass(make_env)
             and getattr(make_env, "landmarks", True) is False):  # fmt: skip
         return dataclasses.replace(make_env, landmarks=True)
     return make_env

@@ -43,6 +43,22 @@ from explore_plugins.learning.policy_net import (
 from explore_plugins.learning.rollout import RolloutStorage, obs_to_tensors
 from explore_plugins.learning.vec_env import episode_ends, expert_actions, make_vector_env
 
+IMAGE_KEYS = ("rgb", "fine_map", "coarse_map")
+
+
+def reward_batch(*, reward: Any, storage: Any, last_features: torch.Tensor) -> dict[str, Any]:
+    """The batch a reward's ``batch_rewards`` / ``update`` get (core.interfaces.Reward): numpy
+    views of the rollout buffers; policy features and observations only where declared."""
+    cls = type(reward)
+    batch: dict[str, Any] = {"actions": storage.actions.numpy(), "valid": (1.0 - storage.dones).numpy()}
+    if cls.uses_policy_features or not cls.needs_observations:  # features are cheap: kept by default
+        batch["features"] = storage.features.numpy()
+        batch["next_features"] = torch.cat([storage.features[1:], last_features.unsqueeze(0)]).numpy()
+    if cls.needs_observations:
+        batch["observations"] = {key: storage.obs[key][:-1].numpy() for key in IMAGE_KEYS}
+        batch["next_observations"] = {key: storage.obs[key][1:].numpy() for key in IMAGE_KEYS}
+    return batch
+
 
 @dataclass
 class LoopConfig:
@@ -167,7 +183,7 @@ class LearningLoop(ABC):
             "trainer_state": self.extra_state(),
             "initialised_from": None if self.initialised_from is None else str(self.initialised_from),
         }
-        if self.reward is not None and hasattr(self.reward, "state_dict"):
+        if self.reward is not None:
             payload["reward_state"] = self.reward.state_dict()
         return save_checkpoint(
             path=checkpoint_path(output_dir=self.output_dir, update=update),
@@ -187,7 +203,7 @@ class LearningLoop(ABC):
         self.generator.set_state(payload["sampler_rng"])
         self.env_steps = int(payload["env_steps"])
         self.load_extra_state(payload.get("trainer_state", {}))
-        if self.reward is not None and "reward_state" in payload and hasattr(self.reward, "load_state_dict"):
+        if self.reward is not None and payload.get("reward_state"):
             self.reward.load_state_dict(payload["reward_state"])
         self.resumed_from = path
         return int(payload["update"])
@@ -281,7 +297,8 @@ class LearningLoop(ABC):
             masks=torch.zeros(n),
         )
         expert = torch.from_numpy(expert_actions(info=info, num_envs=n)) if "expert_action" in info else None
-        uses_features = bool(getattr(self.reward, "uses_policy_features", False))
+        reward_cls = type(self.reward) if self.reward is not None else None
+        from_batch = reward_cls is not None and reward_cls.rewards_from_batch
         update = start_update
         last_path = checkpoint_path(output_dir=self.output_dir, update=update)
         saved_update = start_update if last_path.is_file() else -1
@@ -333,17 +350,17 @@ class LearningLoop(ABC):
                 _, next_value, last_features = self.net(obs_t, hidden_t, masks_t)
             logs: dict[str, float] = {"rollout/env_reward": float(np.mean(rollout_rewards))}
             if self.reward is not None:
-                next_features = torch.cat([storage.features[1:], last_features.unsqueeze(0)])
-                batch = {
-                    "features": storage.features.numpy(),
-                    "actions": storage.actions.numpy(),
-                    "next_features": next_features.numpy(),
-                    "valid": (1.0 - storage.dones).numpy(),
-                }
-                if uses_features:
+                batch = reward_batch(reward=self.reward, storage=storage, last_features=last_features)
+                if from_batch:
                     intrinsic = torch.from_numpy(np.asarray(self.reward.batch_rewards(batch=batch), dtype=np.float32))
+                    if intrinsic.shape != storage.rewards.shape or not torch.isfinite(intrinsic).all():
+                        raise TrainingError(
+                            f"{self.algorithm}: reward '{self.reward.id}'.batch_rewards returned shape "
+                            f"{tuple(intrinsic.shape)} (finite: {bool(torch.isfinite(intrinsic).all())}); expected "
+                            f"finite values of shape {tuple(storage.rewards.shape)} (T, N)"
+                        )
                     storage.rewards += intrinsic
-                    logs["rollout/feature_reward"] = float(intrinsic.mean())
+                    logs["rollout/batch_reward"] = float(intrinsic.mean())
                 logs.update({f"reward/{k}": v for k, v in self.reward.update(batch=batch).items()})
 
             # ---- Phase 3: learn.

@@ -84,6 +84,7 @@ class CuriosityReward(_ScaledReward):
     id = "curiosity"
     description = "Prediction error of a forward-dynamics model of the policy's GRU state."
     uses_policy_features = True
+    rewards_from_batch = True
 
     def __init__(
         self,

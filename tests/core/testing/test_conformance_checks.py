@@ -20,6 +20,7 @@ from core.testing import (
     parametrize_with_checks,
     run_checks,
 )
+from core.testing.checks import as_target
 from core.testing.room_backend import SyntheticRoomBackend
 from core.types import CameraSpec, MotionSpec
 
@@ -108,6 +109,8 @@ def test_parametrize_ids_name_plugin_and_check():
     assert mark.kwargs["ids"] == [
         "toy-novelty-check_id", "toy-novelty-check_keyword_only_init", "toy-novelty-check_reward_finite",
         "toy-novelty-check_reward_reproducible", "toy-novelty-check_reward_reset_forgets",
+        "toy-novelty-check_reward_batch_rewards", "toy-novelty-check_reward_update",
+        "toy-novelty-check_reward_state_round_trip",
     ]  # fmt: skip
 
 
@@ -167,6 +170,85 @@ def test_reward_failures():
     assert "keyword-only" in _failure(PositionalInit, "check_keyword_only_init")
     bad_id = type("BadId", (NoveltyLike,), {"id": "Bad Id"})
     assert "lower-case, dash-separated" in _failure(bad_id, "check_id")
+
+
+class _BatchReward(NoveltyLike):
+    id = "batch-reward"
+    rewards_from_batch = True
+
+    def __init__(self, *, scale: float = 0.1) -> None:
+        super().__init__(scale=scale)
+        self.weight = np.zeros(3, np.float32)
+
+    def batch_rewards(self, *, batch):
+        return np.ones(batch["actions"].shape, np.float32) + self.weight[batch["actions"]]
+
+    def update(self, *, batch):
+        self.weight += 0.5
+        return {"weight": float(self.weight[0])}
+
+    def state_dict(self):
+        import torch
+
+        return {"weight": torch.from_numpy(self.weight.copy())}
+
+    def load_state_dict(self, state):
+        self.weight = state["weight"].numpy().copy()
+
+
+class WrongShapeBatchReward(_BatchReward):
+    id = "wrong-shape"
+
+    def batch_rewards(self, *, batch):
+        return np.ones(batch["actions"].size, np.float32)  # flattened: (T*N,), not (T, N)
+
+
+class InfiniteBatchReward(_BatchReward):
+    id = "infinite-batch"
+
+    def batch_rewards(self, *, batch):
+        return np.full(batch["actions"].shape, np.inf, np.float32)
+
+
+class PickledStateReward(_BatchReward):
+    id = "pickled-state"
+
+    def state_dict(self):
+        return {"weight": self.weight, "rng": np.random.default_rng(0)}  # not loadable weights-only
+
+
+class ForgetfulStateReward(_BatchReward):
+    id = "forgetful-state"
+
+    def load_state_dict(self, state):
+        pass  # ignores the state
+
+
+class BadLogReward(_BatchReward):
+    id = "bad-log"
+
+    def update(self, *, batch):
+        return {"loss": math.nan}
+
+
+def test_learned_reward_capability_checks():
+    from core.testing.checks import (
+        check_reward_batch_rewards,
+        check_reward_state_round_trip,
+        check_reward_update,
+    )
+
+    good = as_target(_BatchReward)
+    assert check_reward_batch_rewards(good) == "shape (8, 2)"
+    check_reward_update(good)
+    assert check_reward_state_round_trip(good) == "1 entries"
+    assert check_reward_batch_rewards(as_target(NoveltyLike)) == "not declared (rewards_from_batch is False)"
+    assert check_reward_state_round_trip(as_target(NoveltyLike)) == "no state"
+    assert "should return shape (8, 2) (T, N), got (16,)" in _failure(WrongShapeBatchReward, "check_reward_batch_rewards")
+    assert "finite numbers" in _failure(InfiniteBatchReward, "check_reward_batch_rewards")
+    assert "torch.load(weights_only=True)" in _failure(PickledStateReward, "check_reward_state_round_trip")
+    assert "different state_dict" in _failure(ForgetfulStateReward, "check_reward_state_round_trip")
+    assert "non-finite log 'loss'" in _failure(BadLogReward, "check_reward_update")
 
 
 class OutOfSpacePolicy(SeededTurner):

@@ -1,5 +1,6 @@
 """GAE/returns on a hand-computed case, and the recurrent mini-batch layout."""
 
+import numpy as np
 import pytest
 import torch
 
@@ -86,3 +87,33 @@ def test_mini_batches_reject_impossible_splits():
         list(storage.mini_batches(num_mini_batch=3, chunk_length=2, generator=torch.Generator()))
     with pytest.raises(ConfigError, match="multiple of chunk_length 3"):
         list(storage.mini_batches(num_mini_batch=1, chunk_length=3, generator=torch.Generator()))
+
+
+def test_reward_batch_carries_observations_only_for_rewards_that_declare_them():
+    from core.interfaces import Reward
+    from explore_plugins.learning.training_loop import reward_batch
+
+    class Plain(Reward):
+        id = "plain"
+
+        def reset(self, *, context):
+            pass
+
+        def __call__(self, *, transition):
+            return 0.0
+
+    class Seeing(Plain):
+        id = "seeing"
+        needs_observations = True
+
+    storage = RolloutStorage(steps=3, num_envs=2, obs_shapes={"rgb": (4, 4, 3), "fine_map": (4, 4, 2),
+                                                              "coarse_map": (4, 4, 2)}, hidden_dim=5)  # fmt: skip
+    storage.obs["rgb"][2, 1] = 7
+    last = torch.zeros(2, 5)
+    plain = reward_batch(reward=Plain(), storage=storage, last_features=last)
+    assert set(plain) == {"actions", "valid", "features", "next_features"}
+    seeing = reward_batch(reward=Seeing(), storage=storage, last_features=last)
+    assert set(seeing) == {"actions", "valid", "observations", "next_observations"}
+    assert seeing["observations"]["rgb"].shape == (3, 2, 4, 4, 3)
+    assert seeing["next_observations"]["rgb"][1, 1, 0, 0, 0] == 7 == seeing["observations"]["rgb"][2, 1, 0, 0, 0]
+    assert np.shares_memory(seeing["observations"]["rgb"], storage.obs["rgb"].numpy())  # a view, not a copy
