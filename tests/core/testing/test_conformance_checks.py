@@ -244,7 +244,9 @@ def test_learned_reward_capability_checks():
     assert check_reward_state_round_trip(good) == "1 entries"
     assert check_reward_batch_rewards(as_target(NoveltyLike)) == "not declared (rewards_from_batch is False)"
     assert check_reward_state_round_trip(as_target(NoveltyLike)) == "no state"
-    assert "should return shape (8, 2) (T, N), got (16,)" in _failure(WrongShapeBatchReward, "check_reward_batch_rewards")
+    assert "should return shape (8, 2) (T, N), got (16,)" in _failure(
+        WrongShapeBatchReward, "check_reward_batch_rewards"
+    )
     assert "finite numbers" in _failure(InfiniteBatchReward, "check_reward_batch_rewards")
     assert "torch.load(weights_only=True)" in _failure(PickledStateReward, "check_reward_state_round_trip")
     assert "different state_dict" in _failure(ForgetfulStateReward, "check_reward_state_round_trip")
