@@ -35,6 +35,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plugins", help="list installed plugins, their distributions and status")
     p.add_argument("--format", choices=("table", "json"), default="table")
 
+    p = sub.add_parser("info", help="describe one plugin: its description, options, defaults and capabilities")
+    p.add_argument("plugin_id", metavar="PLUGIN_ID")
+    p.add_argument("--kind", default=None, help="plugin kind, when the id is used by several kinds")
+    p.add_argument("--format", choices=("text", "json"), default="text")
+
     p = sub.add_parser("check", help="run the conformance checks on one plugin")
     p.add_argument("plugin_id", metavar="PLUGIN_ID")
     p.add_argument("--kind", default=None, help="plugin kind, when the id is used by several kinds")
@@ -148,6 +153,56 @@ def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def plugin_info(registry: Any, kind: str, plugin_id: str) -> dict[str, Any]:
+    """What ``explore info`` shows for one component: provenance, description, options, capabilities."""
+    from core.interfaces import capabilities
+    from core.options import describe_options
+
+    entry = registry.entry(kind, plugin_id)
+    cls = entry.cls
+    doc = inspect.getdoc(cls) or ""
+    caps = {k: (v if isinstance(v, (bool, int, float, str)) else repr(v)) for k, v in capabilities(cls).items()}
+    return {
+        "id": plugin_id,
+        "kind": kind,
+        "distribution": entry.distribution,
+        "version": entry.version,
+        "class": f"{cls.__module__}.{cls.__qualname__}",
+        "description": cls.description or doc.split("\n\n")[0].replace("\n", " "),
+        "doc": doc,
+        "options": describe_options(cls, kind=kind),
+        "capabilities": caps,
+    }
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    from core.plugins import get_registry
+
+    registry = get_registry()
+    if args.kind:
+        kinds = [args.kind]
+        registry.get(args.kind, args.plugin_id)
+    else:
+        kinds = [e.kind for e in registry.find(args.plugin_id)]
+    if not kinds:
+        _raise_unknown_any_kind(registry, args.plugin_id)
+    infos = [plugin_info(registry, kind, args.plugin_id) for kind in kinds]
+    if args.format == "json":
+        print(json.dumps(infos if len(infos) > 1 else infos[0], indent=2, default=repr))
+        return EXIT_OK
+    for info in infos:
+        print(f"{info['kind']} '{info['id']}' — {info['distribution']} {info['version']} ({info['class']})")
+        print(f"  {info['description']}")
+        print("  options:" if info["options"] else "  options: none")
+        for o in info["options"]:
+            allowed = f", {o['allowed']}" if o["allowed"] else ""
+            doc = f" — {o['doc']}" if o["doc"] else ""
+            print(f"    {o['name']}: {o['type']} = {o['default']!r}{allowed}{doc}")
+        caps = ", ".join(f"{k}={v}" for k, v in info["capabilities"].items())
+        print(f"  capabilities: {caps or 'none'}")
+    return EXIT_OK
+
+
 def _raise_unknown_any_kind(registry: Any, plugin_id: str) -> None:
     from core.interfaces import PLUGIN_KINDS
 
@@ -175,6 +230,7 @@ def _load(file: Path) -> tuple[Any, Any]:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
+    from core.config import build_components
     from core.preflight import check_experiment
     from core.task_models import with_task_checkpoints
     from core.tasks import check_tasks
@@ -190,8 +246,11 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         for note in registry.refused_claims(kind, spec.id):
             print(f"explore validate: note: {key}.id '{spec.id}': another claim to this id was refused: "
                   f"{note.splitlines()[0]}", file=sys.stderr)  # fmt: skip
+
+    built = build_components(experiment, registry) + [f"tasks[{i}]" for i in range(len(experiment.tasks))]
     print(
-        f"{args.file}: OK — experiment '{experiment.name}': {len(experiment.methods)} method(s), "
+        f"{args.file}: OK — experiment '{experiment.name}': {len(built)} component(s) built, "
+        f"{len(experiment.methods)} method(s), "
         f"{len(experiment.metrics)} metric(s), {len(experiment.seeds)} seed(s), output {experiment.output}"
     )
     return EXIT_OK
@@ -280,6 +339,7 @@ def _cmd_scenes(args: argparse.Namespace, rest: list[str]) -> int:
 
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "plugins": _cmd_plugins,
+    "info": _cmd_info,
     "check": _cmd_check,
     "validate": _cmd_validate,
     "run": _cmd_run,

@@ -618,3 +618,53 @@ def _takes(cls: type, name: str) -> bool:
     import inspect
 
     return name in inspect.signature(cls.__init__).parameters
+
+
+def build_components(experiment: Experiment, registry: Registry) -> list[str]:
+    """Construct every component of a resolved experiment once (the backend without loading a
+    scene, noise models, policies, rewards, trainers, metrics; tasks are built by
+    ``core.tasks.check_tasks``), so that whatever a
+    constructor rejects is reported before a run, as a ConfigError naming the file and key path.
+    A policy whose checkpoint comes from training (a method with a trainer and no checkpoint) is
+    built with the checkpoint the runner would give it only where one exists. Returns the key
+    paths built."""
+    from core.errors import ExploreError
+    from core.profiles import get_profile
+    from core.types import CameraSpec
+
+    prefix = f"{experiment.source}: " if experiment.source else ""
+    camera = CameraSpec(width=experiment.env.resolution, height=experiment.env.resolution, hfov_deg=experiment.env.hfov)
+    motion = get_profile(experiment.env.profile).motion
+    policies_needing_training = {
+        f"methods[{i}].policy" for i, m in enumerate(experiment.methods) if m.trainer is not None and not m.checkpoint
+    }
+    checkpoints = {f"methods[{i}].policy": m.checkpoint for i, m in enumerate(experiment.methods) if m.checkpoint}
+    built: list[str] = []
+    for kind, key, spec in iter_components(experiment):
+        if kind == "task":
+            continue  # built by core.tasks.check_tasks, with its own errors for missing models/data
+        cls = registry.get(kind, spec.id)
+        injected: dict[str, Any] = {}
+        if kind == "backend":
+            injected = {"camera": camera, "motion": motion}
+        elif key in checkpoints and _takes(cls, "checkpoint"):
+            injected = {"checkpoint": str(checkpoints[key])}
+        elif key in policies_needing_training and _takes(cls, "checkpoint"):
+            continue  # its checkpoint is written by `explore train`; options were checked by resolve()
+        try:
+            component = registry.instantiate(kind, spec.id, dict(spec.options), where=f"{prefix}{key}.options",
+                                             injected=injected)  # fmt: skip
+        except ConfigError as exc:
+            if prefix and str(exc).startswith(prefix):
+                raise
+            raise type(exc)(f"{prefix}{key}.options: {exc}") from exc  # the constructor's own check
+        except ExploreError as exc:
+            raise ConfigError(f"{prefix}{key}: {kind} '{spec.id}' could not be built: {exc}") from exc
+        except Exception as exc:  # a constructor's own error, reported where the component is named
+            raise ConfigError(
+                f"{prefix}{key}.options: {kind} '{spec.id}' rejected its options: {type(exc).__name__}: {exc}"
+            ) from exc
+        if kind == "backend":
+            component.close()  # type: ignore[attr-defined]
+        built.append(key)
+    return built

@@ -14,7 +14,7 @@ from __future__ import annotations
 import fnmatch
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium
 import numpy as np
@@ -40,26 +40,46 @@ from core.viewcache import ViewFrameCache, ViewResultCache
 from core.visitation import ObjectsInView, box_visited_mask, boxes_from_instances, landmarks_in_view
 from core.yamlio import brief
 
+if TYPE_CHECKING:
+    from core.plugins import Registry
+
+
+AGENT_INFO_KEYS = ("step", "collided", "agent", "reward_terms")
+
+
+def agent_info(info: dict[str, Any]) -> dict[str, Any]:
+    """The part of an env ``info`` a fair policy may read: ``step``, ``collided``, ``reward_terms``
+    and ``agent`` (its estimated pose, its map, the map's seen area); no ground truth."""
+    return {key: info[key] for key in AGENT_INFO_KEYS if key in info}
+
 
 def resolve_backend(
-    *, backend: str | SceneBackend, options: dict | None, camera: CameraSpec, motion: MotionSpec
+    *,
+    backend: str | SceneBackend,
+    options: dict | None,
+    camera: CameraSpec,
+    motion: MotionSpec,
+    registry: Registry | None = None,
 ) -> SceneBackend:
-    """An instance as is; a registry id through the plugin registry (camera/motion injected)."""
+    """An instance as is; a registry id through ``registry`` (default: the installed plugins'),
+    camera and motion injected."""
     if isinstance(backend, SceneBackend):
         return backend
     if not isinstance(backend, str):
         raise ConfigError(
             f"ExplorationEnv backend: expected a backend id or a SceneBackend, got {type(backend).__name__}"
         )
-    from core.plugins import get_registry
+    if registry is None:
+        from core.plugins import get_registry
 
-    return get_registry().instantiate(
-        "backend",
+        registry = get_registry()
+    return registry.instantiate(
+        SceneBackend,
         backend,
         options or {},
         where=f"backend '{backend}' options",
         injected={"camera": camera, "motion": motion},
-    )  # type: ignore[return-value]
+    )
 
 
 def _expand_scenes(backend: SceneBackend, scenes: Sequence[str] | None) -> list[str]:
@@ -130,7 +150,8 @@ class ExplorationEnv(gymnasium.Env):
 
     Options beyond docs/contracts.md (all additive, with defaults): ``map_px`` side of the
     egocentric map crops; ``landmarks`` mine landmark views at reset (also turned on by a reward
-    with ``needs_landmarks = True``); ``object_depth_reference`` ``centre`` (paper) or
+    with ``needs_landmarks = True``); ``registry`` the plugin registry a backend id is looked up
+    in (default: the installed plugins'); ``object_depth_reference`` ``centre`` (paper) or
     ``box-entry`` for the objects-visited depth check; ``render_mode`` ``rgb_array``;
     ``occupancy`` ``inferred`` (default: the agent's map from the noisy depth at the estimated
     pose) or ``ground-truth`` (the map from the clean depth at the true pose, which is then also
@@ -157,6 +178,7 @@ class ExplorationEnv(gymnasium.Env):
         object_depth_reference: str = "centre",
         render_mode: str | None = None,
         occupancy: str = "inferred",
+        registry: Registry | None = None,
     ) -> None:
         self.profile_spec = get_profile(profile)
         self.map_profile = self.profile_spec.map
@@ -180,7 +202,9 @@ class ExplorationEnv(gymnasium.Env):
         self.profile = self.profile_spec.name
         self.camera = camera
         self.motion = motion or self.profile_spec.motion
-        self.backend = resolve_backend(backend=backend, options=backend_options, camera=camera, motion=self.motion)
+        self.backend = resolve_backend(
+            backend=backend, options=backend_options, camera=camera, motion=self.motion, registry=registry
+        )
         self.scenes = _expand_scenes(self.backend, scenes)
         self.max_steps = max_steps
         self.noise = tuple(noise)
@@ -385,19 +409,24 @@ class ExplorationEnv(gymnasium.Env):
             extras={"frame": frame},
         )
         self._last_rgb = obs["rgb"]
-        info = {
-            "step": self._step,
+        self.last_transition = transition
+        agent = {"estimated_pose": est, "map": self.map, "seen_area": self.map.seen_area}
+        truth = {
             "true_pose": true_pose,
-            "estimated_pose": est,
-            "collided": bool(raw.collided),
-            "map": self.map,
-            "seen_area": self.map.seen_area,
             "gt_seen_area": self._gt_map.seen_area,
             "gt_map": self._gt_map,  # ground truth (true pose, clean depth): oracles and metrics only
             "objects_visited": self._objects_visited,
             "landmarks_visited": self._landmarks_visited,
-            "transition": transition,
+        }
+        info = {
+            "step": self._step,
+            "collided": bool(raw.collided),
+            "agent": agent,  # what a fair policy may use
+            "ground_truth": truth,  # for metrics, oracles and tasks' scoring only
             "reward_terms": {"paradigm": 0.0, "collision": 0.0},
+            # Deprecated flat aliases of the two parts (docs/contracts.md), kept for one release.
+            **agent,
+            **truth,
         }
         return obs, info, transition
 

@@ -103,6 +103,7 @@ class EnvFactory:
             collision_penalty=self.env.collision_penalty,
             landmarks=self.landmarks,
             occupancy=self.env.occupancy,
+            registry=registry,
         )
 
     def __call__(self, *, rank: int = 0) -> ExplorationEnv:

@@ -33,13 +33,30 @@ import re
 import traceback
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar, overload
 
 import pluggy
 
 import core.hookspecs
 from core.errors import ConfigError, PluginValidationError, UnknownComponent
 from core.interfaces import PLUGIN_KINDS, Plugin
+
+P = TypeVar("P", bound=Plugin)
+Kind = str | type[Plugin]  # a kind name ("reward") or its interface (core.interfaces.Reward)
+
+
+def kind_name(kind: Kind) -> str:
+    """``"reward"`` for ``"reward"`` or ``core.interfaces.Reward``; UnknownComponent otherwise."""
+    if isinstance(kind, type):
+        for name, base in PLUGIN_KINDS.items():
+            if kind is base:
+                return name
+        raise UnknownComponent(
+            f"{kind.__name__} is not a plugin interface; expected one of "
+            f"{', '.join(b.__name__ for b in PLUGIN_KINDS.values())} or a kind name ({', '.join(PLUGIN_KINDS)})"
+        )
+    return kind
+
 
 PROJECT = "explore"
 BUILTIN_DISTRIBUTION = "explore-bench"
@@ -324,11 +341,21 @@ class Registry:
 
     # ------------------------------------------------------------------ lookups
 
-    def get(self, kind: str, id: str) -> type[Plugin]:
-        """The class registered as ``id`` of ``kind``; UnknownComponent with suggestions if none."""
-        return self.entry(kind, id).cls  # type: ignore[return-value]
+    @overload
+    def get(self, kind: type[P], id: str) -> type[P]: ...
 
-    def entry(self, kind: str, id: str) -> PluginEntry:
+    @overload
+    def get(self, kind: str, id: str) -> type[Plugin]: ...
+
+    def get(self, kind: Kind, id: str) -> type[Plugin]:
+        """The class registered as ``id`` of ``kind`` (a name or the interface: ``get(Reward,
+        "novelty") -> type[Reward]``); UnknownComponent with suggestions if none."""
+        cls = self.entry(kind, id).cls
+        assert cls is not None  # entry() resolves lazy components
+        return cls
+
+    def entry(self, kind: Kind, id: str) -> PluginEntry:
+        kind = kind_name(kind)
         self._check_kind(kind)
         found = self._ok.get((kind, id))
         if found is not None:
@@ -436,9 +463,31 @@ class Registry:
 
         return validate_options(self.get(kind, id), kind=kind, options=options, where=where, injected=injected)
 
+    @overload
+    def instantiate(
+        self,
+        kind: type[P],
+        id: str,
+        options: Mapping[str, Any] | None = ...,
+        where: str = ...,
+        *,
+        injected: Mapping[str, Any] | None = ...,
+    ) -> P: ...
+
+    @overload
     def instantiate(
         self,
         kind: str,
+        id: str,
+        options: Mapping[str, Any] | None = ...,
+        where: str = ...,
+        *,
+        injected: Mapping[str, Any] | None = ...,
+    ) -> Plugin: ...
+
+    def instantiate(
+        self,
+        kind: Kind,
         id: str,
         options: Mapping[str, Any] | None = None,
         where: str = "",
@@ -447,6 +496,7 @@ class Registry:
     ) -> Plugin:
         """Validate ``options`` and construct the plugin; ``injected`` are framework-supplied
         arguments (a backend's ``camera``/``motion``, a learned policy's ``checkpoint``...)."""
+        kind = kind_name(kind)
         injected = dict(injected or {})
         where = where or f"{kind} '{id}' options"
         cls = self.get(kind, id)

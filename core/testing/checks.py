@@ -285,13 +285,18 @@ def _real_env() -> tuple[Any | None, str]:
 
 
 def _actions(policy: Policy, *, seed: int) -> tuple[list[Any], str]:
+    """The policy's actions over a short episode; a fair policy (``uses_ground_truth`` False)
+    gets only the agent part of ``info`` (core.env.agent_info), so reading ground truth fails."""
+    from core.env import agent_info
+
+    visible = (lambda info: info) if type(policy).uses_ground_truth else agent_info
     env, why = _real_env()
     actions: list[Any] = []
     if env is not None:
         obs, info = env.reset(seed=seed)
         policy.reset(context=env.context, seed=seed)
         for _ in range(STEPS):
-            action = policy.act(observation=obs, info=info)
+            action = policy.act(observation=obs, info=visible(info))
             actions.append(action)
             if not _valid_action(action):
                 break
@@ -302,7 +307,7 @@ def _actions(policy: Policy, *, seed: int) -> tuple[list[Any], str]:
     context = synthetic.make_context(seed=seed, camera=CHECK_CAMERA)
     policy.reset(context=context, seed=seed)
     for record in synthetic.iter_step_records(count=STEPS, seed=seed, context=context):
-        actions.append(policy.act(observation=record.observation, info=record.info))
+        actions.append(policy.act(observation=record.observation, info=visible(record.info)))
     return actions, why
 
 

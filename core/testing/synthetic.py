@@ -256,11 +256,10 @@ def iter_step_records(*, count: int = 30, seed: int = 0, context: EpisodeContext
         observation["depth"] = depth[..., None]
         observation["delta"] = prev.delta_to(pose).as_array()
         observation["collision"] = int(tr.collided)
-        info = {
-            "step": tr.step, "true_pose": pose, "estimated_pose": pose, "collided": tr.collided,
-            "map": occupancy, "seen_area": occupancy.seen_area, "gt_seen_area": gt.seen_area,
-            "objects_visited": objects, "landmarks_visited": landmarks, "transition": tr,
-            "reward_terms": {},
-        }  # fmt: skip
+        agent = {"estimated_pose": pose, "map": occupancy, "seen_area": occupancy.seen_area}
+        truth = {"true_pose": pose, "gt_seen_area": gt.seen_area, "objects_visited": objects,
+                 "landmarks_visited": landmarks}  # fmt: skip
+        info = {"step": tr.step, "collided": tr.collided, "agent": agent, "ground_truth": truth,
+                "reward_terms": {}, **agent, **truth}  # fmt: skip
         yield StepRecord(step=tr.step, action=tr.action, observation=observation, info=info)
         prev = pose

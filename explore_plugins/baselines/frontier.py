@@ -13,7 +13,7 @@ every step, and samples a new target once it is reached, once planning has faile
 failed plan yields a random action, as in the paper; a collision also counts as a failed plan
 (after marking the cells ahead occupied), so the agent cannot push against an unmapped obstacle
 for ``t_max`` steps. The policy reads only what a fair agent has:
-``info['map']`` (built from the *estimated* pose), ``info['estimated_pose']`` and the collision bit.
+``info['agent']['map']`` (built from the *estimated* pose), ``info['agent']['estimated_pose']`` and the collision bit.
 (The published frontier agent crashed at construction; this one is constructed with plain
 keyword options and is tested end to end on both backends.)
 """
@@ -191,8 +191,8 @@ class FrontierPlusPolicy(Policy):
     def act(self, *, observation: dict[str, np.ndarray], info: dict[str, Any]) -> int:
         if self._navigator is None:
             raise RuntimeError(f"{type(self).__name__}.act() called before reset()")
-        occupancy = info["map"]
-        pose: Pose = info["estimated_pose"]
+        occupancy = info["agent"]["map"]  # a fair policy: only the agent part of info
+        pose: Pose = info["agent"]["estimated_pose"]
         grid = occupancy.grid
         frame = GridFrame.of(occupancy)
         collided = bool(int(np.asarray(observation.get("collision", 0))))
@@ -341,8 +341,8 @@ class FrontierPolicy(Policy):
     def act(self, *, observation: dict[str, np.ndarray], info: dict[str, Any]) -> int:
         if self._navigator is None:
             raise RuntimeError("FrontierPolicy.act() called before reset()")
-        occupancy = info["map"]
-        pose: Pose = info["estimated_pose"]
+        occupancy = info["agent"]["map"]  # a fair policy: only the agent part of info
+        pose: Pose = info["agent"]["estimated_pose"]
         grid = occupancy.grid
         frame = GridFrame.of(occupancy)
         refused = bool(int(np.asarray(observation.get("collision", 0))))

@@ -8,9 +8,12 @@ and the cumulative numbers of objects / landmarks visited.
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 
 from core.interfaces import Reward
+from core.options import Opt
 from core.profiles import DEFAULT_PROFILE
 from core.types import EpisodeContext, Transition
 from explore_plugins.paradigms.scales import check_scale, scale_for
@@ -19,7 +22,9 @@ from explore_plugins.paradigms.scales import check_scale, scale_for
 class _ScaledReward(Reward):
     """Holds the ``scale`` option and resolves it per episode from the map profile."""
 
-    def __init__(self, *, scale: float | None = None) -> None:
+    def __init__(
+        self, *, scale: Annotated[float | None, Opt("reward scale; null: the paper's for the profile", ge=0)] = None
+    ) -> None:
         check_scale(reward_id=self.id, scale=scale)
         self._override = scale
         self.scale = scale_for(reward_id=self.id, profile=DEFAULT_PROFILE, override=scale)

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from typing import Annotated
 
 from core.errors import ConfigError
+from core.options import Opt
 from core.profiles import DEFAULT_PROFILE, get_profile
 from core.types import EpisodeContext, Transition
 from explore_plugins.paradigms.coverage import _ScaledReward
@@ -24,7 +26,12 @@ class NoveltyReward(_ScaledReward):
     id = "novelty"
     description = "1/sqrt(visit count) of the estimated position's grid cell (or graph node)."
 
-    def __init__(self, *, scale: float | None = None, cell_width: float | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        scale: Annotated[float | None, Opt("reward scale; null: the paper's for the profile (0.1)", ge=0)] = None,
+        cell_width: Annotated[float | None, Opt("grid cell width in m; null: the profile's novelty cell", gt=0)] = None,
+    ) -> None:
         super().__init__(scale=scale)
         if cell_width is not None and not (isinstance(cell_width, (int, float)) and cell_width > 0):
             raise ConfigError(f"reward 'novelty' options.cell_width: expected metres > 0 or null, got {cell_width!r}")

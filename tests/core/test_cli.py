@@ -133,7 +133,7 @@ def test_failed_check_exits_1(site):
     assert out.returncode == 1
     assert "  PASS check_id" in out.stdout
     assert "  FAIL check_reward_finite: reward 'cli-nan': __call__ should return a finite float, got nan" in out.stdout
-    assert out.stdout.rstrip().endswith("3 check(s) failed")
+    assert out.stdout.rstrip().endswith("4 check(s) failed")  # finite, reproducible, reset, after-update
 
 
 # ----------------------------------------------------------------------------------------------

@@ -133,7 +133,7 @@ def test_reward_transition_and_collision_penalty():
     obs, r, *_, info = env.step(Action.MOVE_FORWARD)  # 1.75 + radius 0.18 < 2: allowed
     assert not info["collided"] and r == pytest.approx(info["seen_area"] - reward.transitions[-1].seen_area_before)
     obs, r, *_, info = env.step(Action.MOVE_FORWARD)  # 2.0: blocked
-    t = info["transition"]
+    t = env.last_transition
     assert info["collided"] and obs["collision"] == 1 and t.collided
     assert r == pytest.approx(t.seen_area_after - t.seen_area_before - 0.5)
     assert info["reward_terms"]["collision"] == -0.5
@@ -173,7 +173,7 @@ def test_objects_visited_with_occlusion():
     for _ in range(13):  # turn towards box 3 at 135 deg
         *_, info = env.step(Action.TURN_LEFT)
     assert info["objects_visited"] == frozenset({1, 3})
-    assert info["transition"].objects_visited == 2
+    assert env.last_transition.objects_visited == 2
 
 
 def test_landmarks_mined_cached_and_visited():
@@ -245,7 +245,7 @@ def test_backend_supplied_object_visits_and_graph_nodes_are_used():
     _, info = env.reset(seed=0, options={"start_pose": Pose(0.0, 0.0, 0.0)})
     assert info["objects_visited"] == frozenset({99})  # the backend's rule replaces the centre test
     *_, info = env.step(Action.TURN_LEFT)
-    assert info["transition"].view == (5, 2)
+    assert env.last_transition.view == (5, 2)
 
 
 def test_a_continuous_backend_gives_no_view_and_the_novelty_reward_computes_its_own_cell():
@@ -254,11 +254,11 @@ def test_a_continuous_backend_gives_no_view_and_the_novelty_reward_computes_its_
     reward = NoveltyReward(cell_width=0.25)
     env = ExplorationEnv(backend=_backend(), profile="mp3d-like", reward=reward)
     _, info = env.reset(seed=0, options={"start_pose": Pose(1.2, -0.7, 0.0)})
-    assert info["transition"].view is None
+    assert env.last_transition.view is None
     assert reward.cell_width == 0.25  # the option is honoured, not replaced by the profile's 0.5 m
-    assert reward.cell_of(info["transition"]) == (math.floor(-0.7 / 0.25), math.floor(1.2 / 0.25))
-    assert info["transition"].observation is not None
-    assert info["transition"].observation["rgb"].shape == (CAM.height, CAM.width, 3)
+    assert reward.cell_of(env.last_transition) == (math.floor(-0.7 / 0.25), math.floor(1.2 / 0.25))
+    assert env.last_transition.observation is not None
+    assert env.last_transition.observation["rgb"].shape == (CAM.height, CAM.width, 3)
 
 
 @pytest.mark.parametrize(
@@ -299,3 +299,30 @@ def test_objects_rule_follows_the_profile():
     _, info = mp3d.reset(seed=0, options={"start_pose": Pose(-0.5, 0.0, 0.0)})
     assert 99 not in info["objects_visited"]  # the backend's boxes are not the mp3d-like rule
     assert info["objects_visited"] == frozenset({1})  # geometric: 2 m, straight ahead, unoccluded
+
+
+def test_info_separates_the_agent_part_from_ground_truth_and_fair_policies_read_only_it():
+    from core.env import agent_info
+    from explore_plugins.baselines.frontier import FrontierPolicy
+    from explore_plugins.baselines.oracles import RandomOracle
+
+    env = ExplorationEnv(backend=_backend(half_x=3.0, half_y=3.0, boxes=BOXES), profile="mp3d-like", max_steps=40)
+    _, info = env.reset(seed=0, options={"start_pose": Pose(0.0, 0.0, 0.0)})
+    assert set(info["agent"]) == {"estimated_pose", "map", "seen_area"}
+    assert set(info["ground_truth"]) == {"true_pose", "gt_seen_area", "objects_visited", "landmarks_visited"}
+    assert "transition" not in info and env.last_transition.step == 0  # no live Transition in info
+    visible = agent_info(info)
+    assert set(visible) == {"step", "collided", "agent", "reward_terms"} and "true_pose" not in visible
+    assert not FrontierPolicy.uses_ground_truth and RandomOracle.uses_ground_truth
+
+    def run(view):
+        obs, info = env.reset(seed=3, options={"start_pose": Pose(0.0, 0.0, 0.0)})
+        policy = FrontierPolicy()
+        policy.reset(context=env.context, seed=3)
+        actions = []
+        for _ in range(25):
+            actions.append(policy.act(observation=obs, info=view(info)))
+            obs, _, _, _, info = env.step(actions[-1])
+        return actions
+
+    assert run(agent_info) == run(lambda info: info)  # the frontier agent never needs ground truth

@@ -358,3 +358,31 @@ def test_building_the_builtin_registry_does_not_import_torch():
         [sys.executable, "-c", code], capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2]
     )
     assert done.returncode == 0, done.stderr
+
+
+def test_the_registry_is_typed_by_interface_and_passed_explicitly():
+    from core.env import ExplorationEnv
+    from core.errors import UnknownComponent
+    from core.interfaces import Reward, SceneBackend
+    from core.testing.room_backend import SyntheticRoomBackend
+    from explore_plugins.paradigms.novelty import NoveltyReward
+
+    registry = get_registry()
+    assert registry.get(Reward, "novelty") is NoveltyReward is registry.get("reward", "novelty")
+    assert isinstance(registry.instantiate(Reward, "novelty", {"cell_width": 1.0}), NoveltyReward)
+    with pytest.raises(UnknownComponent, match="int is not a plugin interface"):
+        registry.get(int, "novelty")  # type: ignore[call-overload]
+
+    class Room(SyntheticRoomBackend):
+        id = "explicit-room"
+
+    class OneRoom(Registry):  # a registry that knows one backend, passed to the env explicitly
+        def __init__(self):
+            pass
+
+        def instantiate(self, kind, id, options=None, where="", *, injected=None):
+            assert kind is SceneBackend and id == "explicit-room"
+            return Room(**(injected or {}))
+
+    env = ExplorationEnv(backend="explicit-room", registry=OneRoom(), profile="avd-like")
+    assert isinstance(env.backend, Room)

@@ -190,7 +190,7 @@ def test_curiosity_is_computed_on_gru_states_trained_online_and_checkpointed(tmp
     trainer = _trainer(total_steps=200, checkpoint_every=5)
     path = trainer.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=reward, output_dir=tmp_path, seed=0)
     logs = trainer.last_loop.last_logs
-    assert logs["rollout/feature_reward"] > 0 and np.isfinite(logs["reward/curiosity_loss"])
+    assert logs["rollout/batch_reward"] > 0 and np.isfinite(logs["reward/curiosity_loss"])
     after = reward.model.state_dict()
     assert any(not torch.equal(before[k], after[k]) for k in before)  # F learned online
     saved = read_checkpoint(path=path)["reward_state"]
