@@ -249,9 +249,9 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
     built = build_components(experiment, registry) + [f"tasks[{i}]" for i in range(len(experiment.tasks))]
     print(
-        f"{args.file}: OK — experiment '{experiment.name}': {len(built)} component(s) built, "
-        f"{len(experiment.methods)} method(s), "
-        f"{len(experiment.metrics)} metric(s), {len(experiment.seeds)} seed(s), output {experiment.output}"
+        f"{args.file}: OK — experiment '{experiment.name}': {len(experiment.methods)} method(s), "
+        f"{len(experiment.metrics)} metric(s), {len(experiment.seeds)} seed(s), output {experiment.output}; "
+        f"{len(built)} component(s) built"
     )
     return EXIT_OK
 
