@@ -12,3 +12,9 @@ repos:
         entry: ruff format
         language: system
         types: [python]
+      - id: mypy
+        name: mypy (core/, settings in pyproject.toml [tool.mypy])
+        entry: mypy
+        language: system
+        types: [python]
+        pass_filenames: false

@@ -617,7 +617,7 @@ def resolve(experiment: Experiment, registry: Registry) -> Experiment:
 def _takes(cls: type, name: str) -> bool:
     import inspect
 
-    return name in inspect.signature(cls.__init__).parameters
+    return name in inspect.signature(cls.__init__).parameters  # type: ignore[misc]
 
 
 def build_components(experiment: Experiment, registry: Registry) -> list[str]:

@@ -385,7 +385,7 @@ class ExplorationEnv(gymnasium.Env):
         depth = np.asarray(noisy.depth, np.float32)
         if self.noise:  # backends guarantee [0, max_depth]; a third-party noise model may not
             depth = np.clip(np.nan_to_num(depth, nan=0.0), 0.0, self.camera.max_depth)
-        obs = {
+        obs: dict[str, Any] = {
             "rgb": np.asarray(noisy.rgb, np.uint8),
             "depth": depth[..., None],
             "fine_map": self.map.egocentric_channels(pose=est, size_m=p.s_fine, out_px=self.map_px),

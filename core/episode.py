@@ -22,12 +22,12 @@ import numpy as np
 
 from core.config import ComponentSpec, EnvSpec, MethodSpec
 from core.errors import PluginValidationError
+from core.interfaces import NoiseModel, Reward, SceneBackend
 from core.profiles import get_profile
 from core.types import CameraSpec, EpisodeContext, EpisodeSpec, MotionSpec, StepRecord
 
 if TYPE_CHECKING:
     from core.env import ExplorationEnv
-    from core.interfaces import SceneBackend
     from core.plugins import Registry
 
 # Envs kept per worker; each holds a simulator, so an experiment with many rewards recycles them.
@@ -78,7 +78,7 @@ class EnvFactory:
         return get_profile(self.env.profile).motion
 
     def build_backend(self, *, registry: Registry) -> SceneBackend:
-        return registry.instantiate("backend", self.backend.id, dict(self.backend.options), "backend.options",
+        return registry.instantiate(SceneBackend, self.backend.id, dict(self.backend.options), "backend.options",
                                     injected={"camera": self.camera, "motion": self.motion})  # fmt: skip
 
     def build(self, *, registry: Registry | None = None) -> ExplorationEnv:
@@ -86,11 +86,11 @@ class EnvFactory:
         from core.plugins import get_registry
 
         registry = registry or self.registry or get_registry()
-        noise = [registry.instantiate("noise", n.id, dict(n.options), f"env.noise[{i}].options")
+        noise = [registry.instantiate(NoiseModel, n.id, dict(n.options), f"env.noise[{i}].options")
                  for i, n in enumerate(self.env.noise)]  # fmt: skip
         reward = None
         if self.reward is not None:
-            reward = registry.instantiate("reward", self.reward.id, dict(self.reward.options), "reward.options")
+            reward = registry.instantiate(Reward, self.reward.id, dict(self.reward.options), "reward.options")
         return ExplorationEnv(
             backend=self.build_backend(registry=registry),
             scenes=list(self.scenes) if self.scenes is not None else None,
@@ -217,6 +217,7 @@ class EpisodeWorker:
         if job.episode.start_pose is not None:
             options["start_pose"] = job.episode.start_pose
         observation, info = env.reset(seed=job.episode.seed, options=options)
+        assert env.context is not None  # set by reset()
         context: EpisodeContext = env.context
         policy.reset(context=context, seed=job.policy_seed)
         for metric in metrics:
@@ -326,6 +327,7 @@ def run_tasks(
     from core.tasks import Embodiment, ExplorationRecord, GatheredViews, GroundTruth, TaskScene, check_task_values
 
     context = env.context
+    assert context is not None and context.episode.start_pose is not None  # set by env.reset()
     scene_id = context.episode.scene_id
     embodiment = Embodiment(
         backend=env.backend, noise=env.noise, camera=env.camera, start_pose=context.episode.start_pose
@@ -384,7 +386,7 @@ def _draw_trajectory(*, job: EpisodeJob, info: dict[str, Any], true_poses: list,
         half_x = (x1 - x0) / max(1, grid.shape[1] - 1) / 2.0
         half_y = (y1 - y0) / max(1, grid.shape[0] - 1) / 2.0
         save_trajectory_figure(
-            path=Path(job.figure_path), grid=grid, extent=(x0 - half_x, x1 + half_x, y0 - half_y, y1 + half_y),
+            path=Path(str(job.figure_path)), grid=grid, extent=(x0 - half_x, x1 + half_x, y0 - half_y, y1 + half_y),
             estimated_xy=np.asarray(estimated)[:, :2], true_xy=np.asarray(true_poses)[:, :2],
             title=f"{job.method.name} | {job.episode.scene_id} | seed {job.seed} episode {job.episode.episode_index}",
         )  # fmt: skip

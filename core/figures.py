@@ -79,7 +79,7 @@ def save_trajectory_figure(
         from matplotlib.collections import LineCollection
 
         segments = np.stack([est[:-1], est[1:]], axis=1)
-        lines = LineCollection(segments, cmap="viridis", linewidths=2.0)
+        lines = LineCollection(segments, cmap="viridis", linewidths=2.0)  # type: ignore[arg-type]
         lines.set_array(np.arange(len(segments), dtype=np.float64))
         ax.add_collection(lines)
         figure.colorbar(lines, ax=ax, fraction=0.046, pad=0.04, label="step")

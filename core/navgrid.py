@@ -32,7 +32,7 @@ class NavGrid:
 
     @property
     def shape(self) -> tuple[int, int]:
-        return self.traversable.shape  # type: ignore[return-value]
+        return self.traversable.shape
 
     def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
         return (

@@ -56,7 +56,7 @@ class FrameUpdate:
             return NotImplemented
         return np.array_equal(self.counts, other.counts) and np.array_equal(self.cells, other.cells)
 
-    __hash__ = None  # holds arrays
+    __hash__ = None  # type: ignore[assignment]  # holds arrays
 
     def __repr__(self) -> str:
         return f"FrameUpdate({len(self.counts)} cells)"
@@ -146,7 +146,7 @@ class OccupancyMap:
             and np.array_equal(self.counts, other.counts)
         )
 
-    __hash__ = None  # mutable
+    __hash__ = None  # type: ignore[assignment]  # mutable
 
     def copy(self) -> OccupancyMap:
         """An independent snapshot (grid and counts copied; camera tables shared, read-only)."""

@@ -93,7 +93,7 @@ def _did_you_mean(name: str, choices: Iterable[str]) -> str:
 
 def _type_hints(cls: type) -> dict[str, Any]:
     try:
-        return typing.get_type_hints(cls.__init__, include_extras=True)
+        return typing.get_type_hints(cls.__init__, include_extras=True)  # type: ignore[misc]
     except Exception:  # annotations naming TYPE_CHECKING-only types: skip type checks, keep names
         return {}
 
@@ -145,7 +145,7 @@ def validate_options(
     hidden = FRAMEWORK_ARGUMENTS.get(kind, frozenset()) | frozenset(injected)
     # object.__init__ reads as (*args, **kwargs) but accepts nothing: a class without its own
     # constructor has no options.
-    params = [] if cls.__init__ is object.__init__ else list(inspect.signature(cls.__init__).parameters.values())[1:]
+    params = [] if cls.__init__ is object.__init__ else list(inspect.signature(cls.__init__).parameters.values())[1:]  # type: ignore[misc]
     named = {
         p.name: p for p in params if p.kind in (inspect.Parameter.KEYWORD_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
     }
@@ -187,11 +187,11 @@ def describe_options(cls: type, *, kind: str, injected: Iterable[str] = ()) -> l
     """One row per option of ``cls``: ``name``, ``type``, ``default`` (``"required"`` if none),
     ``allowed`` (range or choices in words) and ``doc``; for ``explore info``."""
     hidden = FRAMEWORK_ARGUMENTS.get(kind, frozenset()) | frozenset(injected)
-    if cls.__init__ is object.__init__:
+    if cls.__init__ is object.__init__:  # type: ignore[misc]
         return []
     hints = _type_hints(cls)
     rows = []
-    for p in list(inspect.signature(cls.__init__).parameters.values())[1:]:
+    for p in list(inspect.signature(cls.__init__).parameters.values())[1:]:  # type: ignore[misc]
         if p.kind not in (inspect.Parameter.KEYWORD_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD) or p.name in hidden:
             continue
         base, meta = option_meta(hints.get(p.name, p.annotation))

@@ -276,7 +276,7 @@ def visible_from(*, free: np.ndarray, origin: tuple[float, float], cells: np.nda
     ok = np.zeros(inside.shape, bool)
     ok[inside] = free[pts[..., 0][inside], pts[..., 1][inside]]
     ok[:, 0] = True  # the origin itself may be an (already cleared) obstacle
-    return ok.all(axis=1)
+    return np.asarray(ok.all(axis=1))
 
 
 def smooth_waypoint(

@@ -242,8 +242,9 @@ class Registry:
 
     def __init__(self, plugin_manager: ExplorePluginManager) -> None:
         self.plugin_manager = plugin_manager
-        self._ok: dict[tuple[str, str], PluginEntry] = {}
-        self._broken_ids: dict[tuple[str, str], PluginEntry] = {}
+        # (kind, id) -> entry; PluginEntry's kind/id are optional only for broken plugin rows
+        self._ok: dict[tuple[str | None, str | None], PluginEntry] = {}
+        self._broken_ids: dict[tuple[str | None, str | None], PluginEntry] = {}
         self._broken: list[BrokenPlugin] = list(plugin_manager.broken)
         self._refused: dict[tuple[str, str], list[PluginEntry]] = {}
         for name, provenance in list(plugin_manager.provenance.items()):
@@ -279,6 +280,7 @@ class Registry:
 
         def register(cls: type | LazyComponent) -> None:
             who = f"{provenance}, in {hook_name}"
+            cid: Any
             if isinstance(cls, LazyComponent):
                 cid, qual, entry_cls, lazy_spec = cls.id, cls.target, None, cls
             else:
@@ -393,7 +395,7 @@ class Registry:
             except Exception as exc:
                 tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
                 raise PluginValidationError(f"{who} could not be imported: {type(exc).__name__}: {exc}\n{tb}") from exc
-            _check_class(cls, kind=entry.kind, who=who)
+            _check_class(cls, kind=str(entry.kind), who=who)
             if getattr(cls, "id", None) != entry.id:
                 raise PluginValidationError(
                     f"{who}: the class's id is {getattr(cls, 'id', None)!r}, not {entry.id!r}; "
@@ -412,7 +414,7 @@ class Registry:
 
     def ids(self, kind: str) -> list[str]:
         self._check_kind(kind)
-        return sorted(cid for (k, cid) in self._ok if k == kind)
+        return sorted(str(cid) for (k, cid) in self._ok if k == kind)
 
     def entries(self, *, resolve: bool = False) -> list[PluginEntry]:
         """Every registered component, then one row per broken plugin (or per id it had staged).
@@ -451,7 +453,7 @@ class Registry:
 
     def find(self, id: str) -> list[PluginEntry]:
         """All entries (any kind) with this id, e.g. for ``explore check ID`` (imported if lazy)."""
-        return [self.entry(k, cid) for (k, cid) in list(self._ok) if cid == id]
+        return [self.entry(str(k), id) for (k, cid) in list(self._ok) if cid == id]
 
     # ------------------------------------------------------------------ construction
 

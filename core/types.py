@@ -227,7 +227,7 @@ class Transition:
     landmarks_visited: int = 0
     features: np.ndarray | None = None
     next_features: np.ndarray | None = None
-    observation: Mapping[str, np.ndarray] | None = None  # the agent's observation dict (not copied)
+    observation: Mapping[str, Any] | None = None  # the agent's observation dict (not copied)
     extras: dict[str, Any] = field(default_factory=dict)
 
     def __eq__(self, other: object) -> bool:

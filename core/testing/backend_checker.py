@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -40,7 +41,7 @@ def check_observation(obs: object, *, camera: CameraSpec, where: str) -> Observa
     h, w = camera.height, camera.width
     rgb, depth = obs.rgb, obs.depth
     if not isinstance(rgb, np.ndarray) or rgb.dtype != np.uint8:
-        got = rgb.dtype if isinstance(rgb, np.ndarray) else type(rgb).__name__
+        got: Any = rgb.dtype if isinstance(rgb, np.ndarray) else type(rgb).__name__
         raise BackendCheckError(f"The rgb returned by {where} should be a uint8 array, got {got}")
     if rgb.shape != (h, w, 3):
         raise BackendCheckError(

@@ -41,7 +41,7 @@ class CheckTarget:
     """A plugin class to check, with the options to construct it (and, for backends, the
     camera, motion and scene to use)."""
 
-    cls: type
+    cls: type[Any]
     options: Mapping[str, Any] = field(default_factory=dict)
     scene_id: str | None = None
     camera: CameraSpec = CHECK_CAMERA
@@ -312,7 +312,7 @@ def _actions(policy: Policy, *, seed: int) -> tuple[list[Any], str]:
 
 
 def _valid_action(action: Any) -> bool:
-    return (
+    return bool(
         not isinstance(action, (bool, np.bool_)) and isinstance(action, (int, np.integer)) and 0 <= action < NUM_ACTIONS
     )
 
