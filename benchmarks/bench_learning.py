@@ -2,7 +2,7 @@
 
 1. Throughput of the learner's rollouts with ``--num-envs`` processes (AsyncVectorEnv, shared
    memory) and in one process (SyncVectorEnv), policy forward included, no updates: the baseline
-   is the SPEC target of 400 steps/s on the graph backend; then training throughput (rollouts +
+   is the project's target of 400 steps/s on the graph backend; then training throughput (rollouts +
    PPO updates) as the trainer logs it.
 2. PPO training with the ``smooth-coverage`` reward on ``graph:procedural-small/train-*`` scenes,
    time-boxed by ``--minutes``.
@@ -97,7 +97,7 @@ CPU_NET = {"downsample": 3, "fused_dim": 256, "hidden_dim": 256, "head_dim": 128
 def throughput_grid(*, scenes: list[str], steps: int) -> None:
     """Rollout steps/s (policy forward included) for each vectorization x envs x net, as Markdown rows."""
     print("| vectorization | processes x envs each | net | steps/s |\n|---|---|---|---|")
-    for net_name, options in (("SPEC size, 84x84 inputs", {}), ("CPU net (pool 3x, 256-D)", CPU_NET)):
+    for net_name, options in (("paper size, 84x84 inputs", {}), ("CPU net (pool 3x, 256-D)", CPU_NET)):
         for vectorization, per_worker in (("async", 1), ("batched", 1), ("batched", 4), ("batched", 8),
                                           ("batched", 16)):  # fmt: skip
             num_envs = 2 * per_worker
@@ -145,7 +145,7 @@ def main() -> None:
         "--throughput-only",
         action="store_true",
         help="only the rollout-throughput grid: old design (AsyncVectorEnv, 1 env per process) vs "
-        "'batched' 2 workers x k envs, SPEC-size net and the CPU net of "
+        "'batched' 2 workers x k envs, paper-size net and the CPU net of "
         "experiments/ppo_smooth_coverage_cpu.yaml",
     )
     parser.add_argument("--output", default=None, help="training folder (default: a temp dir)")

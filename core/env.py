@@ -499,9 +499,3 @@ class ExplorationEnv(gymnasium.Env):
 
     def close(self) -> None:
         self.backend.close()
-
-
-# Importing the env registers the gymnasium ids (``gym.make("core.env:explore/ProceduralHouse-v0")``).
-from core.gym_registration import register_envs  # noqa: E402
-
-register_envs()

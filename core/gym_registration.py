@@ -1,43 +1,30 @@
-"""Gymnasium ids for ExploreBench environments.
+"""Gymnasium ids for ExploreBench environments, declared by the backends' plugin modules.
 
-Gymnasium 1.x has no entry-point plugin group for environments, so the ids are registered by
-:func:`register_envs`, which ``core.env`` calls on import. ``gym.make("core.env:explore/
-ProceduralHouse-v0")`` imports the module and makes the env in one call.
+Gymnasium 1.x has no entry-point group for environments, and core knows no backend, so each
+backend's plugin module registers its ids on import with :func:`register_gym_envs`, one per
+backend and profile (``explore/PyBullet-avd-like-v0``, ``explore/Graph-avd-like-v0``...).
+``gymnasium.make("backends.pybullet.plugin:explore/PyBullet-avd-like-v0")`` imports the module
+and makes the env in one call. ``max_steps`` defaults to the profile's training T_exp.
 """
 
 from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
 
 from gymnasium.envs.registration import register, registry
 
 from core.profiles import get_profile
 
-ENV_IDS: dict[str, dict] = {
-    # Small AVD-like flats with the avd-like map/motion profile; large MP3D-like houses with mp3d-like.
-    "explore/ProceduralHouse-v0": {
-        "backend": "pybullet",
-        "backend_options": {"scene_set": "procedural-small"},
-        "scenes": ["procedural-small/train-*"],
-        "profile": "avd-like",
-        "max_steps": get_profile("avd-like").t_exp_train,
-    },
-    "explore/ProceduralHouseLarge-v0": {
-        "backend": "pybullet",
-        "backend_options": {"scene_set": "procedural-large"},
-        "scenes": ["procedural-large/train-*"],
-        "profile": "mp3d-like",
-        "max_steps": get_profile("mp3d-like").t_exp_train,
-    },
-}
 
-
-def register_envs() -> None:
-    """Register every id of :data:`ENV_IDS` once (re-importing is harmless)."""
-    for env_id, kwargs in ENV_IDS.items():
-        if env_id not in registry:
-            register(
-                id=env_id,
-                entry_point="core.env:ExplorationEnv",
-                kwargs=dict(kwargs),
-                max_episode_steps=None,
-                disable_env_checker=False,
-            )
+def register_gym_envs(envs: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """Register each ``env_id -> ExplorationEnv keyword arguments`` once (re-importing is
+    harmless); returns the ids."""
+    for env_id, kwargs in envs.items():
+        if env_id in registry:
+            continue
+        options = dict(kwargs)
+        options.setdefault("max_steps", get_profile(options.get("profile", "mp3d-like")).t_exp_train)
+        register(id=env_id, entry_point="core.env:ExplorationEnv", kwargs=options, max_episode_steps=None,
+                 disable_env_checker=False)  # fmt: skip
+    return list(envs)

@@ -1,4 +1,4 @@
-"""The agent's spatial memory: an allocentric top-down occupancy map built from depth (SPEC section 2).
+"""The agent's spatial memory: an allocentric top-down occupancy map built from depth (paper Section 2.3).
 
 Each depth frame is back-projected with the camera intrinsics, moved into the world by the (possibly
 estimated) pose, and classified by height measured from the floor under the agent: points lower

@@ -97,7 +97,7 @@ class CameraSpec:
 
 @dataclass(frozen=True)
 class MotionSpec:
-    """How far one action moves the agent (SPEC section 1)."""
+    """How far one action moves the agent (paper Section 2.1)."""
 
     forward_m: float = 0.25
     turn_deg: float = 10.0

@@ -12,7 +12,7 @@ backend:
   options: {source_backend: pybullet, progress: false}
 scenes: {set: "graph:procedural-small", split: test, count: 2}
 env:
-  profile: avd-like        # 0.3 m forward, 30 deg turns, 0.05 m map cells (SPEC sections 1-2)
+  profile: avd-like        # 0.3 m forward, 30 deg turns, 0.05 m map cells (paper Sections 2.2-2.3)
   max_steps: 200
 methods:
   - {name: random-actions, policy: random-actions}

@@ -1,5 +1,5 @@
 # Learned exploration on AVD-style graph scenes: PPO on two paradigms and imitation of an oracle,
-# evaluated beside the heuristic baselines (SPEC section 4; paper Sec. 4).
+# evaluated beside the heuristic baselines (paper Sections 2.3-2.4; paper Sec. 4).
 #
 #   explore train experiments/learning_graph.yaml   # resumable: rerun to continue from checkpoints
 #   explore run experiments/learning_graph.yaml     # evaluates the trained checkpoints

@@ -4,14 +4,14 @@
 #   explore run experiments/planning_baselines.yaml   # then: explore report experiments/runs/planning-baselines
 #
 # The oracles are the normalisers of the visitation metrics (paper section 4.2) and the experts
-# of imitation learning; frontier is the strong clean-depth baseline (SPEC section 7).
+# of imitation learning; frontier is the strong clean-depth baseline (paper Section 5).
 name: planning-baselines
 backend:
   id: pybullet
   options: {scene_set: procedural-small}
 scenes: {set: procedural-small, split: test, count: 2}
 env:
-  profile: mp3d-like       # 0.25 m forward, 10 deg turns, 0.1 m map cells (SPEC sections 1-2)
+  profile: mp3d-like       # 0.25 m forward, 10 deg turns, 0.1 m map cells (paper Sections 2.2-2.3)
   max_steps: 500
 methods:
   - {name: random-actions, policy: random-actions}

@@ -6,10 +6,10 @@
 #   explore train experiments/ppo_smooth_coverage_cpu.yaml   # resumable: rerun to continue
 #   explore run experiments/ppo_smooth_coverage_cpu.yaml
 #
-# CPU-budget settings (the SPEC defaults stay the code defaults): the network pools its 84x84
+# CPU-budget settings (the paper's defaults stay the code defaults): the network pools its 84x84
 # inputs 3x (28x28) before the small CNNs and uses 256-D fused/GRU layers, 128-D heads;
 # 16 envs stepped by 2 worker processes (8 each, one shared-memory batch) so the learner's
-# forward runs at batch 16; lr 5e-4. Everything else is SPEC: clip 0.2, 4 epochs,
+# forward runs at batch 16; lr 5e-4. Everything else is the paper's: clip 0.2, 4 epochs,
 # 4 recurrent mini-batches, value 0.5, entropy 0.01, gamma 0.99, GAE 0.95, rollout 50.
 name: ppo-smooth-coverage-cpu
 backend:

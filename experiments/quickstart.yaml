@@ -12,7 +12,7 @@ backend:
   options: {scene_set: procedural-small}
 scenes: {set: procedural-small, split: test, count: 4}
 env:
-  profile: avd-like        # 0.3 m forward, 30 deg turns, 0.05 m map cells (SPEC sections 1-2)
+  profile: avd-like        # 0.3 m forward, 30 deg turns, 0.05 m map cells (paper Sections 2.2-2.3)
   max_steps: 200
 methods:
   - {name: random-actions, policy: random-actions}

@@ -9,10 +9,11 @@ import os
 import shutil
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import pytest
+
+from core.testing.distributions import write_distribution
 
 TEMPLATE = Path(__file__).resolve().parents[1] / "plugin_template"
 
@@ -66,11 +67,7 @@ def installed(tmp_path_factory) -> tuple[Path, dict[str, str]]:
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert pip.returncode == 0, pip.stdout + pip.stderr
-    (site / "template_helper.py").write_text(textwrap.dedent(HELPER))
-    info = site / "template_helper-0.0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: template-helper\nVersion: 0.0.1\n")
-    (info / "entry_points.txt").write_text("[explore]\ntemplate-helper = template_helper\n")
+    write_distribution(site, dist="template-helper", module="template_helper", source=HELPER, version="0.0.1")
     env = {k: v for k, v in os.environ.items() if not k.startswith("EXPLORE_")}
     env["PYTHONPATH"] = os.pathsep.join([str(site), env.get("PYTHONPATH", "")])
     env["EXPLORE_CHECK_SYNTHETIC"] = "1"

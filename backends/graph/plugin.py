@@ -1,10 +1,21 @@
-"""Entry point ``backends-graph``: registers the ``graph`` backend and the ``depth-avd`` noise model."""
+"""Entry point ``backends-graph``: registers the ``graph`` backend and the ``depth-avd`` noise model,
+and the gymnasium ids ``explore/Graph-avd-like-v0`` (procedural flats rendered into viewpoint
+graphs, 12 views per node) and ``explore/Graph-mp3d-like-v0`` (large houses, 36 views per node):
+``gymnasium.make("backends.graph.plugin:explore/Graph-avd-like-v0")``."""
 
 from __future__ import annotations
 
 from backends.graph.backend import GraphBackend
 from backends.graph.noise import AVDDepthNoise
 from core import hookimpl
+from core.gym_registration import register_gym_envs
+
+GYM_IDS = register_gym_envs({
+    "explore/Graph-avd-like-v0": {"backend": "graph", "backend_options": {"scene_set": "procedural-small"},
+                                  "scenes": ["graph:procedural-small/train-*"], "profile": "avd-like"},
+    "explore/Graph-mp3d-like-v0": {"backend": "graph", "backend_options": {"scene_set": "procedural-large"},
+                                   "scenes": ["graph:procedural-large/train-*"], "profile": "mp3d-like"},
+})  # fmt: skip
 
 
 @hookimpl

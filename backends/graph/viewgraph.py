@@ -8,7 +8,7 @@ counter-clockwise: view ``k + 1`` is what TURN_LEFT from view ``k`` shows.
 Forward rule (the one documented in the final report and in ``forward_table``): from view
 ``(n, k)`` with heading ``h`` the agent hops to the neighbour ``m`` of ``n`` whose bearing from
 ``n`` is closest to ``h``; the hop is *refused* (the agent stays, collided bit set) when that
-bearing differs from ``h`` by more than ``cone_deg`` (default 30 deg, SPEC section 1) or when ``n``
+bearing differs from ``h`` by more than ``cone_deg`` (default 30 deg, paper Section 2.1) or when ``n``
 has no neighbour at all. Edges only exist for straight moves that do not collide (built scenes
 check the segment on the NavGrid; AVD scenes use the dataset's recorded translate links), so "the
 straight move collides" is the same as "there is no edge". On arrival the agent takes the view of

@@ -11,6 +11,8 @@
 ``run_checks(MyReward)`` runs the same checks without pytest (``explore check ID`` uses it), and
 ``core.testing.synthetic`` holds the seeded transitions, observations and step records the
 checks use, for plugin authors' own tests. ``check_backend`` is the backend checker.
+``write_distribution`` (and the ``make_distribution`` pytest fixture) writes a throw-away plugin
+distribution that the registry finds like an installed one.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from typing import Any
 
 from core.testing.backend_checker import check_backend, check_observation
 from core.testing.checks import CheckResult, CheckTarget, as_target, checks_for, run_checks
+from core.testing.distributions import write_distribution
 from core.testing.synthetic import (
     iter_step_records,
     make_batch,
@@ -61,4 +64,5 @@ __all__ = [
     "make_transitions",
     "parametrize_with_checks",
     "run_checks",
+    "write_distribution",
 ]

@@ -56,3 +56,30 @@ def explore_registry() -> Any:
     from core.plugins import get_registry
 
     return get_registry()
+
+
+@pytest.fixture
+def make_distribution(tmp_path: Any, monkeypatch: pytest.MonkeyPatch) -> Any:
+    """``make_distribution(dist, source, version="0.1", entry_point=None) -> module name``: a
+    fake installed plugin distribution (core.testing.distributions) on ``sys.path`` for this
+    test; rebuild the registry afterwards with ``get_registry(refresh=True)`` or
+    ``Registry(get_plugin_manager(...))``. Its modules are dropped from ``sys.modules`` at the end."""
+    import itertools
+    import sys
+
+    from core.testing.distributions import write_distribution
+
+    folder = tmp_path  # on sys.path for this test: modules written beside the distribution import too
+    monkeypatch.syspath_prepend(str(folder))
+    created: list[str] = []
+    counter = itertools.count()
+
+    def make(dist: str, source: str, *, version: str = "0.1", entry_point: str | None = None) -> str:
+        module = f"fake_plugin_{next(counter)}_{dist.replace('-', '_')}"
+        write_distribution(folder, dist=dist, module=module, source=source, version=version, entry_point=entry_point)
+        created.append(module)
+        return module
+
+    yield make
+    for module in created:
+        sys.modules.pop(module, None)

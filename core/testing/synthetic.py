@@ -34,7 +34,7 @@ from core.types import (
 ROOM_SIZE = (6.0, 5.0)  # metres, x by y
 WALL_HEIGHT = 2.5
 CELL = 0.05
-FEATURE_SIZE = 512  # the policy's GRU state size (SPEC section 4)
+FEATURE_SIZE = 512  # the policy's GRU state size (paper Sections 2.3-2.4)
 
 
 def make_room() -> NavGrid:

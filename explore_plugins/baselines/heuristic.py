@@ -1,4 +1,4 @@
-"""The heuristic baselines of SPEC section 5: uniform random actions, always forward, and
+"""The heuristic baselines of paper Section 4.1: uniform random actions, always forward, and
 forward-plus (forward; turn left after a collision). Each is a seeded Policy plugin.
 """
 

@@ -1,4 +1,4 @@
-"""Oracle baselines: agents that cheat with the scene's true navigability (SPEC section 5).
+"""Oracle baselines: agents that cheat with the scene's true navigability (paper Section 4.1).
 
 ``oracle-random`` visits random reachable points, ``oracle-landmarks`` the mined landmark views
 (``context.landmarks``) and ``oracle-objects`` one viewpoint per annotated object (a reachable

@@ -1,4 +1,4 @@
-"""The ``imitation`` trainer: behaviour cloning of an oracle with epsilon-mixing (SPEC section 4).
+"""The ``imitation`` trainer: behaviour cloning of an oracle with epsilon-mixing (paper Sections 2.3-2.4).
 
 The expert is any Policy plugin (by default ``oracle-landmarks``); it runs inside each env worker
 where it sees the episode's ground truth, and reports its action for every observation. The

@@ -1,6 +1,6 @@
 """The recurrent actor-critic network shared by PPO, imitation and the ``learned`` policy.
 
-SPEC section 4: RGB, fine-map and coarse-map encoders each give 128-D, concatenated and mapped
+paper Sections 2.3-2.4: RGB, fine-map and coarse-map encoders each give 128-D, concatenated and mapped
 by an FC layer to 512-D; the previous action and the collision bit get 32-D learned embeddings;
 all is concatenated, mapped by FC to 512, fed to a 512-unit GRU, and read by an actor and a critic
 head of two FC layers each. The default image encoder is a small CNN that runs on a CPU; the

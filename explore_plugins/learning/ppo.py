@@ -1,6 +1,6 @@
-"""The ``ppo`` trainer: clipped-surrogate PPO with a recurrent actor-critic (SPEC section 4).
+"""The ``ppo`` trainer: clipped-surrogate PPO with a recurrent actor-critic (paper Sections 2.3-2.4).
 
-Defaults follow SPEC: clip 0.2, 4 epochs, value coefficient 0.5, entropy 0.01, gamma 0.99,
+Defaults follow the paper (Appendix C): clip 0.2, 4 epochs, value coefficient 0.5, entropy 0.01, gamma 0.99,
 GAE lambda 0.95, gradient-norm 0.5, Adam eps 1e-5, advantage normalisation over the rollout,
 recurrent mini-batches split by env (and optionally by GRU-truncation chunks).
 The loss itself is :func:`ppo_loss`, a pure function so it can be checked by hand.

@@ -156,7 +156,7 @@ class RolloutStorage:
         """Shuffle (env, time-chunk) sequences into ``num_mini_batch`` recurrent mini-batches.
 
         Each sequence starts from the GRU state stored at its first step, so chunks shorter than
-        the rollout are truncated back-propagation through time (SPEC: truncation 50 / 100).
+        the rollout are truncated back-propagation through time (paper Appendix C: truncation 50 / 100).
         """
         if self.steps % chunk_length != 0:
             raise ConfigError(

@@ -69,20 +69,20 @@ class LoopConfig:
     time_budget_minutes: float | None = None
     """Stop after this much wall time even if ``total_steps`` is not reached."""
     num_envs: int = 2
-    """Parallel environments (SPEC: 32 AVD / 8 MP3D on a GPU machine; 2 suits a 2-core CPU)."""
+    """Parallel environments (paper Appendix C: 32 AVD / 8 MP3D on a GPU machine; 2 suits a 2-core CPU)."""
     vectorization: str = "async"
     """``batched`` (``num_workers`` processes, several envs each: the learner's forward runs at
     batch ``num_envs``), ``async`` (one process per env) or ``sync`` (all in this process)."""
     num_workers: int = 2
     """Env processes of ``batched`` vectorization (each steps ``num_envs / num_workers`` envs)."""
     rollout_length: int = 50
-    """Steps per env per rollout (SPEC: 50 AVD / 100 MP3D)."""
+    """Steps per env per rollout (paper Appendix C: 50 AVD / 100 MP3D)."""
     chunk_length: int | None = None
     """GRU truncation inside a rollout for mini-batching; default the whole rollout."""
     num_mini_batch: int = 2
-    """Recurrent mini-batches per epoch, split by (env, chunk) (SPEC: 4 AVD / 2 MP3D)."""
+    """Recurrent mini-batches per epoch, split by (env, chunk) (paper Appendix C: 4 AVD / 2 MP3D)."""
     lr: float = 2.5e-4
-    """Adam learning rate (SPEC range 1e-5..1e-3)."""
+    """Adam learning rate (paper Appendix C range 1e-5..1e-3)."""
     adam_eps: float = 1e-5
     """Adam epsilon."""
     max_grad_norm: float = 0.5

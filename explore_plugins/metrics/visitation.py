@@ -1,4 +1,4 @@
-"""Visitation metrics (SPEC section 6): area, objects and landmarks visited during exploration.
+"""Visitation metrics (paper Section 4.2): area, objects and landmarks visited during exploration.
 
 Each metric reads the environment's ground-truth trackers from ``info`` (true pose, clean depth;
 never the agent's noisy estimate) and reports a raw value plus a fraction of what the scene
@@ -152,7 +152,7 @@ class _CountVisited(Metric):
 
 
 class ObjectsVisited(_CountVisited):
-    """Objects visited (SPEC section 6 rules, decided by the env's tracker): count and fraction."""
+    """Objects visited (paper Section 4.2 rules, decided by the env's tracker): count and fraction."""
 
     id = "objects-visited"
     description = "number and fraction of the scene's annotated objects visited"
@@ -169,7 +169,7 @@ class ObjectsVisited(_CountVisited):
 
 
 class LandmarksVisited(_CountVisited):
-    """Landmark views matched by the agent's pose (SPEC section 6): count and fraction."""
+    """Landmark views matched by the agent's pose (paper Section 4.2): count and fraction."""
 
     id = "landmarks-visited"
     description = "number and fraction of the scene's landmark views visited"

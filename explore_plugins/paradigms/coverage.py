@@ -1,4 +1,4 @@
-"""Coverage paradigms (SPEC section 3): ``area-coverage``, ``smooth-coverage``,
+"""Coverage paradigms (paper Section 3): ``area-coverage``, ``smooth-coverage``,
 ``objects-coverage`` and ``landmarks-coverage``.
 
 All four read only the :class:`~core.types.Transition` the env builds each step: the agent map's
@@ -79,7 +79,7 @@ class _IncreaseReward(_ScaledReward):
 
 class ObjectsCoverageReward(_IncreaseReward):
     id = "objects-coverage"
-    description = "Increase in the number of objects visited (SPEC section 6 rules)."
+    description = "Increase in the number of objects visited (paper Section 4.2 rules)."
     field = "objects_visited"
 
 

@@ -1,4 +1,4 @@
-"""The ``curiosity`` paradigm (SPEC section 3): forward-dynamics prediction error on the GRU state.
+"""The ``curiosity`` paradigm (paper Section 3): forward-dynamics prediction error on the GRU state.
 
 A forward model F predicts the policy's next (detached) GRU state h_{t+1} from (h_t, onehot a_t):
 Linear(512+A, 256) + LeakyReLU, four residual MLP blocks each fed the action again, Linear(256, 512). The reward is

@@ -1,6 +1,6 @@
-"""Reward scales per map profile (SPEC section 3), shared by the paradigm rewards.
+"""Reward scales per map profile (paper Section 3), shared by the paradigm rewards.
 
-A reward's ``scale`` option overrides the table; ``None`` means "the SPEC value for the episode's
+A reward's ``scale`` option overrides the table; ``None`` means "the paper's value for the episode's
 profile", resolved at ``reset`` (before the first reset the mp3d-like value is used).
 """
 

@@ -6,10 +6,11 @@ import json
 import os
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import pytest
+
+from core.testing.distributions import write_distribution
 
 FAKE_MODULE = """
 import math
@@ -79,11 +80,7 @@ def site(tmp_path_factory) -> Path:
         ("fake-cli", "fake_cli_plugin", FAKE_MODULE),
         ("fake-broken", "fake_cli_broken", "raise ZeroDivisionError('boom at import')\n"),
     ):
-        (root / f"{module}.py").write_text(textwrap.dedent(source))
-        info = root / f"{dist.replace('-', '_')}-0.3.dist-info"
-        info.mkdir()
-        (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: 0.3\n")
-        (info / "entry_points.txt").write_text(f"[explore]\n{dist} = {module}\n")
+        write_distribution(root, dist=dist, module=module, source=source, version="0.3")
     return root
 
 

@@ -76,7 +76,7 @@ def test_pybullet_start_pose_in_a_wall():
 def test_gymnasium_ids_make_working_envs():
     import gymnasium
 
-    env = gymnasium.make("core.env:explore/ProceduralHouse-v0")
+    env = gymnasium.make("backends.pybullet.plugin:explore/PyBullet-avd-like-v0")
     obs, info = env.reset(seed=0)
     assert info["true_pose"] and obs["fine_map"].shape == (84, 84, 2)
     base = env.unwrapped

@@ -1,5 +1,5 @@
 """The compiled map update (core._mapkernels) against a plain vectorised numpy statement of the
-same rules (SPEC section 2), bit for bit: random depth frames and poses, both profiles, frames
+same rules (paper Section 2.3), bit for bit: random depth frames and poses, both profiles, frames
 near and across the map's edge, empty and all-invalid frames."""
 
 from __future__ import annotations

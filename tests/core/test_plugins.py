@@ -39,24 +39,14 @@ def explore_register_rewards(register):
 
 
 @pytest.fixture
-def make_dist(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
-    """``make_dist(name, source, version=...)`` -> the module name of a fake installed plugin."""
-    monkeypatch.syspath_prepend(str(tmp_path))
-    created: list[str] = []
+def make_dist(make_distribution):
+    """``make_dist(name, source, version=...)`` -> the module name of a fake installed plugin
+    (the shared ``make_distribution`` fixture of core.testing)."""
 
     def make(dist: str, source: str, *, version: str = "0.1", ep_name: str | None = None) -> str:
-        module = f"fake_plugin_{next(_counter)}_{dist.replace('-', '_')}"
-        (tmp_path / f"{module}.py").write_text(textwrap.dedent(source))
-        info = tmp_path / f"{dist.replace('-', '_')}-{version}.dist-info"
-        info.mkdir()
-        (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: {version}\n")
-        (info / "entry_points.txt").write_text(f"[explore]\n{ep_name or dist} = {module}\n")
-        created.append(module)
-        return module
+        return make_distribution(dist, source, version=version, entry_point=ep_name)
 
-    yield make
-    for module in created:
-        sys.modules.pop(module, None)
+    return make
 
 
 def _registry() -> Registry:

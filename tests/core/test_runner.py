@@ -11,7 +11,6 @@ import json
 import pickle
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 from typing import ClassVar
 
@@ -27,6 +26,7 @@ from core.interfaces import Policy, Trainer
 from core.plugins import Provenance, Registry, get_plugin_manager, get_registry
 from core.results import EpisodeLog
 from core.runner import derive_seed, episode_spec, run_experiment, train_experiment
+from core.testing.distributions import write_distribution
 from core.types import Action
 
 TESTS_CORE = Path(__file__).parent
@@ -335,12 +335,8 @@ def test_process_pool_runs_episodes_in_spawned_workers(tmp_path, monkeypatch, re
     monkeypatch.syspath_prepend(str(tmp_path / "site"))
     monkeypatch.syspath_prepend(str(TESTS_CORE))
     site = tmp_path / "site"
-    site.mkdir()
-    (site / "runner_box_plugin.py").write_text(textwrap.dedent(PROCESS_PLUGIN))
-    info = site / "runner_box_plugin-1.2.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: runner-box-plugin\nVersion: 1.2\n")
-    (info / "entry_points.txt").write_text("[explore]\nrunner-box = runner_box_plugin\n")
+    write_distribution(site, dist="runner-box-plugin", module="runner_box_plugin", source=PROCESS_PLUGIN,
+                       version="1.2", entry_point="runner-box")  # fmt: skip
     try:
         get_registry(refresh=True)
         path = write_experiment(tmp_path, executor={"type": "process", "workers": 2})

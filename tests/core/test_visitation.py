@@ -1,4 +1,4 @@
-"""The object-visitation criteria of SPEC section 6 against hand-made depth images."""
+"""The object-visitation criteria of paper Section 4.2 against hand-made depth images."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The heuristic baselines pick the actions SPEC section 5 says, seeded."""
+"""The heuristic baselines pick the actions paper Section 4.1 says, seeded."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The actor-critic: SPEC layout, sequence unroll == step-by-step, the ResNet-18 option."""
+"""The actor-critic: the paper's layout, sequence unroll == step-by-step, the ResNet-18 option."""
 
 import pytest
 import torch

@@ -1,4 +1,4 @@
-"""curiosity: the SPEC forward model, normalised rewards, online learning through update()."""
+"""curiosity: the paper's forward model, normalised rewards, online learning through update()."""
 
 import numpy as np
 import pytest
