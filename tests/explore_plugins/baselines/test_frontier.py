@@ -135,7 +135,9 @@ def test_targets_lie_on_the_three_longest_frontiers_and_are_seeded():
     for seed in range(20):
         policy = FrontierPlusPolicy(min_frontier_cells=1)
         policy.reset(context=_context(), seed=seed)
-        action = policy.act(observation=_obs(), info={"agent": {"agent": {"map": fmap, "estimated_pose": Pose(3.0, 3.0, 0.0)}}})
+        action = policy.act(
+            observation=_obs(), info={"agent": {"agent": {"map": fmap, "estimated_pose": Pose(3.0, 3.0, 0.0)}}}
+        )
         assert action in (0, 1, 2) and policy.last_status == "ok"
         cell = (int(math.floor(policy.target[1] / 0.1)), int(math.floor(policy.target[0] / 0.1)))
         assert cell in top3 and cell not in west
