@@ -55,7 +55,7 @@ def single_threaded_children() -> Iterator[None]:
 def run_serial(jobs: list[EpisodeJob], registry: Registry, on_done: OnDone) -> None:
     # The worker runs torch (if a method loads it) on one thread; give this process its own
     # setting back afterwards. torch is not imported here for that: most runs never need it.
-    torch = sys.modules.get("torch")
+    torch: Any = sys.modules.get("torch")
     threads = torch.get_num_threads() if torch is not None else None
     worker = EpisodeWorker(registry=registry)
     try:
@@ -103,7 +103,7 @@ def death_cause(exitcode: int | None) -> str:
 class _Slot:
     """One worker process and the job it runs now."""
 
-    def __init__(self, ctx: multiprocessing.context.BaseContext) -> None:
+    def __init__(self, ctx: Any) -> None:
         self.conn, child = ctx.Pipe()
         self.process = ctx.Process(target=_worker_main, args=(child,), daemon=True)
         self.process.start()

@@ -359,11 +359,11 @@ def run_training_job(job: TrainingJob, *, registry: Registry | None = None) -> P
     registry = registry if registry is not None else get_registry()
     method = job.method
     assert method.trainer is not None
-    trainer = registry.instantiate("trainer", method.trainer.id, dict(method.trainer.options),
+    trainer = registry.instantiate(Trainer, method.trainer.id, dict(method.trainer.options),
                                    f"{job.where}.trainer.options")  # fmt: skip
     reward = None
     if method.reward is not None:
-        reward = registry.instantiate("reward", method.reward.id, dict(method.reward.options),
+        reward = registry.instantiate(Reward, method.reward.id, dict(method.reward.options),
                                       f"{job.where}.reward.options")  # fmt: skip
     return Path(trainer.train(make_env=job.make_env, policy_options=dict(method.policy.options), reward=reward,
                               output_dir=job.output_dir, seed=job.seed))  # fmt: skip

@@ -44,7 +44,7 @@ class ViewFrameCache:
             self._windows[key] = windows
         else:
             self.hits += 1
-        return occupancy.fuse_windows(windows)  # type: ignore[arg-type]
+        return occupancy.fuse_windows(windows)
 
     def clear(self) -> None:
         self._windows.clear()

@@ -135,9 +135,7 @@ def test_targets_lie_on_the_three_longest_frontiers_and_are_seeded():
     for seed in range(20):
         policy = FrontierPlusPolicy(min_frontier_cells=1)
         policy.reset(context=_context(), seed=seed)
-        action = policy.act(
-            observation=_obs(), info={"agent": {"agent": {"map": fmap, "estimated_pose": Pose(3.0, 3.0, 0.0)}}}
-        )
+        action = policy.act(observation=_obs(), info={"agent": {"map": fmap, "estimated_pose": Pose(3.0, 3.0, 0.0)}})
         assert action in (0, 1, 2) and policy.last_status == "ok"
         cell = (int(math.floor(policy.target[1] / 0.1)), int(math.floor(policy.target[0] / 0.1)))
         assert cell in top3 and cell not in west
@@ -145,13 +143,13 @@ def test_targets_lie_on_the_three_longest_frontiers_and_are_seeded():
     assert len({(round(x, 3), round(y, 3)) for x, y in targets}) > 5  # random points, not one fixed
     again = FrontierPlusPolicy(min_frontier_cells=1)
     again.reset(context=_context(), seed=7)
-    again.act(observation=_obs(), info={"agent": {"agent": {"map": fmap, "estimated_pose": Pose(3.0, 3.0, 0.0)}}})
+    again.act(observation=_obs(), info={"agent": {"map": fmap, "estimated_pose": Pose(3.0, 3.0, 0.0)}})
     assert again.target == targets[7]
 
 
 def test_resamples_after_t_max_steps_and_after_n_fail_failures():
     grid = _room_with_three_frontiers()
-    info = {"agent": {"agent": {"map": _StandInMap(grid=grid), "estimated_pose": Pose(3.0, 3.0, 0.0)}}}
+    info = {"agent": {"map": _StandInMap(grid=grid), "estimated_pose": Pose(3.0, 3.0, 0.0)}}
     policy = FrontierPlusPolicy(t_max=5)
     policy.reset(context=_context(), seed=1)
     seen = []
@@ -166,7 +164,7 @@ def test_resamples_after_t_max_steps_and_after_n_fail_failures():
     boxed[30, 30] = FREE
     policy = FrontierPlusPolicy(n_fail=2)
     policy.reset(context=_context(), seed=1)
-    info = {"agent": {"agent": {"map": _StandInMap(grid=boxed), "estimated_pose": Pose(3.05, 3.05, 0.0)}}}
+    info = {"agent": {"map": _StandInMap(grid=boxed), "estimated_pose": Pose(3.05, 3.05, 0.0)}}
     statuses = []
     for _ in range(4):
         policy.act(observation=_obs(), info=info)
@@ -188,7 +186,7 @@ def test_no_frontier_left_spins_once_then_goes_forward_turning_after_collisions(
     grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = OCCUPIED
     policy = FrontierPlusPolicy()
     policy.reset(context=_context(), seed=0)  # mp3d-like: 10 deg turns, 36 per revolution
-    info = {"agent": {"agent": {"map": _StandInMap(grid=grid), "estimated_pose": Pose(2.0, 2.0, 0.0)}}}
+    info = {"agent": {"map": _StandInMap(grid=grid), "estimated_pose": Pose(2.0, 2.0, 0.0)}}
     spin = [policy.act(observation=_obs(), info=info) for _ in range(36)]
     assert policy.last_status == "no-frontier"
     assert len(set(spin)) == 1 and spin[0] in (Action.TURN_LEFT, Action.TURN_RIGHT)
@@ -204,11 +202,11 @@ def test_agent_outside_its_map_and_own_cell_occupied_do_not_crash():
     grid = _room_with_three_frontiers()
     policy = FrontierPlusPolicy()
     policy.reset(context=_context(), seed=0)
-    outside = {"agent": {"agent": {"map": _StandInMap(grid=grid), "estimated_pose": Pose(-5.0, -5.0, 0.0)}}}
+    outside = {"agent": {"map": _StandInMap(grid=grid), "estimated_pose": Pose(-5.0, -5.0, 0.0)}}
     assert policy.act(observation=_obs(), info=outside) in (0, 1, 2)
     own = grid.copy()
     own[30, 30] = OCCUPIED
-    inside = {"agent": {"agent": {"map": _StandInMap(grid=own), "estimated_pose": Pose(3.05, 3.05, 0.0)}}}
+    inside = {"agent": {"map": _StandInMap(grid=own), "estimated_pose": Pose(3.05, 3.05, 0.0)}}
     policy.reset(context=_context(), seed=0)
     policy.act(observation=_obs(), info=inside)
     assert policy.last_status == "ok"
