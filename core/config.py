@@ -625,9 +625,9 @@ def build_components(experiment: Experiment, registry: Registry) -> list[str]:
     scene, noise models, policies, rewards, trainers, metrics; tasks are built by
     ``core.tasks.check_tasks``), so that whatever a
     constructor rejects is reported before a run, as a ConfigError naming the file and key path.
-    A policy whose checkpoint comes from training (a method with a trainer and no checkpoint) is
-    built with the checkpoint the runner would give it only where one exists. Returns the key
-    paths built."""
+    A policy that is given a checkpoint (``methods[].checkpoint``, or one ``explore train``
+    writes) is not built here: loading the checkpoint is the run's job. Returns the key paths
+    built."""
     from core.errors import ExploreError
     from core.profiles import get_profile
     from core.types import CameraSpec
@@ -647,10 +647,10 @@ def build_components(experiment: Experiment, registry: Registry) -> list[str]:
         injected: dict[str, Any] = {}
         if kind == "backend":
             injected = {"camera": camera, "motion": motion}
-        elif key in checkpoints and _takes(cls, "checkpoint"):
-            injected = {"checkpoint": str(checkpoints[key])}
-        elif key in policies_needing_training and _takes(cls, "checkpoint"):
-            continue  # its checkpoint is written by `explore train`; options were checked by resolve()
+        elif (key in checkpoints or key in policies_needing_training) and _takes(cls, "checkpoint"):
+            # Loading a checkpoint is the run's job (validate checks the file exists); one written
+            # by `explore train` does not exist yet. Its options were checked by resolve().
+            continue
         try:
             component = registry.instantiate(kind, spec.id, dict(spec.options), where=f"{prefix}{key}.options",
                                              injected=injected)  # fmt: skip
