@@ -309,7 +309,7 @@ def test_info_separates_the_agent_part_from_ground_truth_and_fair_policies_read_
     env = ExplorationEnv(backend=_backend(half_x=3.0, half_y=3.0, boxes=BOXES), profile="mp3d-like", max_steps=40)
     _, info = env.reset(seed=0, options={"start_pose": Pose(0.0, 0.0, 0.0)})
     assert set(info["agent"]) == {"estimated_pose", "map", "seen_area"}
-    assert set(info["ground_truth"]) == {"true_pose", "gt_seen_area", "objects_visited", "landmarks_visited"}
+    assert set(info["ground_truth"]) == {"true_pose", "gt_seen_area", "gt_map", "objects_visited", "landmarks_visited"}
     assert "transition" not in info and env.last_transition.step == 0  # no live Transition in info
     visible = agent_info(info)
     assert set(visible) == {"step", "collided", "agent", "reward_terms"} and "true_pose" not in visible
