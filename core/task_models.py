@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from core.config import Experiment, TaskSpec
 from core.errors import CheckpointError, ConfigError
+from core.interfaces import Trainer
 
 if TYPE_CHECKING:
     from core.plugins import Registry
@@ -96,7 +97,7 @@ def train_task_models(
         if task.trainer is None:  # never: trained_tasks keeps tasks with a trainer (narrows the type)
             continue
         where = f"{experiment.source}: tasks[{i}].trainer.options"
-        trainer = registry.instantiate("trainer", task.trainer.id, dict(task.trainer.options), where)
+        trainer = registry.instantiate(Trainer, task.trainer.id, dict(task.trainer.options), where)
         if progress is not None:
             progress(f"task {task.id} model")
         checkpoint = Path(trainer.train(make_env=make_env, policy_options={}, reward=None,
