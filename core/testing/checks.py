@@ -186,15 +186,22 @@ def check_reward_batch_rewards(target: CheckTarget) -> str:
     return f"shape {out.shape}"
 
 
-def check_reward_update(target: CheckTarget) -> None:
+def _needs_more_than_synthetic(exc: Exception) -> str:
+    return f"not run: the reward needs more than the synthetic context and batch give ({exc})"
+
+
+def check_reward_update(target: CheckTarget) -> str | None:
     """``update`` on a synthetic batch returns a dict of finite floats (``{}`` for rewards that do
     not learn), and ``__call__`` still gives finite rewards afterwards."""
     reward = target.build()
-    reward.reset(context=synthetic.make_context(seed=0))
     batch = synthetic.make_batch(seed=1)
-    if target.cls.rewards_from_batch:
-        reward.batch_rewards(batch=batch)
-    logs = reward.update(batch=batch)
+    try:
+        reward.reset(context=synthetic.make_context(seed=0))
+        if target.cls.rewards_from_batch:
+            reward.batch_rewards(batch=batch)
+        logs = reward.update(batch=batch)
+    except ExploreError as exc:  # e.g. a reward that renders views needs a real backend
+        return _needs_more_than_synthetic(exc)
     if not isinstance(logs, dict):
         raise _fail(target, f"update should return a dict of floats, got {type(logs).__name__}")
     for key, value in logs.items():
@@ -205,6 +212,7 @@ def check_reward_update(target: CheckTarget) -> None:
     for t, r in enumerate(_rewards(reward, seed=2)):
         if not math.isfinite(float(r)):
             raise _fail(target, f"after update, __call__ returned {r} at step {t + 1}")
+    return None
 
 
 def _same_state(a: Any, b: Any) -> bool:
@@ -225,11 +233,14 @@ def check_reward_state_round_trip(target: CheckTarget) -> str:
     """``state_dict`` (after an ``update``) survives ``torch.save`` / ``torch.load(weights_only=True)``
     and ``load_state_dict`` into a fresh instance, which then gives the same batch rewards."""
     reward = target.build()
-    reward.reset(context=synthetic.make_context(seed=0))
     batch = synthetic.make_batch(seed=3)
-    if target.cls.rewards_from_batch:
-        reward.batch_rewards(batch=batch)
-    reward.update(batch=batch)
+    try:
+        reward.reset(context=synthetic.make_context(seed=0))
+        if target.cls.rewards_from_batch:
+            reward.batch_rewards(batch=batch)
+        reward.update(batch=batch)
+    except ExploreError as exc:
+        return _needs_more_than_synthetic(exc)
     state = reward.state_dict()
     if not isinstance(state, dict):
         raise _fail(target, f"state_dict should return a dict, got {type(state).__name__}")
