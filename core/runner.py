@@ -38,6 +38,7 @@ from core.episode import (
 )
 from core.errors import CheckpointError, ConfigError, TrainingError, UnknownComponent
 from core.executors import check_capacity, connect_ray, run_processes, run_ray, run_serial
+from core.interfaces import Reward, Trainer
 from core.paths import inside, safe_component
 from core.preflight import check_experiment, check_trained
 from core.protocol import add_normalised, nrc_jobs, run_oracle_normalisers, write_test_episodes
