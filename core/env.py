@@ -319,7 +319,8 @@ class ExplorationEnv(gymnasium.Env):
             mined = mine_landmarks(backend=self.backend, navgrid=navgrid, scene_id=scene_id, seed=0)
             self._landmarks = episode_landmarks(landmarks=mined, navgrid=navgrid, start=true_pose)
         rows = np.array([lm.as_row() for lm in self._landmarks], np.float64).reshape(-1, 4)
-        if not np.array_equal(rows, getattr(self, "_landmark_rows", None)):
+        previous_rows = getattr(self, "_landmark_rows", None)
+        if previous_rows is None or not np.array_equal(rows, previous_rows):
             # per-view landmark tests hold for these landmarks only (the set is per episode)
             self._view_landmarks.clear()
         self._landmark_rows = rows
@@ -457,10 +458,10 @@ class ExplorationEnv(gymnasium.Env):
         rule = self._objects_rule
         if rule == "backend-boxes":
             # The backend annotates objects per view (AVD-style boxes: area > 70 px^2 AND < 1.5 m).
-            seen = self._backend_visited_objects()
-            if seen:
-                self._objects_visited = self._objects_visited | frozenset(int(i) for i in seen)
-        elif rule == "segmentation-boxes" and self._object_ids:
+            annotated = self._backend_visited_objects() if self._backend_visited_objects is not None else ()
+            if annotated:
+                self._objects_visited = self._objects_visited | frozenset(int(i) for i in annotated)
+        elif rule == "segmentation-boxes" and self._object_ids and raw.semantic is not None:
             rows = boxes_from_instances(semantic=raw.semantic, depth=raw.depth)
             shape = raw.depth.shape
             hit = rows[
@@ -470,10 +471,10 @@ class ExplorationEnv(gymnasium.Env):
             if seen:
                 self._objects_visited = self._objects_visited | frozenset(seen)
         elif self._object_ids:
-            seen = self._objects_in_view.indices(pose=true_pose, depth=raw.depth)
-            if seen:
+            in_view = self._objects_in_view.indices(pose=true_pose, depth=raw.depth)
+            if in_view:
                 ids = self._object_ids
-                self._objects_visited = self._objects_visited | frozenset(ids[i] for i in seen)
+                self._objects_visited = self._objects_visited | frozenset(ids[i] for i in in_view)
         if len(self._landmark_rows):
 
             def test() -> np.ndarray:

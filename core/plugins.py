@@ -366,7 +366,7 @@ class Registry:
         if broken is not None:
             raise PluginValidationError(f"{kind} '{id}' belongs to a broken plugin: {broken.error}")
         ids = self.ids(kind)
-        other_kinds = sorted(k for (k, cid) in self._ok if cid == id)
+        other_kinds = sorted(str(k) for (k, cid) in self._ok if cid == id)
         if other_kinds:  # e.g. a metric id given as a reward: say what it is
             raise UnknownComponent(
                 f"'{id}' is a {' and a '.join(other_kinds)}, not a {kind}; installed {KIND_PLURALS[kind]}: "

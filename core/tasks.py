@@ -258,7 +258,7 @@ def check_tasks(*, specs: Sequence[Any], registry: Registry, where: str = "") ->
 
 
 def record_exploration(
-    *, env: Any, actions: Sequence[int], seed: int = 0, scene_id: str | None = None, views: bool = False
+    *, env: Any, actions: Sequence[int] | np.ndarray, seed: int = 0, scene_id: str | None = None, views: bool = False
 ) -> tuple[ExplorationRecord, TaskScene, GroundTruth]:
     """Explore with ``env`` (an ExplorationEnv) by the given actions and return what a task gets
     after the last one: for tests of tasks and the conformance checks (the runner keeps the same

@@ -93,7 +93,7 @@ class StrictLoader(yaml.SafeLoader):
 
     yaml_implicit_resolvers: dict = {}  # replaced below: none of YAML 1.1's resolvers
 
-    def construct_mapping(self, node: MappingNode, deep: bool = False) -> dict:  # type: ignore[override]
+    def construct_mapping(self, node: MappingNode, deep: bool = False) -> dict:
         if isinstance(node, MappingNode):
             seen: dict[Any, Node] = {}
             for key_node, _ in node.value:
@@ -118,13 +118,13 @@ class StrictLoader(yaml.SafeLoader):
         text = node.value
         raise YAMLReadError(f"{text!r} is ambiguous: {_reading(text)}; {_fix(text)}", node)
 
-    def construct_yaml_int(self, node: ScalarNode) -> int:  # type: ignore[override]
+    def construct_yaml_int(self, node: ScalarNode) -> int:
         text = node.value
         if text.startswith(("0o", "0x")):
             return int(text[2:], 8 if text[1] == "o" else 16)
         return int(text, 10)
 
-    def construct_yaml_float(self, node: ScalarNode) -> float:  # type: ignore[override]
+    def construct_yaml_float(self, node: ScalarNode) -> float:
         text = node.value.lower()
         if text.endswith(".inf"):
             return float("-inf") if text.startswith("-") else float("inf")
@@ -132,7 +132,7 @@ class StrictLoader(yaml.SafeLoader):
             return float("nan")
         return float(text)
 
-    def construct_yaml_bool(self, node: ScalarNode) -> bool:  # type: ignore[override]
+    def construct_yaml_bool(self, node: ScalarNode) -> bool:
         return _BOOL_12[node.value]
 
 
