@@ -88,7 +88,7 @@ def _episode(env: ExplorationEnv, steps: int, seed: int):
         rgb.append(obs["rgb"])
         est.append(info["estimated_pose"].as_array())
         true.append(info["true_pose"].as_array())
-        transitions.append(info["transition"])
+        transitions.append(env.last_transition)
     record = SimpleNamespace(views=SimpleNamespace(rgb=rgb), estimated_poses=np.stack(est))
     scene = SimpleNamespace(scene_id=env.context.episode.scene_id, profile="avd-like")
     landmarks = tuple(SimpleNamespace(pose=p) for p in (Pose(2.0, 1.0, 1.5), Pose(5.0, 4.0, 3.1)))
