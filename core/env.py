@@ -49,7 +49,8 @@ AGENT_INFO_KEYS = ("step", "collided", "agent", "reward_terms")
 
 def agent_info(info: dict[str, Any]) -> dict[str, Any]:
     """The part of an env ``info`` a fair policy may read: ``step``, ``collided``, ``reward_terms``
-    and ``agent`` (its estimated pose, its map, the map's seen area); no ground truth."""
+    and ``agent`` (its estimated pose, its map as a :class:`~core.occupancy.MapSnapshot`, the
+    map's seen area); no ground truth."""
     return {key: info[key] for key in AGENT_INFO_KEYS if key in info}
 
 
@@ -411,11 +412,14 @@ class ExplorationEnv(gymnasium.Env):
         )
         self._last_rgb = obs["rgb"]
         self.last_transition = transition
-        agent = {"estimated_pose": est, "map": self.map, "seen_area": self.map.seen_area}
+        # Plain data only (Pose, floats, frozensets, MapSnapshot: the written box of the map, copied).
+        agent_map = self.map.snapshot()
+        truth_map = agent_map if self._gt_map is self.map else self._gt_map.snapshot()
+        agent = {"estimated_pose": est, "map": agent_map, "seen_area": self.map.seen_area}
         truth = {
             "true_pose": true_pose,
             "gt_seen_area": self._gt_map.seen_area,
-            "gt_map": self._gt_map,  # ground truth (true pose, clean depth): oracles and metrics only
+            "gt_map": truth_map,  # ground truth (true pose, clean depth): oracles and metrics only
             "objects_visited": self._objects_visited,
             "landmarks_visited": self._landmarks_visited,
         }

@@ -245,7 +245,7 @@ class EpisodeWorker:
             for metric in metrics:
                 metric.update(step=record)
             if trace is not None:
-                trace.add(observation=observation, info=info, snapshot=step in intervals)
+                trace.add(observation=observation, info=info, occupancy=env.map if step in intervals else None)
             if step in intervals:
                 values[step] = _merged_values(metrics, job)
                 returns[step] = episode_return
@@ -305,11 +305,13 @@ class _TaskTrace:
             self.rgb.append(observation["rgb"])
             self.depth.append(observation["depth"][..., 0])
 
-    def add(self, *, observation: dict[str, np.ndarray], info: dict[str, Any], snapshot: bool) -> None:
+    def add(self, *, observation: dict[str, np.ndarray], info: dict[str, Any], occupancy: Any = None) -> None:
+        """Keep this step's view and collision; ``occupancy`` (the env's live agent map, at an
+        interval step) is copied for the tasks of that step."""
         self._keep_view(observation)
         self.collisions.append(bool(info["collided"]))
-        if snapshot:
-            self.maps[int(info["step"])] = info["map"].copy()
+        if occupancy is not None:
+            self.maps[int(info["step"])] = occupancy.copy()
 
 
 def task_seed(*, episode_seed: int, task_index: int) -> int:
@@ -379,7 +381,7 @@ def _draw_trajectory(*, job: EpisodeJob, info: dict[str, Any], true_poses: list,
     from core.figures import save_trajectory_figure
 
     try:
-        occupancy = info["map"]
+        occupancy = info["agent"]["map"]
         grid = np.asarray(occupancy.grid)
         x0, y0 = occupancy.cell_to_world(0, 0)
         x1, y1 = occupancy.cell_to_world(grid.shape[0] - 1, grid.shape[1] - 1)

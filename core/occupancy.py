@@ -120,6 +120,47 @@ class _CameraTables:
         self.band = np.float32(profile.eta_l - camera.height_m)
 
 
+class MapSnapshot(NamedTuple):
+    """An :class:`OccupancyMap` as ``env.info`` carries it: plain data (arrays, tuples, numbers,
+    the frozen :class:`MapProfile`), compared field by field, never a live map object.
+
+    ``known`` is a read-only copy of the map's labels (``UNKNOWN``/``FREE``/``OCCUPIED``) over
+    ``box`` = (row0, col0, row1, col1), the bounding box of every cell a frame has written (rows
+    row0..row1-1); every cell outside it is UNKNOWN. Copying the box, not the whole map, keeps
+    the per-step cost small (a few kB; gymnasium requires each step's info to share no array
+    with an earlier one). ``grid`` builds the full (H, W) label grid from it.
+    """
+
+    known: np.ndarray
+    box: tuple[int, int, int, int]
+    shape: tuple[int, int]
+    origin: tuple[float, float]
+    cell_size: float
+    profile: MapProfile
+
+    @property
+    def grid(self) -> np.ndarray:
+        """The full (H, W) uint8 label grid (a new array on every access: O(H W))."""
+        grid = np.zeros(self.shape, np.uint8)
+        r0, c0, r1, c1 = self.box
+        grid[r0:r1, c0:c1] = self.known
+        return grid
+
+    @property
+    def seen_area(self) -> float:
+        """Area of the cells that are not UNKNOWN, in m^2."""
+        return float(np.count_nonzero(self.known)) * self.cell_size**2
+
+    def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
+        return (
+            int(math.floor((y - self.origin[1]) / self.cell_size)),
+            int(math.floor((x - self.origin[0]) / self.cell_size)),
+        )
+
+    def cell_to_world(self, row: int, col: int) -> tuple[float, float]:
+        return (self.origin[0] + (col + 0.5) * self.cell_size, self.origin[1] + (row + 0.5) * self.cell_size)
+
+
 class OccupancyMap:
     """An allocentric {unknown, free, occupied} grid with per-cell observation counts."""
 
@@ -133,23 +174,22 @@ class OccupancyMap:
         self.counts = np.zeros(self.shape, np.int32)
         self._known_cells = 0
         self._camera_tables: _CameraTables | None = None
+        # Bounding box (row0, col0, row1, col1) of the cells written by fuse_windows; empty at first.
+        self._box = (n, n, 0, 0)
 
-    def __eq__(self, other: object) -> bool:
-        # By content, so two maps built from the same frames compare equal (gymnasium's env
-        # checker compares info dicts of identically seeded runs).
-        if not isinstance(other, OccupancyMap):
-            return NotImplemented
-        return (
-            self.profile == other.profile
-            and self.origin == other.origin
-            and np.array_equal(self.grid, other.grid)
-            and np.array_equal(self.counts, other.counts)
-        )
-
-    __hash__ = None  # type: ignore[assignment]  # mutable
+    def snapshot(self) -> MapSnapshot:
+        """The map's labels now, as plain data for ``env.info`` (:class:`MapSnapshot`): a copy of
+        the bounding box of the cells written so far (cells set on ``grid`` directly, not through
+        :meth:`update`, are not tracked)."""
+        r0, c0, r1, c1 = self._box
+        if r1 <= r0:
+            r0 = c0 = r1 = c1 = 0
+        known = self.grid[r0:r1, c0:c1].copy()
+        known.flags.writeable = False
+        return MapSnapshot(known, (r0, c0, r1, c1), self.shape, self.origin, self.cell_size, self.profile)
 
     def copy(self) -> OccupancyMap:
-        """An independent snapshot (grid and counts copied; camera tables shared, read-only)."""
+        """An independent copy (grid and counts copied; camera tables shared, read-only)."""
         other = OccupancyMap.__new__(OccupancyMap)
         other.__dict__.update(self.__dict__)
         other.grid = self.grid.copy()
@@ -264,6 +304,8 @@ class OccupancyMap:
             free_win, obst_win, self.grid[r0 : r0 + wh, c0 : c0 + ww], self.counts[r0 : r0 + wh, c0 : c0 + ww]
         )
         self._known_cells += int(known)
+        b = self._box
+        self._box = (min(b[0], r0), min(b[1], c0), max(b[2], r0 + wh), max(b[3], c0 + ww))
         return FrameUpdate(counts=counts, rows=rows, cols=cols, origin=(r0, c0))
 
     # ------------------------------------------------------------------ crops

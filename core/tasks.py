@@ -281,7 +281,7 @@ def record_exploration(
     context = env.context
     body = Embodiment(backend=env.backend, noise=env.noise, camera=env.camera, start_pose=context.episode.start_pose)
     record = ExplorationRecord(
-        steps=len(taken), occupancy=info["map"].copy(), estimated_poses=np.asarray(estimated),
+        steps=len(taken), occupancy=env.map.copy(), estimated_poses=np.asarray(estimated),
         actions=np.asarray(taken, np.int64), collisions=np.asarray(collided, bool),
         views=GatheredViews(rgb=tuple(rgb), depth=tuple(depth)) if views else None,
     )  # fmt: skip

@@ -149,7 +149,7 @@ def test_odometry_noise_drifts_the_estimate_not_the_truth():
         *_, info = env.step(a)
     est, true = info["estimated_pose"], info["true_pose"]
     assert math.hypot(est.x - true.x, est.y - true.y) > 1e-3
-    assert info["gt_seen_area"] > 0 and info["map"] is env.map
+    assert info["gt_seen_area"] > 0 and np.array_equal(info["map"].grid, env.map.grid)
     clean = ExplorationEnv(backend=_backend(half_x=4.0, half_y=4.0))
     clean.reset(seed=3, options={"start_pose": Pose(-3.0, 0.0, 0.0)})
     for a in [0] * 8 + [1] * 6 + [0] * 4:
@@ -299,6 +299,45 @@ def test_objects_rule_follows_the_profile():
     _, info = mp3d.reset(seed=0, options={"start_pose": Pose(-0.5, 0.0, 0.0)})
     assert 99 not in info["objects_visited"]  # the backend's boxes are not the mp3d-like rule
     assert info["objects_visited"] == frozenset({1})  # geometric: 2 m, straight ahead, unoccluded
+
+
+def _plain(value) -> bool:
+    """Data gymnasium compares without custom equality: containers, arrays, numbers, frozen dataclasses of them."""
+    import dataclasses
+
+    if isinstance(value, dict):
+        return all(_plain(v) for v in value.values())
+    if isinstance(value, (tuple, list, frozenset)):
+        return all(_plain(v) for v in value)
+    if dataclasses.is_dataclass(value):
+        return type(value).__dataclass_params__.frozen and all(
+            _plain(getattr(value, f.name)) for f in dataclasses.fields(value)
+        )
+    return isinstance(value, (np.ndarray, np.generic, int, float, str, bool, type(None)))
+
+
+@pytest.mark.parametrize("noisy", [False, True], ids=["clean", "noisy"])
+def test_info_holds_plain_data_and_map_snapshots_that_later_steps_do_not_change(noisy):
+    from core.occupancy import MapSnapshot, OccupancyMap
+
+    noise = [TruncatedGaussianOdometryNoise(eta=0.2)] if noisy else []
+    env = ExplorationEnv(backend=_backend(half_x=4.0, half_y=4.0), noise=noise, max_steps=30)
+    _, info = env.reset(seed=1, options={"start_pose": Pose(-3.0, 0.0, 0.0)})
+    assert OccupancyMap.__eq__ is object.__eq__  # no custom equality left for check_env's sake
+    kept = []
+    for a in [0] * 6 + [1] * 5 + [0] * 3:
+        *_, info = env.step(a)
+        assert _plain(info), info
+        snap, gt = info["agent"]["map"], info["ground_truth"]["gt_map"]
+        assert isinstance(snap, MapSnapshot) and not snap.known.flags.writeable
+        assert np.array_equal(snap.grid, env.map.grid) and snap.seen_area == pytest.approx(env.map.seen_area)
+        assert (gt is snap) is (not noisy)  # without noise the ground-truth tracker is the agent's map
+        assert np.array_equal(gt.grid, env._gt_map.grid)
+        assert snap.world_to_cell(-3.0, 0.0) == env.map.world_to_cell(-3.0, 0.0)
+        kept.append((snap, snap.grid))
+    for snap, grid_then in kept:  # a snapshot is frozen: later steps did not change it
+        assert np.array_equal(snap.grid, grid_then)
+    assert not np.array_equal(kept[0][1], kept[-1][1])  # ... although the map did change
 
 
 def test_info_separates_the_agent_part_from_ground_truth_and_fair_policies_read_only_it():
