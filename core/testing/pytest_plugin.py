@@ -43,8 +43,7 @@ def explore_transitions(explore_context: Any) -> list:
 
 @pytest.fixture
 def explore_step_records(explore_context: Any) -> list:
-    """30 seeded StepRecords (env observation dicts + info); a list, so every info["map"] is the
-    one occupancy map as it stands after the last step (iterate iter_step_records for per-step maps)."""
+    """30 seeded StepRecords (env observation dicts + info, each with its own map snapshot)."""
     from core.testing.synthetic import iter_step_records
 
     return list(iter_step_records(count=30, seed=0, context=explore_context))

@@ -228,9 +228,9 @@ def iter_step_records(*, count: int = 30, seed: int = 0, context: EpisodeContext
                       map_px: int = 64) -> Iterator[StepRecord]:  # fmt: skip
     """StepRecords of a seeded random walk with the env's ``info`` keys, generated lazily.
 
-    ``info['map']`` is a real :class:`core.occupancy.OccupancyMap` fused from ray-cast depth
-    (estimated pose = true pose) and updated as the iteration advances, like the env's map, so
-    consume the records in order.
+    ``info['map']`` (and ``info['agent']['map']``, ``info['gt_map']``) is a
+    :class:`core.occupancy.MapSnapshot` of a real :class:`core.occupancy.OccupancyMap` fused
+    from ray-cast depth (estimated pose = true pose), as the env's info holds it.
     """
     from core.occupancy import OccupancyMap
 
@@ -256,8 +256,8 @@ def iter_step_records(*, count: int = 30, seed: int = 0, context: EpisodeContext
         observation["depth"] = depth[..., None]
         observation["delta"] = prev.delta_to(pose).as_array()
         observation["collision"] = int(tr.collided)
-        agent = {"estimated_pose": pose, "map": occupancy, "seen_area": occupancy.seen_area}
-        truth = {"true_pose": pose, "gt_seen_area": gt.seen_area, "objects_visited": objects,
+        agent = {"estimated_pose": pose, "map": occupancy.snapshot(), "seen_area": occupancy.seen_area}
+        truth = {"true_pose": pose, "gt_seen_area": gt.seen_area, "gt_map": gt.snapshot(), "objects_visited": objects,
                  "landmarks_visited": landmarks}  # fmt: skip
         info = {"step": tr.step, "collided": tr.collided, "agent": agent, "ground_truth": truth,
                 "reward_terms": {}, **agent, **truth}  # fmt: skip
