@@ -17,6 +17,14 @@ import numpy as np
 
 from core.navgrid import NavGrid
 from core.profiles import get_profile
+from core.testing.room_backend import (
+    SYNTHETIC_CEILING,
+    SYNTHETIC_EXTENT,
+    SYNTHETIC_FLOOR,
+    SYNTHETIC_OBJECTS,
+    SYNTHETIC_PILLAR,
+    raster_floor,
+)
 from core.types import (
     NUM_ACTIONS,
     Action,
@@ -26,24 +34,20 @@ from core.types import (
     Observation,
     OdometryDelta,
     Pose,
-    SceneObject,
     StepRecord,
     Transition,
 )
 
 ROOM_SIZE = (6.0, 5.0)  # metres, x by y
-WALL_HEIGHT = 2.5
+WALL_HEIGHT = SYNTHETIC_CEILING
 CELL = 0.05
 FEATURE_SIZE = 512  # the policy's GRU state size (paper Sections 2.3-2.4)
 
 
 def make_room() -> NavGrid:
-    """A 6 m x 5 m room with 0.1 m walls and a 0.6 m square pillar; origin at (0, 0)."""
-    h, w = int(ROOM_SIZE[1] / CELL), int(ROOM_SIZE[0] / CELL)
-    free = np.ones((h, w), dtype=bool)
-    free[:2, :] = free[-2:, :] = free[:, :2] = free[:, -2:] = False
-    free[40:52, 70:82] = False  # pillar around (3.8, 2.3)
-    return NavGrid(traversable=free, origin=(0.0, 0.0), cell_size=CELL)
+    """A 6 m x 5 m room with 0.1 m walls and a 0.6 m square pillar; origin at (0, 0): the floor of
+    ``core.testing.room_backend``'s synthetic layout (walls and pillar not traversable)."""
+    return raster_floor(floor=SYNTHETIC_FLOOR, boxes=[SYNTHETIC_PILLAR], radius=0.0, extent=SYNTHETIC_EXTENT, cell=CELL)
 
 
 def make_context(
@@ -61,11 +65,7 @@ def make_context(
 
         backend = SyntheticRoomBackend(camera=camera, motion=motion)
         backend.load(scene_id=SCENE_ID)
-    objects = (
-        SceneObject(instance_id=1, category="chair", center=(1.0, 1.0, 0.45), size=(0.5, 0.5, 0.9)),
-        SceneObject(instance_id=2, category="table", center=(4.5, 4.0, 0.4), size=(1.0, 0.6, 0.8)),
-        SceneObject(instance_id=3, category="plant", center=(0.8, 4.2, 0.5), size=(0.3, 0.3, 1.0)),
-    )
+    objects = SYNTHETIC_OBJECTS
     return EpisodeContext(
         episode=EpisodeSpec(scene_id="synthetic/room-000", seed=seed, start_pose=Pose(1.5, 2.5, 0.0)),
         camera=camera,

@@ -35,3 +35,31 @@ def test_reward_values():
 def test_options_are_checked():
     with pytest.raises(ValueError, match="scale should be >= 0"):
         FirstSightReward(scale=-1.0)
+
+
+COPYCAT = """
+from core import hookimpl
+from explore_plugin_example.first_sight import FirstSightReward
+
+
+class CopycatReward(FirstSightReward):
+    id = "copycat-first-sight"
+
+
+@hookimpl
+def explore_register_rewards(register):
+    register(CopycatReward)
+"""
+
+
+def test_a_throw_away_distribution_from_the_make_distribution_fixture(make_distribution):
+    """``make_distribution`` (core.testing's pytest plugin, active with no conftest) writes a
+    distribution that the registry finds like a pip-installed one, beside this one."""
+    from core.plugins import Registry, get_plugin_manager
+
+    module = make_distribution("copycat", COPYCAT, version="2.0")
+    registry = Registry(get_plugin_manager(builtins=False))
+    entry = registry.entry("reward", "copycat-first-sight")
+    assert (entry.distribution, entry.version, entry.status) == ("copycat", "2.0", "ok")
+    assert registry.get("reward", "copycat-first-sight").__module__ == module
+    assert registry.get("reward", "example-first-sight") is FirstSightReward

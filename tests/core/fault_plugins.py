@@ -14,10 +14,9 @@ import signal
 import textwrap
 from pathlib import Path
 
-from fake_box_room_backend import BoxRoomBackend
-
 from core import hookimpl
 from core.interfaces import Policy, Trainer
+from core.testing.room_backend import BoxRoomBackend
 from core.types import Action
 
 

@@ -7,7 +7,6 @@ import math
 import gymnasium
 import numpy as np
 import pytest
-from fake_box_room_backend import BoxRoomBackend
 from gymnasium.utils.env_checker import check_env
 from test_occupancy import _true_seen_cells
 
@@ -15,6 +14,7 @@ from core.env import ExplorationEnv
 from core.errors import ConfigError, InvalidAction
 from core.interfaces import Reward
 from core.landmarks import mine_landmarks
+from core.testing.room_backend import BoxRoomBackend
 from core.types import Action, CameraSpec, MotionSpec, Pose
 from core.visitation import landmarks_in_view
 from explore_plugins.noise.depth import DepthNoise
@@ -177,10 +177,10 @@ def test_objects_visited_with_occlusion():
 
 
 def test_landmarks_mined_cached_and_visited():
-    from fake_box_room_backend import TintedBoxRoomBackend
+    from core.testing.room_backend import BoxRoomBackend
 
     tints = ((-0.8, 0.8, 1.0, 2.8, (40, 60, 230)),)  # a corner that looks like nothing else
-    backend = TintedBoxRoomBackend(camera=CAM, motion=MotionSpec.mp3d_like(), half_x=3.0, half_y=3.0, tints=tints)
+    backend = BoxRoomBackend(camera=CAM, motion=MotionSpec.mp3d_like(), half_x=3.0, half_y=3.0, tints=tints)
     env = ExplorationEnv(backend=backend, landmarks=True)
     env.reset(seed=0, options={"start_pose": Pose(0.0, 0.0, 0.0)})
     views = env.context.extras["landmark_views"]

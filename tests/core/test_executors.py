@@ -22,7 +22,7 @@ TESTS_CORE = Path(__file__).parent
 def experiment_file(tmp_path: Path, **overrides) -> Path:
     config = {
         "name": "faults",
-        "backend": {"id": "fake-box-room", "options": {"half_x": 2.0, "half_y": 1.5}},
+        "backend": {"id": "box-room", "options": {"half_x": 2.0, "half_y": 1.5}},
         "scenes": {"ids": ["box/test-000"]},
         "env": {"profile": "mp3d-like", "max_steps": 8, "resolution": 32},
         "methods": [{"name": "random", "policy": "random-actions"}],

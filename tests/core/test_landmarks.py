@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fake_box_room_backend import TintedBoxRoomBackend
 
 from core.landmarks import MinerSettings, episode_landmarks, mine_landmarks, select_clusters
+from core.testing.room_backend import BoxRoomBackend
 from core.types import CameraSpec, MotionSpec, Pose
 
 CAM = CameraSpec(width=32, height=32)
@@ -36,7 +36,7 @@ def _tinted(**kw):
         (-3.0, -2.0, -3.0, 3.0, (230, 40, 40)),  # the same red at both ends of the room
         (2.0, 3.0, -3.0, 3.0, (230, 40, 40)),
     )
-    return TintedBoxRoomBackend(camera=CAM, motion=MotionSpec.mp3d_like(), half_x=3.0, half_y=3.0, tints=tints, **kw)
+    return BoxRoomBackend(camera=CAM, motion=MotionSpec.mp3d_like(), half_x=3.0, half_y=3.0, tints=tints, **kw)
 
 
 def test_views_that_look_unique_become_landmarks_and_repeated_looks_do_not():

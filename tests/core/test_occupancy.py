@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 import pytest
-from fake_box_room_backend import BoxRoomBackend
 
 from core.errors import ConfigError
 from core.occupancy import FREE, OCCUPIED, UNKNOWN, MapProfile, OccupancyMap
+from core.testing.room_backend import BoxRoomBackend
 from core.types import CameraSpec, MotionSpec, OdometryDelta, Pose
 
 CAM = CameraSpec()

@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from fake_box_room_backend import BoxRoomBackend
 
 from core import hookimpl
 from core.config import load_experiment
@@ -18,6 +17,7 @@ from core.errors import ConfigError
 from core.plugins import Provenance, Registry, get_plugin_manager
 from core.results import EpisodeLog
 from core.runner import run_experiment
+from core.testing.room_backend import BoxRoomBackend
 from core.types import CameraSpec, MotionSpec
 
 BOXES = [[1, [1.0, 0.8, 0.4], [0.5, 0.5, 0.8]], [2, [-1.2, -0.6, 0.5], [0.6, 0.4, 1.0]]]
@@ -41,7 +41,7 @@ def registry() -> Registry:
 def write_experiment(tmp_path: Path, **overrides) -> Path:
     config = {
         "name": "protocol",
-        "backend": {"id": "fake-box-room", "options": {"half_x": 2.0, "half_y": 1.5, "boxes": BOXES}},
+        "backend": {"id": "box-room", "options": {"half_x": 2.0, "half_y": 1.5, "boxes": BOXES}},
         "scenes": {"ids": ["box/test-000"]},
         "env": {"profile": "mp3d-like", "max_steps": 30, "resolution": 32},
         "methods": [
@@ -95,7 +95,7 @@ def test_best_oracle_normalisation_is_exactly_one_for_the_best_oracle(tmp_path, 
 def test_normalise_on_a_scene_without_objects_names_metric_scene_and_missing_data(tmp_path, registry):
     path = write_experiment(
         tmp_path,
-        backend={"id": "fake-box-room", "options": {"half_x": 2.0, "half_y": 1.5}},
+        backend={"id": "box-room", "options": {"half_x": 2.0, "half_y": 1.5}},
         methods=[{"name": "random", "policy": "random-actions"}],
     )
     with pytest.raises(ConfigError) as err:

@@ -58,7 +58,7 @@ def experiment_file(folder: Path, **overrides) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     config = {
         "name": "ray-tiny",
-        "backend": {"id": "fake-box-room", "options": {"half_x": 2.0, "half_y": 1.5}},
+        "backend": {"id": "box-room", "options": {"half_x": 2.0, "half_y": 1.5}},
         "scenes": {"ids": ["box/test-000"]},
         "env": {"profile": "mp3d-like", "max_steps": 10, "resolution": 32},
         "methods": [

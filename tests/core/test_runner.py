@@ -16,7 +16,6 @@ from typing import ClassVar
 
 import pytest
 import yaml
-from fake_box_room_backend import BoxRoomBackend
 
 import core.runner as runner
 from core import hookimpl
@@ -27,6 +26,7 @@ from core.plugins import Provenance, Registry, get_plugin_manager, get_registry
 from core.results import EpisodeLog
 from core.runner import derive_seed, episode_spec, run_experiment, train_experiment
 from core.testing.distributions import write_distribution
+from core.testing.room_backend import BoxRoomBackend
 from core.types import Action
 
 TESTS_CORE = Path(__file__).parent
@@ -137,7 +137,7 @@ def registry() -> Registry:
 def write_experiment(tmp_path: Path, **overrides) -> Path:
     config = {
         "name": "tiny",
-        "backend": {"id": "fake-box-room", "options": {"half_x": 2.0, "half_y": 1.5}},
+        "backend": {"id": "box-room", "options": {"half_x": 2.0, "half_y": 1.5}},
         "scenes": {"ids": ["box/test-000"]},
         "env": {"profile": "mp3d-like", "max_steps": 12, "resolution": 32},
         "methods": [
@@ -174,7 +174,7 @@ def test_serial_run_writes_rows_summary_config_and_figures(tmp_path, registry):
             "objects_visited_fraction",
         }
         assert r["metrics"]["area_visited_m2"] > 0 and 0 < r["metrics"]["area_visited_fraction"] <= 1
-        assert r["plugins"]["backend"] == {"id": "fake-box-room", "distribution": "runner-tests", "version": "9.9"}
+        assert r["plugins"]["backend"] == {"id": "box-room", "distribution": "runner-tests", "version": "9.9"}
         assert r["plugins"]["metrics"][0]["distribution"] == "explore-bench"
         assert r["plugins"]["policy"]["version"]
     # Seen area never shrinks between intervals of one episode.
@@ -316,7 +316,7 @@ def test_episode_specs_depend_only_on_scene_and_index():
 
 PROCESS_PLUGIN = """
 from core import hookimpl
-from fake_box_room_backend import BoxRoomBackend
+from core.testing.room_backend import BoxRoomBackend
 
 @hookimpl
 def explore_register_backends(register):

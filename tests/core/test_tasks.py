@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from fake_box_room_backend import BoxRoomBackend
 
 from core import hookimpl
 from core.config import load_experiment
@@ -21,6 +20,7 @@ from core.plugins import Provenance, Registry, get_plugin_manager
 from core.results import EpisodeLog
 from core.runner import run_experiment
 from core.tasks import check_task_values
+from core.testing.room_backend import BoxRoomBackend
 
 
 class RecordingTask(Task):
@@ -99,7 +99,7 @@ def registry() -> Registry:
 def write_experiment(tmp_path: Path, **overrides) -> Path:
     config = {
         "name": "tasks",
-        "backend": {"id": "fake-box-room", "options": {"half_x": 2.0, "half_y": 1.5}},
+        "backend": {"id": "box-room", "options": {"half_x": 2.0, "half_y": 1.5}},
         "scenes": {"ids": ["box/test-000"]},
         "env": {"profile": "mp3d-like", "max_steps": 8, "resolution": 32},
         "methods": [{"name": "random", "policy": "random-actions"}],

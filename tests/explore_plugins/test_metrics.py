@@ -4,8 +4,6 @@ the analytic box room (whose visible area is known in closed form)."""
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,12 +11,9 @@ import pytest
 from core.errors import ConfigError
 from core.navgrid import NavGrid
 from core.plugins import get_registry
+from core.testing.room_backend import BoxRoomBackend
 from core.types import CameraSpec, EpisodeContext, EpisodeSpec, MotionSpec, Pose, SceneObject, StepRecord
 from explore_plugins.metrics.visitation import AreaVisited, LandmarksVisited, ObjectsVisited
-
-# The analytic backend lives beside the core tests (tests/ is not a package).
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "core"))
-from fake_box_room_backend import BoxRoomBackend  # noqa: E402
 
 
 def _context(

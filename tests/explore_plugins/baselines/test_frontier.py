@@ -244,16 +244,12 @@ def test_frontier_beats_random_actions_on_procedural_small_with_clean_depth():
 
 def test_frontier_on_the_graph_backend_explores_and_is_deterministic(tmp_path):
     """Forward hops and 30 deg turns (avd-like) on a graph built from the analytic box room."""
-    import sys
     import warnings
-    from pathlib import Path
 
     from backends.graph.backend import GraphBackend
     from core.env import ExplorationEnv
+    from core.testing.room_backend import BoxRoomBackend
     from explore_plugins.baselines.heuristic import RandomActionsPolicy
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "core"))
-    from fake_box_room_backend import BoxRoomBackend
 
     camera = CameraSpec(width=32, height=24)
     boxes = ((1, (1.0, 1.0, 0.4), (0.5, 0.5, 0.8)), (2, (-1.6, -0.8, 0.5), (0.6, 0.4, 1.0)))
@@ -333,16 +329,12 @@ def test_a_refused_move_counts_as_a_failure_and_is_never_repeated():
 
 
 def test_paper_frontier_on_a_graph_never_gets_stuck_at_a_node_without_an_edge(tmp_path):
-    import sys
     import warnings
-    from pathlib import Path
 
     from backends.graph.backend import GraphBackend
     from core.env import ExplorationEnv
+    from core.testing.room_backend import BoxRoomBackend
     from explore_plugins.baselines.heuristic import RandomActionsPolicy
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "core"))
-    from fake_box_room_backend import BoxRoomBackend
 
     camera = CameraSpec(width=32, height=24)
     boxes = ((1, (1.0, 1.0, 0.4), (0.5, 0.5, 0.8)), (2, (-1.6, -0.8, 0.5), (0.6, 0.4, 1.0)))

@@ -5,19 +5,15 @@ determinism, and the oracle-vs-heuristics sanity check on a test scene."""
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from core.errors import ConfigError
 from core.navgrid import NavGrid
+from core.testing.room_backend import BoxRoomBackend
 from core.types import Action, CameraSpec, EpisodeContext, EpisodeSpec, MotionSpec, Pose, SceneObject
 from explore_plugins.baselines.oracles import LandmarksOracle, ObjectsOracle, RandomOracle
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "core"))
-from fake_box_room_backend import BoxRoomBackend  # noqa: E402
 
 MOTION = MotionSpec(forward_m=0.25, turn_deg=10.0, agent_radius=0.1)
 

@@ -7,29 +7,26 @@ from __future__ import annotations
 import json
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "core"))
-from fake_box_room_backend import BoxRoomBackend  # noqa: E402
-
-import explore_plugins.tasks.difficult_episodes as difficult  # noqa: E402
-from core import hookimpl  # noqa: E402
-from core.config import load_experiment  # noqa: E402
-from core.errors import ConfigError  # noqa: E402
-from core.navgrid import NavGrid  # noqa: E402
-from core.occupancy import OccupancyMap  # noqa: E402
-from core.plugins import Provenance, Registry, get_plugin_manager  # noqa: E402
-from core.profiles import get_profile  # noqa: E402
-from core.results import EpisodeLog  # noqa: E402
-from core.runner import run_experiment  # noqa: E402
-from core.tasks import Embodiment, ExplorationRecord, GroundTruth, TaskScene  # noqa: E402
-from core.types import CameraSpec, EpisodeSpec, Pose  # noqa: E402
-from explore_plugins.tasks.difficult_episodes import DifficultyCriterion, GoalCache, classify, find_goals  # noqa: E402
-from explore_plugins.tasks.pointnav import PointNavTask, navigate, spl  # noqa: E402
+import explore_plugins.tasks.difficult_episodes as difficult
+from core import hookimpl
+from core.config import load_experiment
+from core.errors import ConfigError
+from core.navgrid import NavGrid
+from core.occupancy import OccupancyMap
+from core.plugins import Provenance, Registry, get_plugin_manager
+from core.profiles import get_profile
+from core.results import EpisodeLog
+from core.runner import run_experiment
+from core.tasks import Embodiment, ExplorationRecord, GroundTruth, TaskScene
+from core.testing.room_backend import BoxRoomBackend
+from core.types import CameraSpec, EpisodeSpec, Pose
+from explore_plugins.tasks.difficult_episodes import DifficultyCriterion, GoalCache, classify, find_goals
+from explore_plugins.tasks.pointnav import PointNavTask, navigate, spl
 
 CAMERA = CameraSpec(width=32, height=32)
 START = Pose(-1.5, 0.0, 0.0)
@@ -248,7 +245,7 @@ def registry() -> Registry:
 def test_pointnav_in_explore_run_at_every_interval_step(tmp_path, registry):
     config = {
         "name": "pointnav",
-        "backend": {"id": "fake-box-room", "options": {"half_x": 2.5, "half_y": 1.8, "boxes": [[1, [0.0, 0.3, 0.5],
+        "backend": {"id": "box-room", "options": {"half_x": 2.5, "half_y": 1.8, "boxes": [[1, [0.0, 0.3, 0.5],
                                                                                                 [0.4, 2.2, 1.0]]]}},
         "scenes": {"ids": ["box/test-000"]},
         "env": {"profile": "mp3d-like", "max_steps": 30, "resolution": 32},
