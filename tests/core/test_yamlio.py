@@ -88,9 +88,9 @@ def test_alias_bomb_is_refused_fast_with_a_short_message(tmp_path, where):
         text = text.replace("name: strict", "name: *l8")
     else:
         text = text.replace("{scene_set: procedural-small}", "{scene_set: procedural-small, extra: *l8}")
-    started = time.perf_counter()
+    started = time.process_time()  # CPU time: a busy machine does not stretch it (wall time did)
     message = error_of(tmp_path, text)
-    assert time.perf_counter() - started < 2.0
+    assert time.process_time() - started < 2.0  # expanding the bomb took 60 s of CPU
     assert "aliases expand to more than 100,000 values (a 'billion laughs' file?)" in message
     assert len(message) < 400
 

@@ -46,9 +46,9 @@ def load_error(scene_id, **options) -> str:
 
 def test_centimetre_file_read_as_metres_fails_fast_naming_mesh_scale(tmp_path):
     path = room(tmp_path / "flat_cm.obj", unit=100.0)
-    started = time.perf_counter()
+    started = time.process_time()  # CPU time: a busy machine does not stretch it (wall time did)
     message = load_error(f"mesh:{path}")
-    assert time.perf_counter() - started < 5.0  # was 56 s and a MemoryError
+    assert time.process_time() - started < 5.0  # was 56 s and a MemoryError
     assert message.startswith(f"mesh scan {path}: ")
     assert "spans 620 x 420 x 260 m" in message and "mesh_scale: 0.01" in message
     assert "centimetres" in message

@@ -80,15 +80,18 @@ def test_small_houses_are_more_cluttered_than_large():
     assert density("procedural-small") > 1.2 * density("procedural-large")
 
 
-def test_large_house_builds_under_two_seconds(tmp_path):
+def test_large_houses_build_within_a_generous_cpu_budget(tmp_path):
+    """The build time itself is a benchmark row (docs/benchmarks.md "PyBullet backend":
+    0.22 s CPU for procedural-large/test-000 idle); here only a CPU-time bound 9x above it, which
+    a busy machine does not stretch (the wall-clock bound of 2 s failed under load)."""
     backend = PyBulletBackend(
         camera=CameraSpec(), motion=MOTION, texture_dir=str(tmp_path), scene_set="procedural-large"
     )
     worst = 0.0
     for sid in backend.scenes(split="test")[:3]:
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         backend.load(scene_id=sid)
-        worst = max(worst, time.perf_counter() - t0)
+        worst = max(worst, time.process_time() - t0)
     assert worst < 2.0, worst
     assert any(p.name.startswith("plaster") for p in tmp_path.iterdir())
     backend.close()

@@ -3,8 +3,6 @@ cheap and gives the very frames, ground truth and motion a fresh build gives."""
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -39,7 +37,7 @@ def _same(a: tuple, b: tuple) -> None:
             assert x == y
 
 
-def test_kept_scenes_switch_back_bit_identically_and_the_cache_is_bounded():
+def test_kept_scenes_switch_back_bit_identically_and_the_cache_is_bounded(monkeypatch):
     fresh = {}
     for scene in SCENES:
         uncached = _backend(1)
@@ -51,10 +49,13 @@ def test_kept_scenes_switch_back_bit_identically_and_the_cache_is_bounded():
         _same(_episode(backend, SCENES[0], 7), fresh[SCENES[0]])
         _same(_episode(backend, SCENES[1], 7), fresh[SCENES[1]])
         assert backend.client_id != first  # the second scene was built in a client of its own
-        started = time.perf_counter()
-        backend.load(scene_id=SCENES[0])  # kept: a switch, no rebuild
-        switch_s = time.perf_counter() - started
-        assert backend.client_id == first and switch_s < 0.01
+        import backends.pybullet.backend as module
+
+        builds = []
+        real_build = module.build_layout
+        monkeypatch.setattr(module, "build_layout", lambda **kw: builds.append(kw) or real_build(**kw))
+        backend.load(scene_id=SCENES[0])  # kept: a switch, no rebuild (its speed: benchmarks/bench_env.py)
+        assert backend.client_id == first and builds == []
         _same(_episode(backend, SCENES[0], 7), fresh[SCENES[0]])
         # A third scene evicts the least recently used one (scene 1) and reuses its client.
         second = dict(backend._slots)[SCENES[1]]["_cid"]
