@@ -183,6 +183,7 @@ class PyBulletBackend(SceneBackend):
                 up_axis=ref.mesh_up_axis if ref.mesh_up_axis is not None else self.mesh_up_axis,
                 motion=self.motion,
                 agent_height=self.agent_height,
+                camera_height=self.camera_spec.height_m,
                 files_only=self.renderer == "egl",
             )
             self._layout, self._built, navgrid, self._objects = None, scan.built, scan.navgrid, scan.objects

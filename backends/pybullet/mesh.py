@@ -173,6 +173,48 @@ def check_objects_inside(objects: list[SceneObject], mesh: trimesh.Trimesh, *, s
             )
 
 
+# The floor found must cover this share of the scan's horizontal footprint, and the scan must rise
+# this far above the camera (a wrong up axis puts the floor on a wall's side, a cabinet's face or
+# the top of the scan; a wrong mesh_scale within the extent bounds makes the walls too low).
+MIN_FLOOR_FRACTION = 0.25
+CAMERA_CLEARANCE_M = 0.25
+
+
+def check_floor_plausible(
+    mesh: trimesh.Trimesh, *, path: Path, floor_z: float, camera_height: float, scale: float, up_axis: str
+) -> None:
+    """Fail fast when the floor found is not a storey's floor: it covers less than
+    MIN_FLOOR_FRACTION of the scan's footprint, or the camera (``camera_height`` above it) is not
+    at least CAMERA_CLEARANCE_M below the top of the scan. The message names what was measured
+    and ``mesh_up_axis`` / ``mesh_scale``. Runs before the navigability raster."""
+    other = "z" if up_axis == "y" else "y"
+    lo, hi = mesh.bounds
+    footprint = float((hi[0] - lo[0]) * (hi[1] - lo[1]))
+    up = mesh.face_normals[:, 2] > 0.95
+    at_floor = up & (np.abs(mesh.triangles_center[:, 2] - floor_z) <= 2 * _FLOOR_BIN)
+    area = float(mesh.area_faces[at_floor].sum())
+    found = f"the floor it finds (the lowest large upward-facing surface, at z = {_g(floor_z)} m)"
+    axis = f"read with mesh_up_axis '{up_axis}'"
+    if footprint > 0 and area < MIN_FLOOR_FRACTION * footprint:
+        raise _fail(
+            path,
+            f"{found} covers {_g(area)} m^2, {area / footprint:.0%} of the scan's {_g(hi[0] - lo[0])} x "
+            f"{_g(hi[1] - lo[1])} m footprint (expected at least {MIN_FLOOR_FRACTION:.0%}): that is the face of "
+            f"a wall or of furniture, not a floor; the up axis is probably wrong ({axis}): try mesh_up_axis: {other}",
+        )
+    headroom = float(hi[2] - floor_z)
+    if headroom < camera_height + CAMERA_CLEARANCE_M:
+        raise _fail(
+            path,
+            f"{found} has only {_g(headroom)} m of the scan above it, but the camera sits {_g(camera_height)} m "
+            f"above the floor (expected the scan to rise at least {_g(camera_height + CAMERA_CLEARANCE_M)} m "
+            f"above it): the camera would look over the scan. If the floor found is a wall's side or the top "
+            f"of the scan, the up axis is wrong ({axis}): try mesh_up_axis: {other}; if the walls are too low "
+            f"(the scan is {_g(hi[0] - lo[0])} x {_g(hi[1] - lo[1])} x {_g(hi[2] - lo[2])} m after mesh_scale "
+            f"{_g(scale)}), fix mesh_scale",
+        )
+
+
 def find_floor(mesh: trimesh.Trimesh, *, path: Path, min_area: float = 1.0) -> float:
     """Height of the lowest large horizontal upward surface (area-weighted 2 cm histogram)."""
     normals = mesh.face_normals
@@ -348,10 +390,19 @@ def _written_obj(mesh: trimesh.Trimesh, folder: Path, name: str) -> str:
 
 
 def load_mesh_scene(
-    *, client, path: str, scale: float, up_axis: str, motion: MotionSpec, agent_height: float, files_only: bool = False
+    *,
+    client,
+    path: str,
+    scale: float,
+    up_axis: str,
+    motion: MotionSpec,
+    agent_height: float,
+    camera_height: float = 1.25,
+    files_only: bool = False,
 ) -> MeshScene:
     """Load a scan into ``client``: visual bodies, one concave collision body, navgrid, objects.
 
+    ``camera_height``: the camera's height above the floor, for the plausibility check.
     ``files_only``: pass every visual mesh through a written .obj (the EGL renderer cannot take
     vertex arrays).
     """
@@ -364,6 +415,9 @@ def load_mesh_scene(
     resolved_axis = up_axis if up_axis != "auto" else ("y" if path.suffix.lower() in (".glb", ".gltf") else "z")
     check_plausible(whole, path=path, scale=scale, up_axis=resolved_axis, linear=linear)
     floor_z = find_floor(whole, path=path)
+    check_floor_plausible(
+        whole, path=path, floor_z=floor_z, camera_height=camera_height, scale=scale, up_axis=resolved_axis
+    )
     objects = read_sidecar(path=path, linear=linear)
     check_objects_inside(objects, whole, sidecar=path.with_suffix(".objects.json"))
     built = BuiltScene()

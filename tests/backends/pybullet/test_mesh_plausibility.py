@@ -96,3 +96,54 @@ def test_up_axis_and_units_per_scene_in_the_scene_id(tmp_path):
             backend.check_scene(scene_id=f"mesh:{centimetres}?mesh_up_axis=x")
     finally:
         backend.close()
+
+
+def open_room(path, *, width=8.0, depth=3.0, height=2.5, cabinet=None):
+    """A z-up room open along its front (y = 0) side: a floor slab, the back wall and the two end
+    walls, and optionally a cabinet ``((x, y, z) centre, (ex, ey, ez) extents)``. Read with
+    ``mesh_up_axis: y`` it is 8.2 x 2.6 m across and 3.1 m tall: not taller than it is wide, so the
+    extent and height checks pass it."""
+    parts = [trimesh.creation.box(extents=[width, depth, 0.1], transform=_at(width / 2, depth / 2, -0.05))]
+    for cx, cy, ex, ey in ((width / 2, depth + 0.05, width, 0.1), (-0.05, depth / 2, 0.1, depth),
+                           (width + 0.05, depth / 2, 0.1, depth)):  # fmt: skip
+        parts.append(trimesh.creation.box(extents=[ex, ey, height], transform=_at(cx, cy, height / 2)))
+    if cabinet:
+        (x, y, z), extents = cabinet
+        parts.append(trimesh.creation.box(extents=list(extents), transform=_at(x, y, z)))
+    trimesh.util.concatenate(parts).export(path)
+    return path
+
+
+def test_wrong_up_axis_that_puts_the_floor_on_top_of_the_scan_names_mesh_up_axis(tmp_path):
+    # Before the check this loaded: the floor was the back wall's outside face at the top of the
+    # scan (z = 3.1 m), 16 m^2 "navigable", the camera 1.25 m above every surface.
+    path = open_room(tmp_path / "open.obj")
+    message = load_error(f"mesh:{path}", mesh_up_axis="y")
+    assert message.startswith(
+        f"mesh scan {path}: the floor it finds (the lowest large upward-facing surface, at z = 3.1 m)"
+    )
+    assert "has only 0 m of the scan above it, but the camera sits 1.25 m above the floor" in message
+    assert "read with mesh_up_axis 'y'): try mesh_up_axis: z" in message
+    # read as it is written, it loads
+    backend = PyBulletBackend(camera=CAM, motion=MotionSpec())
+    backend.load(scene_id=f"mesh:{path}")
+    assert backend.navigability().floor_z == pytest.approx(0.0, abs=0.02)
+    backend.close()
+
+
+def test_wrong_up_axis_that_puts_the_floor_on_a_cabinet_face_names_the_floor_fraction(tmp_path):
+    # Before the check: "has no navigable floor for an agent of radius 0.18 m", with no hint.
+    path = open_room(tmp_path / "cabinet.obj", cabinet=((4.0, 1.4, 0.5), (2.6, 0.8, 1.0)))
+    message = load_error(f"mesh:{path}", mesh_up_axis="y")
+    assert "the floor it finds (the lowest large upward-facing surface, at z = 1.8 m) covers 2.6 m^2, 12% of the " \
+           "scan's 8.2 x 2.6 m footprint (expected at least 25%)" in message  # fmt: skip
+    assert message.endswith("the up axis is probably wrong (read with mesh_up_axis 'y'): try mesh_up_axis: z")
+
+
+def test_walls_below_the_camera_name_mesh_scale(tmp_path):
+    # A metre file read with mesh_scale 0.4 is 3.3 x 1.2 x 1.0 m: within the extent bounds, but the
+    # camera (1.25 m) would look over its 1 m walls. Before the check it loaded (2.2 m^2 of floor).
+    path = open_room(tmp_path / "low.obj")
+    message = load_error(f"mesh:{path}", mesh_scale=0.4)
+    assert "has only 1 m of the scan above it, but the camera sits 1.25 m above the floor" in message
+    assert message.endswith("(the scan is 3.28 x 1.24 x 1.04 m after mesh_scale 0.4), fix mesh_scale")

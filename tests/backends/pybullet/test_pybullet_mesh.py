@@ -104,8 +104,10 @@ def test_large_mesh_goes_through_a_written_obj(tmp_path):
     grid = trimesh.creation.icosphere(subdivisions=6, radius=0.5)  # 40962 vertices
     grid.apply_translation([4, 6, 0.5])
     assert len(grid.vertices) > ARRAY_PATH_MAX_VERTICES
+    wall = trimesh.creation.box(extents=[8, 0.1, 2.5])  # a scan rises above the camera (plausibility check)
+    wall.apply_translation([4, 8.05, 1.25])
     path = tmp_path / "big.obj"
-    trimesh.util.concatenate([floor, grid]).export(path)
+    trimesh.util.concatenate([floor, grid, wall]).export(path)
     backend = PyBulletBackend(camera=CAM, motion=MOTION)
     backend.load(scene_id=f"mesh:{path}")
     obs = backend.reset(pose=Pose(4.0, 3.0, np.pi / 2))
@@ -173,8 +175,10 @@ def test_unsupported_suffix_relative_path_and_no_floor(tmp_path):
 )
 def test_malformed_sidecar(tmp_path, records, match):
     box = trimesh.creation.box(extents=[4, 4, 0.1])
+    wall = trimesh.creation.box(extents=[4, 0.1, 2.5])  # a scan rises above the camera (plausibility check)
+    wall.apply_translation([0, 2.05, 1.25])
     path = tmp_path / "room.ply"
-    box.export(path)
+    trimesh.util.concatenate([box, wall]).export(path)
     sidecar = tmp_path / "room.objects.json"
     sidecar.write_text(records if isinstance(records, str) else json.dumps(records))
     backend = PyBulletBackend(camera=CAM, motion=MOTION)
