@@ -6,7 +6,20 @@ an :class:`Opt` with a one-line doc and a range::
 
     def __init__(self, *, scale: Annotated[float, Opt("reward scale", ge=0)] = 0.1): ...
 
-This module reads the signature with :mod:`inspect`, rejects unknown option names with a
+A plugin with many options (the trainers) declares them once as a frozen, keyword-only dataclass
+instead, named by its ``options_class`` attribute; its fields (``Annotated`` the same way) are
+then the options, and the constructor takes ``**options`` and builds it with
+:func:`build_options`::
+
+    @dataclass(frozen=True, kw_only=True)
+    class PPOConfig:
+        clip: Annotated[float, Opt("PPO clip range", gt=0, lt=1)] = 0.2
+
+    class PPOTrainer(Trainer):
+        options_class = PPOConfig
+        def __init__(self, **options): self.config = build_options(type(self), options, kind="trainer")
+
+This module reads the signature (or the fields) with :mod:`inspect`, rejects unknown option names with a
 did-you-mean, reports missing required options, type-checks values against the annotations with
 pydantic's ``TypeAdapter`` (lax mode, so a YAML list fills a ``tuple[float, float]``) and checks
 the :class:`Opt` ranges and choices; every error is a ``ConfigError`` that starts with the
@@ -16,12 +29,13 @@ caller's ``where`` (file and key path) and names the plugin, the option and what
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import math
 import typing
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from core.errors import ConfigError
 from core.yamlio import brief
@@ -93,9 +107,54 @@ def _did_you_mean(name: str, choices: Iterable[str]) -> str:
 
 def _type_hints(cls: type) -> dict[str, Any]:
     try:
+        if dataclasses.is_dataclass(cls):
+            return typing.get_type_hints(cls, include_extras=True)
         return typing.get_type_hints(cls.__init__, include_extras=True)  # type: ignore[misc]
     except Exception:  # annotations naming TYPE_CHECKING-only types: skip type checks, keep names
         return {}
+
+
+class _Param(NamedTuple):
+    name: str
+    default: Any  # inspect.Parameter.empty when required
+    annotation: Any
+
+
+def options_source(cls: type) -> type:
+    """Where ``cls`` declares its options: its ``options_class`` (a dataclass) or ``cls`` itself."""
+    source = getattr(cls, "options_class", None)
+    if source is not None and not (isinstance(source, type) and dataclasses.is_dataclass(source)):
+        raise TypeError(f"{cls.__name__}.options_class must be a dataclass, got {source!r}")
+    return source or cls
+
+
+def _params(cls: type) -> tuple[list[_Param], bool]:
+    """The options of ``cls`` in order, and whether it takes arbitrary keywords (``**kwargs``)."""
+    source = options_source(cls)
+    hints = _type_hints(source)
+    if source is not cls:  # an options dataclass: its fields
+        result = []
+        for f in dataclasses.fields(source):
+            if not f.init:
+                continue
+            default: Any = inspect.Parameter.empty
+            if f.default is not dataclasses.MISSING:
+                default = f.default
+            elif f.default_factory is not dataclasses.MISSING:
+                default = f.default_factory()
+            result.append(_Param(f.name, default, hints.get(f.name, f.type)))
+        return result, False
+    # object.__init__ reads as (*args, **kwargs) but accepts nothing: a class without its own
+    # constructor has no options.
+    if cls.__init__ is object.__init__:  # type: ignore[misc]
+        return [], False
+    params = list(inspect.signature(cls.__init__).parameters.values())[1:]  # type: ignore[misc]
+    named = [
+        _Param(p.name, p.default, hints.get(p.name, p.annotation))
+        for p in params
+        if p.kind in (inspect.Parameter.KEYWORD_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    ]
+    return named, any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
 
 
 def _describe(annotation: Any) -> str:
@@ -136,20 +195,16 @@ def validate_options(
     where: str,
     injected: Iterable[str] = (),
 ) -> dict[str, Any]:
-    """Check ``options`` against ``cls.__init__``; return them type-converted.
+    """Check ``options`` against ``cls``'s options (its keyword-only constructor arguments, or the
+    fields of its ``options_class``); return them type-converted.
 
     ``injected`` names constructor arguments the caller supplies itself (beyond
     :data:`FRAMEWORK_ARGUMENTS`), which are then neither allowed in nor required from ``options``.
     """
     plugin_id = getattr(cls, "id", cls.__name__)
     hidden = FRAMEWORK_ARGUMENTS.get(kind, frozenset()) | frozenset(injected)
-    # object.__init__ reads as (*args, **kwargs) but accepts nothing: a class without its own
-    # constructor has no options.
-    params = [] if cls.__init__ is object.__init__ else list(inspect.signature(cls.__init__).parameters.values())[1:]  # type: ignore[misc]
-    named = {
-        p.name: p for p in params if p.kind in (inspect.Parameter.KEYWORD_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
-    }
-    takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
+    params, takes_any = _params(cls)
+    named = {p.name: p for p in params}
     settable = [n for n in named if n not in hidden]
     listing = ", ".join(settable) if settable else "none"
     for name in options:
@@ -166,13 +221,13 @@ def validate_options(
             f"{where}: {kind} '{plugin_id}' needs option(s) {', '.join(repr(m) for m in missing)}"
             f" (its options: {listing})"
         )
-    hints = _type_hints(cls)
     checked: dict[str, Any] = {}
     for name, value in options.items():
-        if name not in hints:
+        param = named.get(name)
+        if param is None or param.annotation is inspect.Parameter.empty:
             checked[name] = value
             continue
-        base, meta = option_meta(hints[name])
+        base, meta = option_meta(param.annotation)
         value = _check_type(base, value, f"{where}.{name}")
         if meta is not None and meta.violated(value):
             raise ConfigError(
@@ -183,18 +238,31 @@ def validate_options(
     return checked
 
 
+def build_options(cls: type, options: Mapping[str, Any], *, kind: str, where: str | None = None) -> Any:
+    """``cls.options_class`` built from ``options`` after :func:`validate_options` (ConfigError
+    naming the plugin and option otherwise): what a constructor taking ``**options`` calls."""
+    source = options_source(cls)
+    if source is cls:
+        raise TypeError(f"{cls.__name__} declares no options_class")
+    plugin_id = getattr(cls, "id", cls.__name__)
+    checked = validate_options(cls, kind=kind, options=options, where=where or f"{kind} '{plugin_id}' options")
+    return source(**checked)
+
+
+def resolved_options(config: Any) -> dict[str, Any]:
+    """Every field of an options dataclass instance, by name (no deep copy, unlike ``asdict``)."""
+    return {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
+
+
 def describe_options(cls: type, *, kind: str, injected: Iterable[str] = ()) -> list[dict[str, Any]]:
     """One row per option of ``cls``: ``name``, ``type``, ``default`` (``"required"`` if none),
     ``allowed`` (range or choices in words) and ``doc``; for ``explore info``."""
     hidden = FRAMEWORK_ARGUMENTS.get(kind, frozenset()) | frozenset(injected)
-    if cls.__init__ is object.__init__:  # type: ignore[misc]
-        return []
-    hints = _type_hints(cls)
     rows = []
-    for p in list(inspect.signature(cls.__init__).parameters.values())[1:]:  # type: ignore[misc]
-        if p.kind not in (inspect.Parameter.KEYWORD_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD) or p.name in hidden:
+    for p in _params(cls)[0]:
+        if p.name in hidden:
             continue
-        base, meta = option_meta(hints.get(p.name, p.annotation))
+        base, meta = option_meta(p.annotation)
         default = "required" if p.default is inspect.Parameter.empty else p.default
         rows.append({
             "name": p.name,

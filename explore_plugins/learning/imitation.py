@@ -15,16 +15,18 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import torch
 import torch.nn.functional as F
 
 from core.errors import ConfigError
 from core.interfaces import Policy, Reward, Trainer
+from core.options import Opt, build_options
 from explore_plugins.learning.rollout import RolloutStorage
-from explore_plugins.learning.training_loop import LearningLoop, LoopConfig, check_positive
+from explore_plugins.learning.training_loop import LearningLoop, LoopConfig
 
 
 def epsilon_at(*, update: int, start: float, end: float, increment: float, every: int) -> float:
@@ -169,58 +171,40 @@ class _ImitationLoop(LearningLoop):
         return logs
 
 
+@dataclass(frozen=True, kw_only=True)
+class ImitationConfig(LoopConfig):
+    """The ``imitation`` trainer's options: the shared loop options and cloning's own."""
+
+    expert: Annotated[str | type[Policy], Opt("id of the policy plugin to clone (an oracle)")] = "oracle-landmarks"
+    expert_options: Annotated[dict[str, Any] | None, Opt("the expert policy's own options")] = None
+    epochs: Annotated[int, Opt("optimisation epochs over each rollout", ge=1)] = 1
+    eps_start: Annotated[float, Opt("initial probability of executing the agent's own action", ge=0, le=1)] = 0.0
+    eps_end: Annotated[float, Opt("final mixing probability (paper: 0.3 AVD / 0.5 MP3D)", ge=0, le=1)] = 0.3
+    eps_increment: Annotated[float, Opt("mixing probability added every eps_every updates", ge=0, le=1)] = 0.1
+    eps_every: Annotated[int, Opt("updates between mixing increments (paper: 100 AVD / 1000 MP3D)", ge=1)] = 100
+    inflection_weighting: Annotated[bool, Opt("weigh steps where the expert's action changes more")] = True
+    inflection_ema: Annotated[float, Opt("EMA factor of the inflection coefficient", ge=0, lt=1)] = 0.9
+    entropy_coef: Annotated[float, Opt("weight of the entropy bonus", ge=0)] = 0.0
+
+
 class ImitationTrainer(Trainer):
-    """Imitation of an oracle policy plugin (default ``oracle-landmarks``); resumable."""
+    """Imitation of an oracle policy plugin (default ``oracle-landmarks``); resumable. Its options
+    are :class:`ImitationConfig` (``trainer.config``)."""
 
     id = "imitation"
     description = "Behaviour cloning of an oracle with epsilon-mixing and inflection weighting."
+    options_class = ImitationConfig
 
-    def __init__(
-        self,
-        *,
-        expert: str = "oracle-landmarks",
-        expert_options: dict[str, Any] | None = None,
-        total_steps: int = 200_000,
-        time_budget_minutes: float | None = None,
-        num_envs: int = 2,
-        vectorization: str = "async",
-        num_workers: int = 2,
-        rollout_length: int = 50,
-        chunk_length: int | None = None,
-        num_mini_batch: int = 2,
-        epochs: int = 1,
-        eps_start: float = 0.0,
-        eps_end: float = 0.3,
-        eps_increment: float = 0.1,
-        eps_every: int = 100,
-        inflection_weighting: bool = True,
-        inflection_ema: float = 0.9,
-        entropy_coef: float = 0.0,
-        lr: float = 2.5e-4,
-        adam_eps: float = 1e-5,
-        max_grad_norm: float = 0.5,
-        checkpoint_every: int = 10,
-        keep_checkpoints: int = 3,
-        torch_threads: int = 1,
-        update_threads: int | None = None,
-        init_checkpoint: str | None = None,
-    ) -> None:
-        check_positive(algorithm=self.id, total_steps=total_steps, num_envs=num_envs, num_workers=num_workers, rollout_length=rollout_length,
-                       num_mini_batch=num_mini_batch, epochs=epochs, eps_every=eps_every, lr=lr,
-                       checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints)  # fmt: skip
-        for key, value in {"eps_start": eps_start, "eps_end": eps_end}.items():
-            if not 0.0 <= value <= 1.0:
-                raise ConfigError(f"imitation options.{key}: expected a probability in [0, 1], got {value!r}")
-        if not (isinstance(expert, str) or (isinstance(expert, type) and issubclass(expert, Policy))):
-            raise ConfigError(f"imitation options.expert: expected a policy plugin id, got {expert!r}")
-        self.loop_config = LoopConfig.from_options(locals())
+    def __init__(self, **options: Any) -> None:
+        c: ImitationConfig = build_options(type(self), options, kind="trainer")
+        self.config = c
         self.options = dict(
-            expert=ExpertFactory(expert=expert, options=expert_options or {}),
-            eps={"start": eps_start, "end": eps_end, "increment": eps_increment, "every": eps_every},
-            epochs=epochs, inflection_weighting=inflection_weighting, inflection_ema=inflection_ema,
-            entropy_coef=entropy_coef,
+            expert=ExpertFactory(expert=c.expert, options=c.expert_options or {}),
+            eps={"start": c.eps_start, "end": c.eps_end, "increment": c.eps_increment, "every": c.eps_every},
+            epochs=c.epochs, inflection_weighting=c.inflection_weighting, inflection_ema=c.inflection_ema,
+            entropy_coef=c.entropy_coef,
         )  # fmt: skip
-        self.expert_id = expert if isinstance(expert, str) else getattr(expert, "id", expert.__name__)
+        self.expert_id = c.expert if isinstance(c.expert, str) else getattr(c.expert, "id", c.expert.__name__)
         self.last_loop: _ImitationLoop | None = None
 
     def train(
@@ -233,7 +217,7 @@ class ImitationTrainer(Trainer):
         seed: int,
     ) -> Path:
         # The env's paradigm reward is irrelevant to cloning; `reward` is accepted and unused.
-        self.last_loop = _ImitationLoop(config=self.loop_config, **self.options)
+        self.last_loop = _ImitationLoop(config=self.config, **self.options)
         self.last_loop.expert_id = self.expert_id
         make_env = env_factory_for_expert(make_env=make_env, expert=expert_class(self.options["expert"].expert))
         return self.last_loop.run(

@@ -9,15 +9,17 @@ The loss itself is :func:`ppo_loss`, a pure function so it can be checked by han
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import torch
 from torch.distributions import Categorical
 
 from core.interfaces import Reward, Trainer
+from core.options import Opt, build_options
 from explore_plugins.learning.rollout import RolloutStorage
-from explore_plugins.learning.training_loop import LearningLoop, LoopConfig, check_positive
+from explore_plugins.learning.training_loop import LearningLoop, LoopConfig
 
 
 def ppo_loss(
@@ -117,64 +119,30 @@ class _PPOLoop(LearningLoop):
         return {key: torch.tensor(value / count) for key, value in sums.items()}
 
 
+@dataclass(frozen=True, kw_only=True)
+class PPOConfig(LoopConfig):
+    """The ``ppo`` trainer's options: the shared loop options and PPO's own (paper Appendix C)."""
+
+    ppo_epochs: Annotated[int, Opt("optimisation epochs over each rollout", ge=1)] = 4
+    clip: Annotated[float, Opt("clip range of the probability ratio", gt=0, lt=1)] = 0.2
+    value_coef: Annotated[float, Opt("weight of the value loss", ge=0)] = 0.5
+    entropy_coef: Annotated[float, Opt("weight of the entropy bonus", ge=0)] = 0.01
+    gamma: Annotated[float, Opt("discount factor", ge=0, le=1)] = 0.99
+    gae_lambda: Annotated[float, Opt("GAE lambda", ge=0, le=1)] = 0.95
+    normalize_advantage: Annotated[bool, Opt("normalise advantages over the rollout")] = True
+    clip_value_loss: Annotated[bool, Opt("also clip the value update (max with the clipped-value error)")] = False
+
+
 class PPOTrainer(Trainer):
-    """PPO on the env's (paradigm) reward; resumes from the latest checkpoint in ``output_dir``."""
+    """PPO on the env's (paradigm) reward; resumes from the latest checkpoint in ``output_dir``.
+    Its options are :class:`PPOConfig` (``trainer.config``)."""
 
     id = "ppo"
     description = "Recurrent PPO (clipped surrogate, GAE) on an intrinsic reward; checkpoints and resume."
+    options_class = PPOConfig
 
-    def __init__(
-        self,
-        *,
-        total_steps: int = 200_000,
-        time_budget_minutes: float | None = None,
-        num_envs: int = 2,
-        vectorization: str = "async",
-        num_workers: int = 2,
-        rollout_length: int = 50,
-        chunk_length: int | None = None,
-        num_mini_batch: int = 2,
-        ppo_epochs: int = 4,
-        clip: float = 0.2,
-        value_coef: float = 0.5,
-        entropy_coef: float = 0.01,
-        gamma: float = 0.99,
-        gae_lambda: float = 0.95,
-        lr: float = 2.5e-4,
-        adam_eps: float = 1e-5,
-        max_grad_norm: float = 0.5,
-        normalize_advantage: bool = True,
-        clip_value_loss: bool = False,
-        checkpoint_every: int = 10,
-        keep_checkpoints: int = 3,
-        torch_threads: int = 1,
-        update_threads: int | None = None,
-        init_checkpoint: str | None = None,
-    ) -> None:
-        check_positive(
-            algorithm=self.id,
-            total_steps=total_steps,
-            num_envs=num_envs,
-            num_workers=num_workers,
-            rollout_length=rollout_length,
-            num_mini_batch=num_mini_batch,
-            ppo_epochs=ppo_epochs,
-            clip=clip,
-            lr=lr,
-            checkpoint_every=checkpoint_every,
-            keep_checkpoints=keep_checkpoints,
-        )
-        self.loop_config = LoopConfig.from_options(locals())
-        self.ppo_options = dict(
-            clip=clip,
-            ppo_epochs=ppo_epochs,
-            value_coef=value_coef,
-            entropy_coef=entropy_coef,
-            gamma=gamma,
-            gae_lambda=gae_lambda,
-            normalize_advantage=normalize_advantage,
-            clip_value_loss=clip_value_loss,
-        )
+    def __init__(self, **options: Any) -> None:
+        self.config: PPOConfig = build_options(type(self), options, kind="trainer")
         self.last_loop: _PPOLoop | None = None
 
     def train(
@@ -186,7 +154,18 @@ class PPOTrainer(Trainer):
         output_dir: Path,
         seed: int,
     ) -> Path:
-        self.last_loop = _PPOLoop(config=self.loop_config, **self.ppo_options)
+        c = self.config
+        self.last_loop = _PPOLoop(
+            config=c,
+            clip=c.clip,
+            ppo_epochs=c.ppo_epochs,
+            value_coef=c.value_coef,
+            entropy_coef=c.entropy_coef,
+            gamma=c.gamma,
+            gae_lambda=c.gae_lambda,
+            normalize_advantage=c.normalize_advantage,
+            clip_value_loss=c.clip_value_loss,
+        )
         return self.last_loop.run(
             make_env=make_env, policy_options=policy_options, reward=reward, output_dir=output_dir, seed=seed
         )

@@ -9,14 +9,13 @@ chosen during a rollout and what one update optimises.
 
 from __future__ import annotations
 
-import math
 import random
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import torch
@@ -24,6 +23,7 @@ from torch.distributions import Categorical
 
 from core.errors import ConfigError, TrainingError
 from core.interfaces import Policy, Reward
+from core.options import Opt
 from explore_plugins.learning.checkpoint import (
     check_architecture,
     checkpoint_path,
@@ -60,53 +60,54 @@ def reward_batch(*, reward: Any, storage: Any, last_features: torch.Tensor) -> d
     return batch
 
 
-@dataclass
+@dataclass(frozen=True, kw_only=True)
 class LoopConfig:
-    """Options every trainer has (its YAML ``options:``)."""
+    """Options every trainer has (its YAML ``options:``); each trainer's config class extends it
+    (:class:`~explore_plugins.learning.ppo.PPOConfig`, ``ImitationConfig``) and is the trainer's
+    ``options_class`` (core.options: types, ranges and docs shown by ``explore info``)."""
 
-    total_steps: int = 200_000
-    """Environment steps to train for (summed over envs)."""
-    time_budget_minutes: float | None = None
-    """Stop after this much wall time even if ``total_steps`` is not reached."""
-    num_envs: int = 2
-    """Parallel environments (paper Appendix C: 32 AVD / 8 MP3D on a GPU machine; 2 suits a 2-core CPU)."""
-    vectorization: str = "async"
-    """``batched`` (``num_workers`` processes, several envs each: the learner's forward runs at
-    batch ``num_envs``), ``async`` (one process per env) or ``sync`` (all in this process)."""
-    num_workers: int = 2
-    """Env processes of ``batched`` vectorization (each steps ``num_envs / num_workers`` envs)."""
-    rollout_length: int = 50
-    """Steps per env per rollout (paper Appendix C: 50 AVD / 100 MP3D)."""
-    chunk_length: int | None = None
-    """GRU truncation inside a rollout for mini-batching; default the whole rollout."""
-    num_mini_batch: int = 2
-    """Recurrent mini-batches per epoch, split by (env, chunk) (paper Appendix C: 4 AVD / 2 MP3D)."""
-    lr: float = 2.5e-4
-    """Adam learning rate (paper Appendix C range 1e-5..1e-3)."""
-    adam_eps: float = 1e-5
-    """Adam epsilon."""
-    max_grad_norm: float = 0.5
-    """Gradient-norm clip."""
-    checkpoint_every: int = 10
-    """Write a checkpoint every this many updates (and at the end)."""
-    keep_checkpoints: int = 3
-    """How many recent checkpoints to keep."""
-    torch_threads: int = 1
-    """Intra-op threads of the learner while collecting rollouts (env workers use one each)."""
-    init_checkpoint: str | None = None
-    """Start from the weights of this checkpoint (a file, or a training folder: its latest one),
-    e.g. ``ppo`` from an ``imitation`` run as the paper pre-trains; optimizer and counters start
-    fresh. Ignored when ``train`` resumes its own output folder."""
-    update_threads: int | None = None
-    """Intra-op threads during updates (default ``torch_threads``). More can help on an idle
-    many-core machine; on a shared one, OpenMP threads oversubscribed cores and slowed updates
-    by 10-20x in our measurements, hence the conservative default."""
+    total_steps: Annotated[int, Opt("environment steps to train for (summed over envs)", ge=1)] = 200_000
+    time_budget_minutes: Annotated[
+        float | None, Opt("stop after this much wall time even if total_steps is not reached", gt=0)
+    ] = None
+    num_envs: Annotated[
+        int, Opt("parallel environments (paper Appendix C: 32 AVD / 8 MP3D on a GPU; 2 suits 2 CPU cores)", ge=1)
+    ] = 2
+    vectorization: Annotated[
+        str,
+        Opt(
+            "batched: num_workers processes stepping several envs each; async: a process per env; sync: in process",
+            choices=("batched", "async", "sync"),
+        ),
+    ] = "async"
+    num_workers: Annotated[int, Opt("env processes of batched vectorization", ge=1)] = 2
+    rollout_length: Annotated[int, Opt("steps per env per rollout (paper Appendix C: 50 AVD / 100 MP3D)", ge=1)] = 50
+    chunk_length: Annotated[
+        int | None, Opt("GRU truncation inside a rollout for mini-batching (null: the whole rollout)", ge=1)
+    ] = None
+    num_mini_batch: Annotated[
+        int, Opt("recurrent mini-batches per epoch, split by (env, chunk) (paper: 4 AVD / 2 MP3D)", ge=1)
+    ] = 2
+    lr: Annotated[float, Opt("Adam learning rate (paper Appendix C range 1e-5..1e-3)", gt=0)] = 2.5e-4
+    adam_eps: Annotated[float, Opt("Adam epsilon", gt=0)] = 1e-5
+    max_grad_norm: Annotated[float, Opt("gradient-norm clip", gt=0)] = 0.5
+    checkpoint_every: Annotated[int, Opt("write a checkpoint every this many updates (and at the end)", ge=1)] = 10
+    keep_checkpoints: Annotated[int, Opt("how many recent checkpoints to keep", ge=1)] = 3
+    torch_threads: Annotated[int, Opt("intra-op threads of the learner while collecting rollouts", ge=1)] = 1
+    init_checkpoint: Annotated[
+        str | None,
+        Opt("start from this checkpoint's weights (file or training folder); ignored when resuming own output"),
+    ] = None
+    # More update threads can help on an idle many-core machine; on a shared one OpenMP threads
+    # oversubscribed the cores and slowed updates 10-20x in our measurements: hence the default.
+    update_threads: Annotated[int | None, Opt("intra-op threads during updates (null: torch_threads)", ge=1)] = None
 
-    @classmethod
-    def from_options(cls, options: dict[str, Any]) -> LoopConfig:
-        """The loop options out of a trainer's constructor arguments (``locals()``): trainers
-        spell every option in their signature, so option names are checked against it."""
-        return cls(**{f.name: options[f.name] for f in fields(cls)})
+    def __post_init__(self) -> None:
+        if self.chunk_length is not None and self.rollout_length % self.chunk_length:
+            raise ConfigError(
+                f"trainer options: rollout_length {self.rollout_length} must be a multiple of chunk_length "
+                f"{self.chunk_length}"
+            )
 
 
 class LearningLoop(ABC):
@@ -396,10 +397,3 @@ class LearningLoop(ABC):
 
 def _plain(value: Any) -> bool:
     return value is None or isinstance(value, (bool, int, float, str))
-
-
-def check_positive(*, algorithm: str, **values: float) -> None:
-    """ConfigError for any option that must be positive and is not."""
-    for key, value in values.items():
-        if not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
-            raise ConfigError(f"{algorithm} options.{key}: expected a positive number, got {value!r}")

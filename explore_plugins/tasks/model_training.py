@@ -14,11 +14,12 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import torch
 
 from core.errors import CheckpointError, ConfigError
+from core.options import Opt
 from explore_plugins.learning.checkpoint import (
     checkpoint_path,
     latest_checkpoint,
@@ -28,24 +29,14 @@ from explore_plugins.learning.checkpoint import (
 )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SupervisedBudget:
-    """How long a task-model trainer runs and how often it saves."""
+    """How long a task-model trainer runs and how often it saves: the options both task-model
+    trainers share (their config classes extend it; core.options reads the ``Opt`` ranges)."""
 
-    iterations: int
-    checkpoint_every: int
-    time_budget_minutes: float | None
-
-    def check(self, *, trainer: str) -> None:
-        for name in ("iterations", "checkpoint_every"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ConfigError(f"trainer '{trainer}' option {name}: expected a positive integer, got {value!r}")
-        if self.time_budget_minutes is not None and not self.time_budget_minutes > 0:
-            raise ConfigError(
-                f"trainer '{trainer}' option time_budget_minutes: expected a positive number or null, "
-                f"got {self.time_budget_minutes!r}"
-            )
+    iterations: Annotated[int, Opt("mini-batch Adam steps to train for", ge=1)] = 600
+    checkpoint_every: Annotated[int, Opt("write a checkpoint every this many iterations (and at the end)", ge=1)] = 100
+    time_budget_minutes: Annotated[float | None, Opt("stop after this much wall time (null: no limit)", gt=0)] = None
 
 
 def training_scenes(env: Any, count: int) -> list[str]:

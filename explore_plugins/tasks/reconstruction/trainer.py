@@ -12,14 +12,16 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import torch
 
 from core.errors import ConfigError
 from core.interfaces import Reward, Trainer
+from core.options import Opt, build_options
 from explore_plugins.tasks.model_training import SupervisedBudget, enter_scene, run_supervised, training_scenes
 from explore_plugins.tasks.reconstruction.concepts import CONCEPTS_K, ConceptSpace, view_features
 from explore_plugins.tasks.reconstruction.model import ReconstructionConfig, ReconstructionModel, kl_loss, model_inputs
@@ -31,44 +33,44 @@ LEARNING_RATE = {"avd-like": 1e-4, "mp3d-like": 3e-5}
 CUT_EVERY = {"avd-like": 20, "mp3d-like": 100}
 
 
+@dataclass(frozen=True, kw_only=True)
+class ReconstructionTrainerConfig(SupervisedBudget):
+    """The ``reconstruction`` trainer's options (see the module doc)."""
+
+    scenes: Annotated[int, Opt("training scenes (the first ones of the train split)", ge=1)] = 8
+    views_per_scene: Annotated[int, Opt("uniformly sampled views per scene for the concept K-means", ge=1)] = 150
+    episodes_per_scene: Annotated[int, Opt("expert exploration episodes recorded per scene", ge=1)] = 2
+    expert: Annotated[str, Opt("id of the policy plugin whose trajectories are recorded")] = "oracle-random"
+    episodes_per_batch: Annotated[int, Opt("episodes per mini-batch", ge=1)] = 8
+    lr: Annotated[float | None, Opt("Adam learning rate (null: by profile, 1e-4 avd-like / 3e-5 mp3d-like)", gt=0)] = (
+        None
+    )
+    cut_every: Annotated[
+        int | None, Opt("cut episodes at random multiples of this many steps (null: by profile, 20 / 100)", ge=1)
+    ] = None
+    width: Annotated[int, Opt("transformer width (even: 2 attention heads)", ge=2)] = 64
+
+    def __post_init__(self) -> None:
+        if self.width % 2:
+            raise ConfigError(
+                f"trainer '{KIND}' option width: expected an even number (2 attention heads), got {self.width}"
+            )
+
+
 class ReconstructionTrainer(Trainer):
-    """Trains the ``reconstruction`` task's concept space and transformer (see module doc)."""
+    """Trains the ``reconstruction`` task's concept space and transformer (see module doc). Its
+    options are :class:`ReconstructionTrainerConfig` (``trainer.config``)."""
 
     id = KIND
     description = "trains the reconstruction concepts (K-means) and transformer on oracle trajectories"
+    options_class = ReconstructionTrainerConfig
 
-    def __init__(
-        self,
-        *,
-        scenes: int = 8,
-        views_per_scene: int = 150,
-        episodes_per_scene: int = 2,
-        expert: str = "oracle-random",
-        iterations: int = 600,
-        episodes_per_batch: int = 8,
-        lr: float | None = None,
-        cut_every: int | None = None,
-        width: int = 64,
-        checkpoint_every: int = 100,
-        time_budget_minutes: float | None = None,
-    ) -> None:
-        self.budget = SupervisedBudget(iterations=iterations, checkpoint_every=checkpoint_every,
-                                       time_budget_minutes=time_budget_minutes)  # fmt: skip
-        self.budget.check(trainer=KIND)
-        for name, value in (("scenes", scenes), ("views_per_scene", views_per_scene), ("width", width),
-                            ("episodes_per_scene", episodes_per_scene), ("episodes_per_batch", episodes_per_batch),
-                            ("cut_every", 1 if cut_every is None else cut_every)):  # fmt: skip
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ConfigError(f"trainer '{KIND}' option {name}: expected a positive integer, got {value!r}")
-        if lr is not None and not lr > 0:
-            raise ConfigError(f"trainer '{KIND}' option lr: expected a positive number or null, got {lr!r}")
-        if width % 2:
-            raise ConfigError(
-                f"trainer '{KIND}' option width: expected an even number (2 attention heads), got {width}"
-            )
-        self.scenes, self.views_per_scene, self.episodes_per_scene = scenes, views_per_scene, episodes_per_scene
-        self.expert, self.episodes_per_batch, self.width = expert, episodes_per_batch, width
-        self.lr, self.cut_every = lr, cut_every
+    def __init__(self, **options: Any) -> None:
+        c: ReconstructionTrainerConfig = build_options(type(self), options, kind="trainer")
+        self.config = self.budget = c
+        self.scenes, self.views_per_scene, self.episodes_per_scene = c.scenes, c.views_per_scene, c.episodes_per_scene
+        self.expert, self.episodes_per_batch, self.width = c.expert, c.episodes_per_batch, c.width
+        self.lr, self.cut_every = c.lr, c.cut_every
 
     def _collect(self, env: Any, seed: int) -> tuple[ConceptSpace, list[dict[str, np.ndarray]]]:
         from core.plugins import get_registry

@@ -9,8 +9,9 @@ both networks and their config; :class:`~.task.ViewLocalizationTask` loads it.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import torch
@@ -18,6 +19,7 @@ from torch.nn import functional as F
 
 from core.errors import ConfigError
 from core.interfaces import Reward, Trainer
+from core.options import Opt, build_options
 from explore_plugins.tasks.model_training import SupervisedBudget, enter_scene, run_supervised, training_scenes
 from explore_plugins.tasks.view_localization.models import (
     PosePredictor,
@@ -31,38 +33,35 @@ KIND = "view-localization"
 MAGNITUDE_BINS = {"avd-like": 0, "mp3d-like": 15}  # paper: regression on AVD, 15 bins on MP3D
 
 
+@dataclass(frozen=True, kw_only=True)
+class ViewLocalizationTrainerConfig(SupervisedBudget):
+    """The ``view-localization`` trainer's options (paper Section 4.2: Adam 1e-4, weight decay 1e-5, batch 128)."""
+
+    scenes: Annotated[
+        int, Opt("training scenes to sample pose pairs from (the first ones of the train split)", ge=1)
+    ] = 8
+    anchors_per_scene: Annotated[int, Opt("anchor views sampled per scene", ge=1)] = 600
+    batch_size: Annotated[int, Opt("pairs per mini-batch", ge=1)] = 128
+    lr: Annotated[float, Opt("Adam learning rate", gt=0)] = 1e-4
+    weight_decay: Annotated[float, Opt("Adam weight decay", ge=0)] = 1e-5
+    image_px: Annotated[int, Opt("side of the square images the networks see, pixels", ge=1)] = 48
+    feature_dim: Annotated[int, Opt("width of the image embedding", ge=1)] = 128
+
+
 class ViewLocalizationTrainer(Trainer):
-    """Trains the retrieval network R and pairwise pose predictor P for ``view-localization``."""
+    """Trains the retrieval network R and pairwise pose predictor P for ``view-localization``.
+    Its options are :class:`ViewLocalizationTrainerConfig` (``trainer.config``)."""
 
     id = KIND
     description = "trains view localization's retrieval network R and pose predictor P on pose pairs"
+    options_class = ViewLocalizationTrainerConfig
 
-    def __init__(
-        self,
-        *,
-        scenes: int = 8,
-        anchors_per_scene: int = 600,
-        iterations: int = 600,
-        batch_size: int = 128,
-        lr: float = 1e-4,
-        weight_decay: float = 1e-5,
-        image_px: int = 48,
-        feature_dim: int = 128,
-        checkpoint_every: int = 100,
-        time_budget_minutes: float | None = None,
-    ) -> None:
-        self.budget = SupervisedBudget(iterations=iterations, checkpoint_every=checkpoint_every,
-                                       time_budget_minutes=time_budget_minutes)  # fmt: skip
-        self.budget.check(trainer=KIND)
-        for name, value in (("scenes", scenes), ("anchors_per_scene", anchors_per_scene), ("batch_size", batch_size),
-                            ("image_px", image_px), ("feature_dim", feature_dim)):  # fmt: skip
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ConfigError(f"trainer '{KIND}' option {name}: expected a positive integer, got {value!r}")
-        if not (lr > 0 and weight_decay >= 0):
-            raise ConfigError(f"trainer '{KIND}': expected lr > 0 and weight_decay >= 0, got {lr!r}, {weight_decay!r}")
-        self.scenes, self.anchors, self.batch_size = scenes, anchors_per_scene, batch_size
-        self.lr, self.weight_decay = float(lr), float(weight_decay)
-        self.image_px, self.feature_dim = image_px, feature_dim
+    def __init__(self, **options: Any) -> None:
+        c: ViewLocalizationTrainerConfig = build_options(type(self), options, kind="trainer")
+        self.config = self.budget = c
+        self.scenes, self.anchors, self.batch_size = c.scenes, c.anchors_per_scene, c.batch_size
+        self.lr, self.weight_decay = float(c.lr), float(c.weight_decay)
+        self.image_px, self.feature_dim = c.image_px, c.feature_dim
 
     def _data(self, env: Any, seed: int) -> dict[str, np.ndarray]:
         rng = np.random.default_rng([seed, 7001])

@@ -67,7 +67,7 @@ def test_imitation_clones_the_expert_and_records_it(tmp_path):
 
 
 def test_imitation_options_are_checked():
-    with pytest.raises(ConfigError, match="eps_end: expected a probability"):
+    with pytest.raises(ConfigError, match=r"eps_end: option .eps_end. of trainer .imitation. must be in \[0, 1\]"):
         ImitationTrainer(eps_end=1.5)
     with pytest.raises(ConfigError, match="policy 'imitation-objects' needs option 'checkpoint'.*oracle-objects"):
         from explore_plugins.learning.learned_policy import ImitationObjectsPolicy
