@@ -581,6 +581,33 @@ def iter_components(experiment: Experiment) -> list[tuple[str, str, ComponentSpe
     return refs
 
 
+def _injected_checkpoints(experiment: Experiment) -> set[str]:
+    """Key paths of the components the runner hands a ``checkpoint`` itself (not through options)."""
+    keys = {f"methods[{i}].policy" for i, m in enumerate(experiment.methods) if m.checkpoint or m.trainer}
+    # A task with a trainer gets its checkpoint from `explore train` (core.task_models).
+    return keys | {f"tasks[{i}]" for i, t in enumerate(experiment.tasks) if isinstance(t, TaskSpec) and t.trainer}
+
+
+def resolved_options(experiment: Experiment, registry: Registry) -> dict[str, dict[str, Any]]:
+    """Key path -> the value of every option of that component in a run of ``experiment``: as
+    written, else the plugin's default, with the profile-dependent defaults (``Opt(profile=...)``)
+    resolved for ``env.profile``. What the run folder's config.yaml records under
+    ``resolved_options``. Options the runner supplies itself (a backend's camera and motion, a
+    method's checkpoint) are left out."""
+    from core.options import resolve_options
+    from core.profiles import get_profile
+
+    profile = get_profile(experiment.env.profile)
+    runner_checkpoints = _injected_checkpoints(experiment)
+    resolved: dict[str, dict[str, Any]] = {}
+    for kind, key, spec in iter_components(experiment):
+        cls = registry.get(kind, spec.id)
+        injected = ("checkpoint",) if key in runner_checkpoints and _takes(cls, "checkpoint") else ()
+        options = resolve_options(cls, kind=kind, options=dict(spec.options), profile=profile, injected=injected)
+        resolved[key] = {"id": spec.id, "options": options}
+    return resolved
+
+
 def resolve(experiment: Experiment, registry: Registry) -> Experiment:
     """Check every plugin id and its options against ``registry``; return the experiment.
 

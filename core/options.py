@@ -33,7 +33,7 @@ import dataclasses
 import inspect
 import math
 import typing
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -41,10 +41,13 @@ from core.errors import ConfigError
 from core.yamlio import brief
 
 # Constructor arguments the framework fills in itself, per plugin kind: a user must not set them
-# under ``options:`` and their absence there is not an error.
+# under ``options:`` and their absence there is not an error. ``registry`` (any kind): a plugin
+# whose constructor takes it gets the Registry that builds it (Registry.instantiate), to build
+# other plugins with instead of the module-global one.
 FRAMEWORK_ARGUMENTS: dict[str, frozenset[str]] = {
     "backend": frozenset({"camera", "motion"}),
 }
+EVERY_KIND_ARGUMENTS = frozenset({"registry"})
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,21 @@ class Opt:
     le: float | None = None
     lt: float | None = None
     choices: tuple[Any, ...] | None = None
+    # Where a default of None is "by profile": an attribute path on core.profiles.Profile
+    # ("t_nav", "tasks.delta_rec") or a function (profile, plugin class) -> value such as
+    # reward_scale_by_profile; the run folder's config.yaml records what it resolves to
+    # (resolve_options).
+    profile: str | Callable[[Any, Any], Any] | None = None
+
+    def by_profile(self, profile: Any, cls: type | None = None) -> Any:
+        """The value this option takes under ``profile`` when left at None (a function given as
+        ``Opt(profile=f)`` is called as ``f(profile, cls)``, ``cls`` the plugin class)."""
+        if callable(self.profile):
+            return self.profile(profile, cls)
+        value = profile
+        for part in str(self.profile).split("."):
+            value = getattr(value, part)
+        return value
 
     def allowed(self) -> str:
         """The allowed values in words: ``>= 0``, ``in (0, 1]``, ``one of 'a', 'b'``."""
@@ -89,6 +107,12 @@ class Opt:
             or (self.le is not None and value > self.le)
             or (self.lt is not None and value >= self.lt)
         )
+
+
+def reward_scale_by_profile(profile: Any, cls: Any) -> float:
+    """``Opt(profile=...)`` of a paradigm reward's ``scale``: the paper's scale of that reward id
+    under the profile (``Profile.reward_scale``)."""
+    return float(profile.reward_scale(cls.id))
 
 
 def option_meta(annotation: Any) -> tuple[Any, Opt | None]:
@@ -202,7 +226,7 @@ def validate_options(
     :data:`FRAMEWORK_ARGUMENTS`), which are then neither allowed in nor required from ``options``.
     """
     plugin_id = getattr(cls, "id", cls.__name__)
-    hidden = FRAMEWORK_ARGUMENTS.get(kind, frozenset()) | frozenset(injected)
+    hidden = FRAMEWORK_ARGUMENTS.get(kind, frozenset()) | EVERY_KIND_ARGUMENTS | frozenset(injected)
     params, takes_any = _params(cls)
     named = {p.name: p for p in params}
     settable = [n for n in named if n not in hidden]
@@ -254,16 +278,63 @@ def resolved_options(config: Any) -> dict[str, Any]:
     return {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
 
 
+def _yaml_value(value: Any) -> Any:
+    """``value`` as plain YAML data: tuples become lists, paths and other objects their text."""
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, (list, tuple)):
+        return [_yaml_value(v) for v in value]
+    if isinstance(value, Mapping):
+        return {str(k): _yaml_value(v) for k, v in value.items()}
+    if isinstance(value, type):
+        return getattr(value, "id", None) or f"{value.__module__}.{value.__qualname__}"
+    return str(value)
+
+
+def resolve_options(
+    cls: type, *, kind: str, options: Mapping[str, Any], profile: Any, injected: Iterable[str] = ()
+) -> dict[str, Any]:
+    """The value of every option of ``cls`` in a run: as given in ``options``, else the default,
+    and a None left where the option declares ``Opt(profile=...)`` replaced by the profile's value
+    (``profile``: a :class:`core.profiles.Profile`). Plain YAML data; what config.yaml records.
+    Required options that are not given are left out (validation reports them)."""
+    hidden = FRAMEWORK_ARGUMENTS.get(kind, frozenset()) | EVERY_KIND_ARGUMENTS | frozenset(injected)
+    resolved: dict[str, Any] = {}
+    params, _ = _params(cls)
+    for p in params:
+        if p.name in hidden:
+            continue
+        if p.name in options:
+            value = options[p.name]
+        elif p.default is inspect.Parameter.empty:
+            continue
+        else:
+            value = p.default
+        _, meta = option_meta(p.annotation)
+        if value is None and meta is not None and meta.profile is not None:
+            value = meta.by_profile(profile, cls)
+        resolved[p.name] = _yaml_value(value)
+    for name, value in options.items():  # options a **kwargs constructor takes beyond its named ones
+        if name not in resolved and name not in hidden:
+            resolved[name] = _yaml_value(value)
+    return resolved
+
+
 def describe_options(cls: type, *, kind: str, injected: Iterable[str] = ()) -> list[dict[str, Any]]:
     """One row per option of ``cls``: ``name``, ``type``, ``default`` (``"required"`` if none),
     ``allowed`` (range or choices in words) and ``doc``; for ``explore info``."""
-    hidden = FRAMEWORK_ARGUMENTS.get(kind, frozenset()) | frozenset(injected)
+    hidden = FRAMEWORK_ARGUMENTS.get(kind, frozenset()) | EVERY_KIND_ARGUMENTS | frozenset(injected)
     rows = []
     for p in _params(cls)[0]:
         if p.name in hidden:
             continue
         base, meta = option_meta(p.annotation)
         default = "required" if p.default is inspect.Parameter.empty else p.default
+        if default is None and meta is not None and meta.profile is not None:
+            from core.profiles import PROFILE_NAMES, get_profile
+
+            values = ", ".join(f"{name} {meta.by_profile(get_profile(name), cls)!r}" for name in PROFILE_NAMES)
+            default = f"by profile ({values})"
         rows.append({
             "name": p.name,
             "type": _describe(base) if base is not inspect.Parameter.empty else "any",

@@ -237,6 +237,16 @@ def get_plugin_manager(*, builtins: bool = True) -> ExplorePluginManager:
 # --------------------------------------------------------------------------- registry
 
 
+def _takes_registry(cls: type) -> bool:
+    """Whether ``cls``'s constructor has a ``registry`` keyword (core.options.EVERY_KIND_ARGUMENTS)."""
+    if cls.__init__ is object.__init__:  # type: ignore[misc]
+        return False
+    try:
+        return "registry" in inspect.signature(cls.__init__).parameters  # type: ignore[misc]
+    except (TypeError, ValueError):
+        return False
+
+
 class Registry:
     """Components registered by the loaded plugins, by kind and id, with their provenance."""
 
@@ -503,6 +513,8 @@ class Registry:
         where = where or f"{kind} '{id}' options"
         cls = self.get(kind, id)
         checked = self.validate_options(kind, id, options or {}, where=where, injected=injected)
+        if "registry" not in injected and _takes_registry(cls):
+            injected["registry"] = self  # it builds other plugins with this registry, not the global one
         try:
             return cls(**checked, **injected)
         except (TypeError, ValueError) as exc:

@@ -4,7 +4,9 @@ continuous). See docs/method.md, "Profiles" (paper Sections 2.1, 2.2, 4.2 and Ap
 A :class:`Profile` holds every number that depends on the profile: the occupancy map's cells,
 heights and crops (:class:`MapProfile`), the motion (:class:`~core.types.MotionSpec`), the
 exploration budget T_exp at training and evaluation time, the novelty grid cell, PointNav's
-success radius and budget T_nav, and the criteria for visiting landmarks and objects. Everything
+success radius and budget T_nav, the criteria for visiting landmarks and objects, the paradigms'
+reward scales and the tasks' constants (:class:`TaskConstants`: view localization's pair depths,
+reconstruction's concepts K, query grid, Delta_rec ...). Everything
 else looks it up by name::
 
     from core.profiles import get_profile
@@ -94,6 +96,22 @@ class LearningDefaults:
 
 
 @dataclass(frozen=True)
+class TaskConstants:
+    """Profile-dependent numbers of the downstream tasks and of the reconstruction paradigm (paper
+    Sections 3.2 and 4.2, Appendix A; docs/method.md "View localization", "Reconstruction")."""
+
+    pointnav_update_map: bool  # PointNav: the map keeps updating while navigating (MP3D) or is frozen (AVD)
+    pair_depth_range_m: tuple[float, float]  # view localization pose pairs: depth of the point of focus
+    magnitude_bins: int  # view localization's pose predictor: 0 = regress the magnitudes (AVD), else bins
+    concepts_k: int  # reconstruction: K-means concepts K
+    query_spacing_m: float  # reconstruction: query grid spacing
+    query_headings: int  # ... and headings per grid point
+    delta_rec: int  # reconstruction reward: steps between rewards (Delta_rec)
+    reconstruction_lr: float  # reconstruction trainer's Adam learning rate
+    reconstruction_cut_every: int  # reconstruction trainer: episodes are cut at multiples of this many steps
+
+
+@dataclass(frozen=True)
 class Profile:
     """Every profile-dependent number, in one frozen object (look it up with :func:`get_profile`)."""
 
@@ -113,6 +131,18 @@ class Profile:
     # the largest distance the object oracle plans to stand from an object.
     oracle_min_separation_m: float
     oracle_max_view_m: float
+    tasks: TaskConstants
+    # The paradigms' reward scales (paper Section 3), by reward id: read with reward_scale(id).
+    reward_scales: tuple[tuple[str, float], ...]
+    oracle_gain_radius_m: float  # this project's: radius of the unseen floor an oracle's goal is scored by
+    oracle_min_gain_m2: float  # ... and the least unseen floor (m^2) that keeps a goal worth visiting
+
+    def reward_scale(self, reward_id: str) -> float:
+        """The paper's scale of the paradigm reward ``reward_id`` under this profile (KeyError if none)."""
+        for rid, scale in self.reward_scales:
+            if rid == reward_id:
+                return scale
+        raise KeyError(f"no reward scale for {reward_id!r} in profile {self.name!r}")
 
     def __str__(self) -> str:
         return self.name
@@ -147,6 +177,28 @@ _PROFILES: dict[str, Profile] = {
             frontier_t_max=20,
             oracle_min_separation_m=1.0,
             oracle_max_view_m=1.4,
+            tasks=TaskConstants(
+                pointnav_update_map=False,
+                pair_depth_range_m=(1.5, 3.0),
+                magnitude_bins=0,
+                concepts_k=30,
+                query_spacing_m=1.0,
+                query_headings=4,
+                delta_rec=1,
+                reconstruction_lr=1e-4,
+                reconstruction_cut_every=20,
+            ),
+            reward_scales=(
+                ("area-coverage", 0.01),
+                ("smooth-coverage", 0.3),
+                ("novelty", 0.1),
+                ("objects-coverage", 1.0),
+                ("landmarks-coverage", 1.0),
+                ("curiosity", 0.001),
+                ("reconstruction", 0.1),
+            ),
+            oracle_gain_radius_m=1.5,
+            oracle_min_gain_m2=0.25,
         ),
         Profile(
             name="mp3d-like",
@@ -174,6 +226,28 @@ _PROFILES: dict[str, Profile] = {
             frontier_t_max=200,
             oracle_min_separation_m=2.0,
             oracle_max_view_m=2.5,
+            tasks=TaskConstants(
+                pointnav_update_map=True,
+                pair_depth_range_m=(1.0, 4.0),
+                magnitude_bins=15,
+                concepts_k=50,
+                query_spacing_m=2.0,
+                query_headings=3,
+                delta_rec=5,
+                reconstruction_lr=3e-5,
+                reconstruction_cut_every=100,
+            ),
+            reward_scales=(
+                ("area-coverage", 0.001),
+                ("smooth-coverage", 0.3),
+                ("novelty", 0.1),
+                ("objects-coverage", 0.3),
+                ("landmarks-coverage", 1.0),
+                ("curiosity", 0.0001),
+                ("reconstruction", 1.0),
+            ),
+            oracle_gain_radius_m=3.0,
+            oracle_min_gain_m2=1.0,
         ),
     )
 }

@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from core.config import ComponentSpec, Experiment, MethodSpec, resolve
+from core.config import ComponentSpec, Experiment, MethodSpec, resolve, resolved_options
 from core.episode import (
     EnvFactory,
     EpisodeJob,
@@ -207,12 +207,16 @@ def _comparable(config: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in config.items() if k not in _RESUMABLE_KEYS}
 
 
-def prepare_run_dir(*, experiment: Experiment) -> Path:
-    """Create the run folder and write ``config.yaml``; refuse to resume into a folder made by a
+def prepare_run_dir(*, experiment: Experiment, registry: Registry | None = None) -> Path:
+    """Create the run folder and write ``config.yaml`` (the experiment as written and, given the
+    ``registry``, under ``resolved_options`` the value of every option of every component,
+    defaults and profile-dependent defaults resolved); refuse to resume into a folder made by a
     different experiment (mixed results would be silently wrong)."""
     run_dir = Path(experiment.output)
     run_dir.mkdir(parents=True, exist_ok=True)
     config = experiment.to_dict()
+    if registry is not None:
+        config["resolved_options"] = resolved_options(experiment, registry)
     path = run_dir / CONFIG_FILE
     if path.exists() and (run_dir / EPISODES_FILE).exists():
         try:
@@ -220,6 +224,8 @@ def prepare_run_dir(*, experiment: Experiment) -> Path:
         except yaml.YAMLError as exc:
             raise ConfigError(f"{path}: unreadable resolved config ({exc}); remove the run folder") from exc
         old, new = _comparable(previous), _comparable(config)
+        if "resolved_options" not in old:  # written before config.yaml recorded them
+            new.pop("resolved_options", None)
         if old != new:
             changed = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
             raise ConfigError(
@@ -285,7 +291,7 @@ def run_experiment(experiment: Experiment, *, registry: Registry | None = None, 
     # Everything the run would trip over is found before the run folder is touched.
     scenes = check_experiment(experiment, registry=registry)
     check_trained(experiment, checkpoints_file=Path(experiment.output) / CHECKPOINTS_FILE)
-    run_dir = prepare_run_dir(experiment=as_written)
+    run_dir = prepare_run_dir(experiment=as_written, registry=registry)
     jobs = plan_jobs(experiment=experiment, scenes=scenes, run_dir=run_dir, registry=registry,
                      checkpoints=_read_checkpoints(run_dir))  # fmt: skip
     jobs += nrc_jobs(jobs, experiment=experiment)  # ground-truth-occupancy twins for the NRC
@@ -448,7 +454,7 @@ def train_experiment(
         raise ConfigError(f"{experiment.source}: executor.type: a registry passed to train_experiment() "
                           "cannot reach Ray workers; use executor type 'serial' or 'process'")  # fmt: skip
     check_experiment(experiment, registry=registry)  # before the run folder is touched
-    run_dir = prepare_run_dir(experiment=experiment)
+    run_dir = prepare_run_dir(experiment=experiment, registry=registry)
     if trained_tasks(experiment):  # the task models first: a method's reward may need one
         split = None if experiment.scenes.ids is not None else "train"
         scenes = resolve_scenes(experiment=experiment, registry=registry, split=split)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import os
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from backends.graph.viewgraph import ViewGraph
 from core.errors import ConfigError, InvalidAction, SceneLoadError
 from core.interfaces import SceneBackend
 from core.navgrid import NavGrid
+from core.options import Opt
 from core.types import Action, CameraSpec, MotionSpec, Observation, OdometryDelta, Pose, SceneObject
 
 _ZERO = OdometryDelta(0.0, 0.0, 0.0)
@@ -46,16 +47,24 @@ class GraphBackend(SceneBackend):
         *,
         camera: CameraSpec = CameraSpec(),
         motion: MotionSpec = MotionSpec.avd_like(),
-        source_backend: str | SceneBackend = "pybullet",
-        source_options: dict[str, Any] | None = None,
-        cache_dir: str | None = None,
-        avd_root: str | None = None,
-        forward_cone_deg: float = 30.0,
-        jitter: float = 0.03,
-        rebuild: Literal["auto", "never"] = "auto",
-        max_cached_views: int = 1024,
-        progress: bool = False,
-        scene_set: str | None = None,
+        registry: Any = None,
+        source_backend: Annotated[
+            str | SceneBackend, Opt("backend that renders the views of built caches")
+        ] = "pybullet",
+        source_options: Annotated[dict[str, Any] | None, Opt("options of the source backend")] = None,
+        cache_dir: Annotated[str | None, Opt("folder of the pre-rendered view caches (null: a per-user cache)")] = None,
+        avd_root: Annotated[str | None, Opt("root folder of real AVD scenes")] = None,
+        forward_cone_deg: Annotated[
+            float, Opt("a forward move goes to a node within this angle of the heading, degrees", gt=0, lt=90)
+        ] = 30.0,
+        jitter: Annotated[float, Opt("random offset of the lattice nodes, metres", ge=0)] = 0.03,
+        rebuild: Annotated[
+            Literal["auto", "never"],
+            Opt("auto: build a missing or stale cache; never: fail", choices=("auto", "never")),
+        ] = "auto",
+        max_cached_views: Annotated[int, Opt("decoded views kept in memory (LRU)", ge=1)] = 1024,
+        progress: Annotated[bool, Opt("show a progress bar while building caches")] = False,
+        scene_set: Annotated[str | None, Opt("scene set of the source backend (null: its default)")] = None,
     ) -> None:
         """Options (YAML ``backend_options``): ``source_backend`` (a backend id, or an instance
         in code) and ``source_options`` for wrapped scenes; ``cache_dir`` (default
@@ -87,6 +96,9 @@ class GraphBackend(SceneBackend):
             source_options = {**(source_options or {}), "scene_set": scene_set.removeprefix("graph:")}
         # A backend instance (tests, scripts) is used as is; a plugin id is built on first use.
         self._source: SceneBackend | None = source_backend if isinstance(source_backend, SceneBackend) else None
+        # The registry building this backend (Registry.instantiate hands it over) builds the source
+        # backend too; constructed directly, the installed plugins' registry is used.
+        self._registry = registry
         self.source_backend = source_backend.id if isinstance(source_backend, SceneBackend) else str(source_backend)
         self.source_options = dict(source_options or {})
         if avd_root is not None and not Path(avd_root).expanduser().is_dir():
@@ -110,7 +122,8 @@ class GraphBackend(SceneBackend):
         if self._source is None:
             from core.plugins import get_registry
 
-            self._source = get_registry().instantiate(  # type: ignore[assignment]
+            registry = self._registry if self._registry is not None else get_registry()
+            self._source = registry.instantiate(  # type: ignore[assignment]
                 "backend",
                 self.source_backend,
                 self.source_options,

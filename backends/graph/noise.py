@@ -15,13 +15,14 @@ beyond ``max_range``. Everything is vectorised with numpy/OpenCV; invalid readin
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
 import cv2
 import numpy as np
 
 from core.errors import ConfigError
 from core.interfaces import NoiseModel
+from core.options import Opt
 from core.types import Observation
 
 
@@ -35,13 +36,13 @@ class AVDDepthNoise(NoiseModel):
     def __init__(
         self,
         *,
-        hole_fraction: float = 0.05,
-        hole_scale_px: int = 8,
-        edge_jump_m: float = 0.15,
-        edge_drop_prob: float = 0.5,
-        disparity_step: float = 0.003,
-        noise_coef: float = 0.0015,
-        max_range: float = 8.0,
+        hole_fraction: Annotated[float, Opt("fraction of the image in holes", ge=0, le=0.95)] = 0.05,
+        hole_scale_px: Annotated[int, Opt("scale of the hole pattern, pixels", ge=1, le=4096)] = 8,
+        edge_jump_m: Annotated[float, Opt("depth jump that marks an edge, metres", ge=0, le=100)] = 0.15,
+        edge_drop_prob: Annotated[float, Opt("probability an edge pixel is missing", ge=0, le=1)] = 0.5,
+        disparity_step: Annotated[float, Opt("disparity quantisation step (1/m)", ge=0, le=1)] = 0.003,
+        noise_coef: Annotated[float, Opt("depth noise std per squared metre", ge=0, le=1)] = 0.0015,
+        max_range: Annotated[float, Opt("readings beyond this are missing, metres", ge=1e-3, le=1e4)] = 8.0,
     ) -> None:
         checks = {
             "hole_fraction": (hole_fraction, 0.0, 0.95),

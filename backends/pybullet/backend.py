@@ -14,6 +14,7 @@ import tempfile
 import weakref
 from collections import OrderedDict
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 import pybullet as p
@@ -30,6 +31,7 @@ from backends.pybullet.scene_sets import check_scene_set, parse_scene_id, scene_
 from core.errors import ConfigError, InvalidAction, SceneLoadError
 from core.interfaces import SceneBackend
 from core.navgrid import NavGrid
+from core.options import Opt
 from core.types import Action, CameraSpec, MotionSpec, Observation, OdometryDelta, Pose, SceneObject
 
 _ZERO = OdometryDelta()
@@ -50,16 +52,18 @@ class PyBulletBackend(SceneBackend):
         *,
         camera: CameraSpec = CameraSpec(),
         motion: MotionSpec = MotionSpec(),
-        scene_set: str = "procedural-small",
-        renderer: str = "tiny",
-        semantic: bool = True,
-        agent_height: float = 1.5,
-        on_collision: str = "stay",
-        texture_dir: str | None = None,
-        textures: bool = True,
-        mesh_scale: float = 1.0,
-        mesh_up_axis: str = "auto",
-        scene_cache: int = 4,
+        scene_set: Annotated[
+            str, Opt("default scene set: procedural-small, procedural-large or a folder of meshes")
+        ] = "procedural-small",
+        renderer: Annotated[str, Opt("PyBullet renderer", choices=RENDERERS)] = "tiny",
+        semantic: Annotated[bool, Opt("render instance masks (object visits)")] = True,
+        agent_height: Annotated[float, Opt("top of the obstacle band for navigability, metres", gt=0)] = 1.5,
+        on_collision: Annotated[str, Opt("what a blocked move does", choices=COLLISION_MODES)] = "stay",
+        texture_dir: Annotated[str | None, Opt("folder of the generated textures (null: a per-user cache)")] = None,
+        textures: Annotated[bool, Opt("procedural textures (false: flat colours, faster)")] = True,
+        mesh_scale: Annotated[float, Opt("scale of mesh scenes to metres", gt=0)] = 1.0,
+        mesh_up_axis: Annotated[str, Opt("up axis of mesh scenes", choices=("auto", "y", "z"))] = "auto",
+        scene_cache: Annotated[int, Opt("built scenes kept for reuse", ge=1)] = 4,
     ) -> None:
         """Options (YAML ``backend_options``): ``scene_set`` whose ids ``scenes()`` lists;
         ``renderer`` ``tiny`` | ``egl``; ``semantic`` instance masks on/off; ``agent_height``

@@ -21,7 +21,7 @@ keyword options and is tested end to end on both backends.)
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Annotated, Any
 
 import cv2
 import numpy as np
@@ -30,6 +30,7 @@ from core import hookimpl
 from core.errors import ConfigError
 from core.interfaces import Policy
 from core.occupancy import FREE, UNKNOWN
+from core.options import Opt
 from core.planning import GridFrame, MapNavigator
 from core.types import Action, EpisodeContext, Pose
 
@@ -85,14 +86,32 @@ class FrontierPlusPolicy(Policy):
     def __init__(
         self,
         *,
-        n_fail: int = 2,
-        t_max: int | None = None,
-        top_k: int = 3,
-        min_frontier_cells: int = 3,
-        close_px: int = 3,
-        lookahead_m: float | None = None,
-        reach_m: float | None = None,
-        reachable_only: bool = False,
+        n_fail: Annotated[int, Opt("failed plans (collisions) before a new target is drawn", ge=0)] = 2,
+        t_max: Annotated[
+            int | None,
+            Opt(
+                "steps before a new target is drawn (paper Appendix E: 20 AVD / 200 MP3D)",
+                ge=1,
+                profile="frontier_t_max",
+            ),
+        ] = None,
+        top_k: Annotated[int, Opt("targets are drawn from the top_k longest frontiers", ge=1)] = 3,
+        min_frontier_cells: Annotated[int, Opt("frontiers with fewer cells are map noise, dropped", ge=1)] = 3,
+        close_px: Annotated[int, Opt("morphological closing of the map before planning, cells", ge=1)] = 3,
+        lookahead_m: Annotated[
+            float | None, Opt("path-following waypoint distance, metres (null: 2 forward steps)", gt=0)
+        ] = None,
+        reach_m: Annotated[
+            float | None,
+            Opt(
+                "a target within this distance is reached (default: PointNav's success radius)",
+                gt=0,
+                profile="success_radius_m",
+            ),
+        ] = None,
+        reachable_only: Annotated[
+            bool, Opt("draw only frontier cells the planner can reach (not in the paper)")
+        ] = False,
     ) -> None:
         """``t_max`` defaults by profile (avd-like 20, mp3d-like 200); ``reach_m`` (target reached)
         defaults to PointNav's success radius (avd-like 0.5 m, mp3d-like 0.25 m);
@@ -273,12 +292,33 @@ class FrontierPolicy(Policy):
     def __init__(
         self,
         *,
-        n_fail: int = 2,
-        t_max: int | None = None,
-        top_k: int = 3,
-        crop_m: float | None = None,
-        reach_m: float | None = None,
-        close_px: int = 3,
+        n_fail: Annotated[int, Opt("failed plans (collisions) before a new target is drawn", ge=0)] = 2,
+        t_max: Annotated[
+            int | None,
+            Opt(
+                "steps before a new target is drawn (paper Appendix E: 20 AVD / 200 MP3D)",
+                ge=1,
+                profile="frontier_t_max",
+            ),
+        ] = None,
+        top_k: Annotated[int, Opt("targets are drawn from the top_k longest frontiers", ge=1)] = 3,
+        crop_m: Annotated[
+            float | None,
+            Opt(
+                "side of the map crop searched for frontiers (default: the coarse crop S_coarse)",
+                gt=0,
+                profile="map.s_coarse",
+            ),
+        ] = None,
+        reach_m: Annotated[
+            float | None,
+            Opt(
+                "a target within this distance is reached (default: PointNav's success radius)",
+                gt=0,
+                profile="success_radius_m",
+            ),
+        ] = None,
+        close_px: Annotated[int, Opt("morphological closing of the map before planning, cells", ge=1)] = 3,
     ) -> None:
         """``t_max`` defaults by profile (avd-like 20, mp3d-like 200), ``crop_m`` to the profile's
         S_coarse, ``reach_m`` to PointNav's success radius (0.5 m avd-like, 0.25 m mp3d-like)."""

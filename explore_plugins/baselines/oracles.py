@@ -20,7 +20,7 @@ import math
 from abc import abstractmethod
 from collections import Counter
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Annotated, Any, ClassVar
 
 import cv2
 import numpy as np
@@ -29,6 +29,7 @@ from core import hookimpl
 from core.errors import ConfigError, ExploreError
 from core.interfaces import Policy
 from core.navgrid import NavGrid
+from core.options import Opt
 from core.planning import (
     GridFrame,
     PathFollower,
@@ -63,15 +64,30 @@ class _NavGridOracle(Policy):
     def __init__(
         self,
         *,
-        reach_m: float | None = None,
-        num_random: int = 40,
-        min_separation_m: float | None = None,
-        max_collisions_per_goal: int = 6,
-        order: str = "steps",
-        goal_choice: str = "coverage",
-        num_candidates: int = 300,
-        gain_radius_m: float | None = None,
-        clearance_m: float = 0.1,
+        reach_m: Annotated[
+            float | None,
+            Opt(
+                "a goal within this distance is reached (default: PointNav's success radius)",
+                gt=0,
+                profile="success_radius_m",
+            ),
+        ] = None,
+        num_random: Annotated[int, Opt("random goals drawn per episode (goal_choice nearest)", ge=1)] = 40,
+        min_separation_m: Annotated[
+            float | None, Opt("least distance between random goals", gt=0, profile="oracle_min_separation_m")
+        ] = None,
+        max_collisions_per_goal: Annotated[int, Opt("a goal is given up after this many collisions", ge=0)] = 6,
+        order: Annotated[
+            str, Opt("nearest goal by steps (turns counted) or by geodesic distance", choices=("steps", "geodesic"))
+        ] = "steps",
+        goal_choice: Annotated[
+            str, Opt("coverage: most unseen floor per step; nearest: the nearest goal", choices=("coverage", "nearest"))
+        ] = "coverage",
+        num_candidates: Annotated[int, Opt("candidate goals scored per choice (goal_choice coverage)", ge=1)] = 300,
+        gain_radius_m: Annotated[
+            float | None, Opt("radius of the unseen floor a goal is scored by", gt=0, profile="oracle_gain_radius_m")
+        ] = None,
+        clearance_m: Annotated[float, Opt("distance kept from obstacles when planning", ge=0)] = 0.1,
     ) -> None:
         """``reach_m`` (goal reached) defaults to PointNav's success radius (avd-like 0.5 m,
         mp3d-like 0.25 m); a goal is given up after ``max_collisions_per_goal`` collisions;
@@ -159,7 +175,7 @@ class _NavGridOracle(Policy):
         self._goal_budget = 0
         self.visited_goals = 0
         self.drop_reasons: Counter[str] = Counter()  # why goals were given up (diagnostics)
-        self.gain_radius_m = self.gain_radius_option or (1.5 if context.map_profile == "avd-like" else 3.0)
+        self.gain_radius_m = self.gain_radius_option or profile.oracle_gain_radius_m
         self._safe: tuple[NavGrid, NavGrid] | None = None
         self._escape: list[Action] = []
         self._recent: list[tuple[float, float]] = []  # positions while pursuing the current goal
@@ -248,7 +264,7 @@ class _NavGridOracle(Policy):
 
     @property
     def _min_gain(self) -> float:
-        return 0.25 if self._context.map_profile == "avd-like" else 1.0  # m^2
+        return self._context.profile.oracle_min_gain_m2
 
     # ------------------------------------------------------------------ helpers
 
@@ -554,17 +570,34 @@ class ObjectsOracle(_NavGridOracle):
     def __init__(
         self,
         *,
-        reach_m: float | None = None,
-        num_random: int = 40,
-        min_separation_m: float | None = None,
-        max_collisions_per_goal: int = 6,
-        order: str = "steps",
-        goal_choice: str = "coverage",
-        num_candidates: int = 300,
-        gain_radius_m: float | None = None,
-        clearance_m: float = 0.1,
-        max_view_distance_m: float | None = None,
-        render_checks: int = 3,
+        reach_m: Annotated[
+            float | None,
+            Opt(
+                "a goal within this distance is reached (default: PointNav's success radius)",
+                gt=0,
+                profile="success_radius_m",
+            ),
+        ] = None,
+        num_random: Annotated[int, Opt("random goals drawn per episode (goal_choice nearest)", ge=1)] = 40,
+        min_separation_m: Annotated[
+            float | None, Opt("least distance between random goals", gt=0, profile="oracle_min_separation_m")
+        ] = None,
+        max_collisions_per_goal: Annotated[int, Opt("a goal is given up after this many collisions", ge=0)] = 6,
+        order: Annotated[
+            str, Opt("nearest goal by steps (turns counted) or by geodesic distance", choices=("steps", "geodesic"))
+        ] = "steps",
+        goal_choice: Annotated[
+            str, Opt("coverage: most unseen floor per step; nearest: the nearest goal", choices=("coverage", "nearest"))
+        ] = "coverage",
+        num_candidates: Annotated[int, Opt("candidate goals scored per choice (goal_choice coverage)", ge=1)] = 300,
+        gain_radius_m: Annotated[
+            float | None, Opt("radius of the unseen floor a goal is scored by", gt=0, profile="oracle_gain_radius_m")
+        ] = None,
+        clearance_m: Annotated[float, Opt("distance kept from obstacles when planning", ge=0)] = 0.1,
+        max_view_distance_m: Annotated[
+            float | None, Opt("farthest the object oracle stands from an object", gt=0, profile="oracle_max_view_m")
+        ] = None,
+        render_checks: Annotated[int, Opt("viewpoints checked by rendering per object", ge=0)] = 3,
     ) -> None:
         """``max_view_distance_m`` bounds the viewpoint's distance to the object centre (default
         1.4 m avd-like, inside the 1.5 m box rule; 2.5 m mp3d-like, inside 3 m); up to

@@ -50,11 +50,13 @@ def expert_step_loss(*, ce: torch.Tensor, weights: torch.Tensor, executed: torch
     return (ce * w).sum() / w.sum().clamp_min(1e-8)
 
 
-def expert_class(expert: str | type[Policy]) -> type[Policy]:
+def expert_class(expert: str | type[Policy], *, registry: Any = None) -> type[Policy]:
+    """The expert's Policy class: ``expert`` itself, or the policy of that id in ``registry``
+    (the one passed in; the installed plugins' registry when None)."""
     if isinstance(expert, str):
         from core.plugins import get_registry
 
-        return get_registry().get("policy", expert)  # type: ignore[return-value]
+        return (registry if registry is not None else get_registry()).get(Policy, expert)
     return expert
 
 
@@ -72,16 +74,22 @@ def env_factory_for_expert(*, make_env: Any, expert: type[Policy]) -> Any:
 
 
 class ExpertFactory:
-    """Picklable: builds the expert Policy plugin in the env worker from its id and options."""
+    """Picklable: builds the expert Policy plugin in the env worker from its id and options, with
+    the ``registry`` passed in; like core.episode.EnvFactory, the registry does not cross a
+    process boundary, and a worker process uses its own registry of the installed plugins."""
 
-    def __init__(self, *, expert: str | type[Policy], options: dict[str, Any]) -> None:
-        self.expert, self.options = expert, dict(options)
+    def __init__(self, *, expert: str | type[Policy], options: dict[str, Any], registry: Any = None) -> None:
+        self.expert, self.options, self.registry = expert, dict(options), registry
+
+    def __getstate__(self) -> dict[str, Any]:
+        return self.__dict__ | {"registry": None}
 
     def __call__(self) -> Policy:
         if isinstance(self.expert, str):
             from core.plugins import get_registry
 
-            return get_registry().instantiate("policy", self.expert, self.options, "imitation options.expert_options")
+            registry = self.registry if self.registry is not None else get_registry()
+            return registry.instantiate(Policy, self.expert, self.options, "imitation options.expert_options")
         return self.expert(**self.options)
 
 
@@ -217,9 +225,15 @@ class ImitationTrainer(Trainer):
         seed: int,
     ) -> Path:
         # The env's paradigm reward is irrelevant to cloning; `reward` is accepted and unused.
-        self.last_loop = _ImitationLoop(config=self.config, **self.options)
+        # The expert comes from the registry passed in with the env factory (core.episode.EnvFactory
+        # .registry: the runner's); without one, from the installed plugins.
+        registry = getattr(make_env, "registry", None)
+        factory: ExpertFactory = self.options["expert"]
+        options = self.options | {"expert": ExpertFactory(expert=factory.expert, options=factory.options,
+                                                          registry=registry)}  # fmt: skip
+        self.last_loop = _ImitationLoop(config=self.config, **options)
         self.last_loop.expert_id = self.expert_id
-        make_env = env_factory_for_expert(make_env=make_env, expert=expert_class(self.options["expert"].expert))
+        make_env = env_factory_for_expert(make_env=make_env, expert=expert_class(factory.expert, registry=registry))
         return self.last_loop.run(
             make_env=make_env, policy_options=policy_options, reward=None, output_dir=output_dir, seed=seed
         )

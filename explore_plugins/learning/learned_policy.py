@@ -12,13 +12,14 @@ from __future__ import annotations
 
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
 import torch
 
 from core.errors import CheckpointError, ConfigError
 from core.interfaces import Policy
+from core.options import Opt
 from core.types import EpisodeContext
 from explore_plugins.learning.checkpoint import load_policy_net
 from explore_plugins.learning.policy_net import START_ACTION
@@ -34,18 +35,19 @@ class LearnedPolicy(Policy):
     def __init__(
         self,
         *,
-        checkpoint: str | Path | None = None,
-        greedy: bool = False,
-        encoder: str | None = None,
-        feature_dim: int | None = None,
-        fused_dim: int | None = None,
-        embed_dim: int | None = None,
-        hidden_dim: int | None = None,
-        head_dim: int | None = None,
-        num_actions: int | None = None,
-        freeze_encoders: bool | None = None,
-        pretrained_path: str | None = None,
-        downsample: int | None = None,
+        checkpoint: Annotated[str | Path | None, Opt("checkpoint file or training folder (set by the method)")] = None,
+        greedy: Annotated[bool, Opt("act by the most likely action instead of sampling")] = False,
+        # The network's shape comes from the checkpoint; given, each must match it (null: any).
+        encoder: Annotated[str | None, Opt("declared image encoder; must match the checkpoint's")] = None,
+        feature_dim: Annotated[int | None, Opt("declared encoder width; must match the checkpoint's", ge=1)] = None,
+        fused_dim: Annotated[int | None, Opt("declared fused-feature width; must match", ge=1)] = None,
+        embed_dim: Annotated[int | None, Opt("declared action/collision embedding width; must match", ge=1)] = None,
+        hidden_dim: Annotated[int | None, Opt("declared GRU width; must match", ge=1)] = None,
+        head_dim: Annotated[int | None, Opt("declared actor/critic head width; must match", ge=1)] = None,
+        num_actions: Annotated[int | None, Opt("declared number of actions; must match", ge=1)] = None,
+        freeze_encoders: Annotated[bool | None, Opt("declared frozen encoders; must match")] = None,
+        pretrained_path: Annotated[str | None, Opt("initial encoder weights of training; unused when acting")] = None,
+        downsample: Annotated[int | None, Opt("declared image downsampling factor; must match", ge=1)] = None,
     ) -> None:
         if checkpoint is None:
             raise ConfigError(

@@ -23,13 +23,14 @@ from __future__ import annotations
 
 import math
 from abc import abstractmethod
-from typing import Any, ClassVar
+from typing import Annotated, Any, ClassVar
 
 import cv2
 import numpy as np
 
 from core.errors import ConfigError
 from core.interfaces import Metric
+from core.options import Opt
 from core.types import EpisodeContext, Pose, StepRecord
 
 _INF = float("inf")
@@ -73,7 +74,16 @@ class AreaVisited(Metric):
     }
     higher_is_better: ClassVar[dict[str, bool]] = {"area_visited_m2": True, "area_visited_fraction": True}
 
-    def __init__(self, *, normaliser: str = "none", wall_margin_m: float = 0.3) -> None:
+    def __init__(
+        self,
+        *,
+        normaliser: Annotated[
+            str, Opt("none: m^2 only; reachable: also the fraction of the reachable floor", choices=_NORMALISERS)
+        ] = "none",
+        wall_margin_m: Annotated[
+            float, Opt("floor this close to walls is not counted as reachable, metres", ge=0)
+        ] = 0.3,
+    ) -> None:
         if normaliser not in _NORMALISERS:
             raise ConfigError(
                 f"metric 'area-visited': option normaliser: expected one of {', '.join(_NORMALISERS)}, "

@@ -8,12 +8,13 @@ skips them exactly as it skips real sensor dropouts. All of it is vectorised ove
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 
 from core.errors import ConfigError
 from core.interfaces import NoiseModel
+from core.options import Opt
 from core.types import Observation
 
 
@@ -27,12 +28,12 @@ class DepthNoise(NoiseModel):
     def __init__(
         self,
         *,
-        pixel_dropout: float = 0.005,
-        hole_patches: float = 1.0,
-        hole_max_px: int = 8,
-        noise_std: float = 0.01,
-        quantisation_m: float = 0.0,
-        max_depth: float = 10.0,
+        pixel_dropout: Annotated[float, Opt("fraction of pixels set to 0 (missing)", ge=0, le=1)] = 0.005,
+        hole_patches: Annotated[float, Opt("mean number of missing patches per frame", ge=0, le=1e6)] = 1.0,
+        hole_max_px: Annotated[int, Opt("largest patch side, pixels", ge=1, le=1e6)] = 8,
+        noise_std: Annotated[float, Opt("Gaussian depth noise std per metre of depth", ge=0, le=10)] = 0.01,
+        quantisation_m: Annotated[float, Opt("depth quantisation step, metres (0: none)", ge=0, le=10)] = 0.0,
+        max_depth: Annotated[float, Opt("readings beyond this are missing", gt=0, le=1e6)] = 10.0,
     ) -> None:
         checks = {
             "pixel_dropout": (pixel_dropout, 0.0, 1.0),

@@ -15,12 +15,13 @@ readings into the pose estimate, so the noise accumulates over an episode.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 
 from core.errors import ConfigError
 from core.interfaces import NoiseModel
+from core.options import Opt
 from core.types import Observation, OdometryDelta
 
 _VARIANTS = ("paper", "codebase")
@@ -34,7 +35,14 @@ class TruncatedGaussianOdometryNoise(NoiseModel):
     kind: ClassVar[Literal["odometry"]] = "odometry"
     uses_commanded_motion: ClassVar[bool] = True
 
-    def __init__(self, *, eta: float = 0.15, variant: str = "paper") -> None:
+    def __init__(
+        self,
+        *,
+        eta: Annotated[float, Opt("noise scale: perturbation ~ truncated Gaussian(0, eta * motion)", ge=0)] = 0.15,
+        variant: Annotated[
+            str, Opt("paper: truncated at eta * motion; codebase: (1 + eps), at 2 sigma", choices=_VARIANTS)
+        ] = "paper",
+    ) -> None:
         if not (isinstance(eta, (int, float)) and eta >= 0.0):
             raise ConfigError(f"noise '{self.id}' option eta: expected a number >= 0, got {eta!r}")
         if variant not in _VARIANTS:

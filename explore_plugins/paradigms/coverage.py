@@ -13,7 +13,7 @@ from typing import Annotated
 import numpy as np
 
 from core.interfaces import Reward
-from core.options import Opt
+from core.options import Opt, reward_scale_by_profile
 from core.profiles import DEFAULT_PROFILE
 from core.types import EpisodeContext, Transition
 from explore_plugins.paradigms.scales import check_scale, scale_for
@@ -23,7 +23,11 @@ class _ScaledReward(Reward):
     """Holds the ``scale`` option and resolves it per episode from the map profile."""
 
     def __init__(
-        self, *, scale: Annotated[float | None, Opt("reward scale; null: the paper's for the profile", ge=0)] = None
+        self,
+        *,
+        scale: Annotated[
+            float | None, Opt("reward scale; null: the paper's for the profile", ge=0, profile=reward_scale_by_profile)
+        ] = None,
     ) -> None:
         check_scale(reward_id=self.id, scale=scale)
         self._override = scale
@@ -62,7 +66,13 @@ class _IncreaseReward(_ScaledReward):
 
     field: str
 
-    def __init__(self, *, scale: float | None = None) -> None:
+    def __init__(
+        self,
+        *,
+        scale: Annotated[
+            float | None, Opt("reward scale; null: the paper's for the profile", ge=0, profile=reward_scale_by_profile)
+        ] = None,
+    ) -> None:
         super().__init__(scale=scale)
         self._previous = 0
 

@@ -12,13 +12,14 @@ Transition carries no features, ``__call__`` returns 0 (only the collision penal
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import torch
 from torch import nn
 
 from core.errors import ConfigError
+from core.options import Opt, reward_scale_by_profile
 from core.types import NUM_ACTIONS, EpisodeContext, Transition
 from explore_plugins.paradigms.coverage import _ScaledReward
 
@@ -89,12 +90,14 @@ class CuriosityReward(_ScaledReward):
     def __init__(
         self,
         *,
-        scale: float | None = None,
-        feature_dim: int = 512,
-        lr: float = 1e-4,
-        gamma: float = 0.99,
-        updates_per_rollout: int = 1,
-        seed: int = 0,
+        scale: Annotated[
+            float | None, Opt("reward scale; null: the paper's for the profile", ge=0, profile=reward_scale_by_profile)
+        ] = None,
+        feature_dim: Annotated[int, Opt("width of the policy features the forward model predicts", ge=1)] = 512,
+        lr: Annotated[float, Opt("Adam learning rate of the forward model", gt=0)] = 1e-4,
+        gamma: Annotated[float, Opt("discount of the returns whose running std normalises rewards", gt=0, le=1)] = 0.99,
+        updates_per_rollout: Annotated[int, Opt("forward-model updates per rollout", ge=1)] = 1,
+        seed: Annotated[int, Opt("seed of the forward model's initial weights", ge=0)] = 0,
     ) -> None:
         super().__init__(scale=scale)
         if feature_dim <= 0 or lr <= 0 or not 0 < gamma <= 1 or updates_per_rollout < 1:

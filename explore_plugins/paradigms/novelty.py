@@ -14,7 +14,7 @@ from collections import Counter
 from typing import Annotated
 
 from core.errors import ConfigError
-from core.options import Opt
+from core.options import Opt, reward_scale_by_profile
 from core.profiles import DEFAULT_PROFILE, get_profile
 from core.types import EpisodeContext, Transition
 from explore_plugins.paradigms.coverage import _ScaledReward
@@ -29,8 +29,13 @@ class NoveltyReward(_ScaledReward):
     def __init__(
         self,
         *,
-        scale: Annotated[float | None, Opt("reward scale; null: the paper's for the profile (0.1)", ge=0)] = None,
-        cell_width: Annotated[float | None, Opt("grid cell width in m; null: the profile's novelty cell", gt=0)] = None,
+        scale: Annotated[
+            float | None,
+            Opt("reward scale; null: the paper's for the profile (0.1)", ge=0, profile=reward_scale_by_profile),
+        ] = None,
+        cell_width: Annotated[
+            float | None, Opt("grid cell width in m; null: the profile's novelty cell", gt=0, profile="novelty_cell_m")
+        ] = None,
     ) -> None:
         super().__init__(scale=scale)
         if cell_width is not None and not (isinstance(cell_width, (int, float)) and cell_width > 0):

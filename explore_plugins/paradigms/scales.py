@@ -1,7 +1,8 @@
 """Reward scales per map profile (paper Section 3), shared by the paradigm rewards.
 
-A reward's ``scale`` option overrides the table; ``None`` means "the paper's value for the episode's
-profile", resolved at ``reset`` (before the first reset the mp3d-like value is used).
+The scales live on the profile (``core.profiles.Profile.reward_scale(id)``). A reward's ``scale``
+option overrides them; ``None`` means "the paper's value for the episode's profile", resolved at
+``reset`` (before the first reset the mp3d-like value is used).
 """
 
 from __future__ import annotations
@@ -11,15 +12,11 @@ from core.profiles import PROFILE_NAMES, get_profile
 
 PROFILES = PROFILE_NAMES
 
-# paradigm id -> scale per profile, in the order of core.profiles.PROFILE_NAMES (avd-like, mp3d-like)
-REWARD_SCALES: dict[str, tuple[float, float]] = {
-    "area-coverage": (0.01, 0.001),
-    "smooth-coverage": (0.3, 0.3),
-    "novelty": (0.1, 0.1),
-    "objects-coverage": (1.0, 0.3),
-    "landmarks-coverage": (1.0, 1.0),
-    "curiosity": (0.001, 0.0001),
-    "reconstruction": (0.1, 1.0),
+# paradigm id -> scale per profile, in the order of PROFILE_NAMES (avd-like, mp3d-like); read off
+# the profiles, kept for callers of the old table.
+REWARD_SCALES: dict[str, tuple[float, ...]] = {
+    rid: tuple(get_profile(name).reward_scale(rid) for name in PROFILE_NAMES)
+    for rid, _ in get_profile(PROFILE_NAMES[0]).reward_scales
 }
 
 
@@ -31,7 +28,7 @@ def scale_for(*, reward_id: str, profile: str, override: float | None) -> float:
         name = get_profile(profile).name
     except ConfigError as e:
         raise ConfigError(f"reward '{reward_id}': {e}") from None
-    return REWARD_SCALES[reward_id][PROFILES.index(name)]
+    return get_profile(name).reward_scale(reward_id)
 
 
 def check_scale(*, reward_id: str, scale: float | None) -> None:

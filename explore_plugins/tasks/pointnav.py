@@ -20,13 +20,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 
 from core.errors import ConfigError, TaskUnavailable
 from core.interfaces import Task
 from core.navgrid import NavGrid
+from core.options import Opt
 from core.planning import GridFrame, MapNavigator
 from core.profiles import get_profile
 from core.types import Pose
@@ -135,15 +136,30 @@ class PointNavTask(Task):
     def __init__(
         self,
         *,
-        goals: int = 3,
-        t_nav: int | None = None,
-        success_radius_m: float | None = None,
-        update_map: bool | None = None,
-        max_naive_spl: float = 0.8,
-        min_geodesic_m: float = 2.0,
-        candidates: int = 48,
-        close_px: int = 3,
-        cache_dir: str | None = None,
+        goals: Annotated[int, Opt("PointNav episodes per exploration episode (difficult ones first)", ge=1)] = 3,
+        t_nav: Annotated[
+            int | None, Opt("step budget T_nav (paper: 200 AVD / 500 MP3D)", ge=1, profile="t_nav")
+        ] = None,
+        success_radius_m: Annotated[
+            float | None,
+            Opt(
+                "STOP within this distance of the goal succeeds (paper: 0.5 / 0.25 m)", gt=0, profile="success_radius_m"
+            ),
+        ] = None,
+        update_map: Annotated[
+            bool | None,
+            Opt(
+                "the map keeps updating while navigating (paper: AVD frozen, MP3D updating)",
+                profile="tasks.pointnav_update_map",
+            ),
+        ] = None,
+        max_naive_spl: Annotated[
+            float, Opt("difficult episodes: SPL of a planner assuming unknown is free at most this", gt=0, lt=1)
+        ] = 0.8,
+        min_geodesic_m: Annotated[float, Opt("least geodesic distance from start to goal", gt=0)] = 2.0,
+        candidates: Annotated[int, Opt("candidate goals screened for difficulty", ge=1)] = 48,
+        close_px: Annotated[int, Opt("morphological closing of the map before A*, cells", ge=1)] = 3,
+        cache_dir: Annotated[str | None, Opt("folder caching the difficult episodes per scene (null: none)")] = None,
     ) -> None:
         """``goals`` PointNav episodes per exploration episode (difficult ones first); ``t_nav``,
         ``success_radius_m`` and ``update_map`` default by profile (avd-like 200, 0.5 m, frozen;
@@ -190,7 +206,7 @@ class PointNavTask(Task):
         p = get_profile(scene.profile)
         t_nav = self.t_nav_option or p.t_nav
         radius = self.radius_option or p.success_radius_m
-        update_map = self.update_option if self.update_option is not None else scene.profile == "mp3d-like"
+        update_map = self.update_option if self.update_option is not None else p.tasks.pointnav_update_map
         start = record.start_pose
         # The goal is the task's given input (the paper's PointNav target), drawn on the true grid.
         goals = self.cache.goals(scene_id=scene.scene_id, navgrid=truth.navgrid, start=(start.x, start.y),

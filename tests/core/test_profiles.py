@@ -72,3 +72,52 @@ def test_the_env_and_the_experiment_defaults_come_from_the_profile():
     from core.config import EnvSpec
 
     assert EnvSpec().max_steps == get_profile(EnvSpec().profile).t_exp_eval
+
+
+def test_task_constants_and_reward_scales_from_the_paper():
+    avd, mp3d = get_profile("avd-like"), get_profile("mp3d-like")
+    # Section 4.2 / Appendix A.3: PointNav's map is frozen after exploration on AVD, keeps updating on MP3D.
+    assert (avd.tasks.pointnav_update_map, mp3d.tasks.pointnav_update_map) == (False, True)
+    # View localization pose pairs: point of focus at AVD [1.5, 3] m, MP3D [1, 4] m; magnitudes
+    # regressed on AVD, 15 bins on MP3D.
+    assert (avd.tasks.pair_depth_range_m, mp3d.tasks.pair_depth_range_m) == ((1.5, 3.0), (1.0, 4.0))
+    assert (avd.tasks.magnitude_bins, mp3d.tasks.magnitude_bins) == (0, 15)
+    # Reconstruction: K = 30 / 50 concepts; queries on a 1 m x 4 headings / 2 m x 3 headings grid;
+    # Delta_rec = 1 / 5; trained with Adam 1e-4 / 3e-5 on episodes cut every 20 / 100 steps.
+    assert (avd.tasks.concepts_k, mp3d.tasks.concepts_k) == (30, 50)
+    assert (avd.tasks.query_spacing_m, avd.tasks.query_headings) == (1.0, 4)
+    assert (mp3d.tasks.query_spacing_m, mp3d.tasks.query_headings) == (2.0, 3)
+    assert (avd.tasks.delta_rec, mp3d.tasks.delta_rec) == (1, 5)
+    assert (avd.tasks.reconstruction_lr, mp3d.tasks.reconstruction_lr) == (1e-4, 3e-5)
+    assert (avd.tasks.reconstruction_cut_every, mp3d.tasks.reconstruction_cut_every) == (20, 100)
+    # Section 3: reward scales AVD / MP3D.
+    scales = {
+        "area-coverage": (0.01, 0.001),
+        "smooth-coverage": (0.3, 0.3),
+        "novelty": (0.1, 0.1),
+        "objects-coverage": (1.0, 0.3),
+        "landmarks-coverage": (1.0, 1.0),
+        "curiosity": (0.001, 0.0001),
+        "reconstruction": (0.1, 1.0),
+    }
+    assert {rid: (avd.reward_scale(rid), mp3d.reward_scale(rid)) for rid in scales} == scales
+    assert dict(avd.reward_scales).keys() == scales.keys() == dict(mp3d.reward_scales).keys()
+    with pytest.raises(KeyError, match="no reward scale for 'unknown'"):
+        avd.reward_scale("unknown")
+    # This project's oracle defaults (not from the paper).
+    assert (avd.oracle_gain_radius_m, avd.oracle_min_gain_m2) == (1.5, 0.25)
+    assert (mp3d.oracle_gain_radius_m, mp3d.oracle_min_gain_m2) == (3.0, 1.0)
+
+
+def test_the_plugins_read_the_profile_not_tables_of_their_own():
+    from explore_plugins.paradigms.scales import REWARD_SCALES, scale_for
+    from explore_plugins.tasks.reconstruction import concepts, predictor, reward, trainer
+    from explore_plugins.tasks.view_localization import pairs
+    from explore_plugins.tasks.view_localization import trainer as vl_trainer
+
+    for module, name in [(predictor, "QUERY_GRID"), (reward, "DELTA_REC"), (concepts, "CONCEPTS_K"),
+                         (trainer, "LEARNING_RATE"), (trainer, "CUT_EVERY"), (pairs, "DEPTH_RANGE_M"),
+                         (vl_trainer, "MAGNITUDE_BINS")]:  # fmt: skip
+        assert not hasattr(module, name), f"{module.__name__}.{name}"
+    assert scale_for(reward_id="curiosity", profile="mp3d-like", override=None) == 0.0001
+    assert REWARD_SCALES["objects-coverage"] == (1.0, 0.3)

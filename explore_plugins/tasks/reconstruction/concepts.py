@@ -17,7 +17,6 @@ import cv2
 import numpy as np
 from scipy.cluster.vq import kmeans2
 
-CONCEPTS_K = {"avd-like": 30, "mp3d-like": 50}
 NEAREST_J = 3
 _BLOCKS = 4
 _BINS = 8

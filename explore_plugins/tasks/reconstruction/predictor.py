@@ -16,13 +16,12 @@ import numpy as np
 import torch
 
 from core.navgrid import NavGrid
+from core.profiles import get_profile
 from core.types import Pose
 from explore_plugins.tasks.model_training import load_task_checkpoint
 from explore_plugins.tasks.reconstruction.concepts import ConceptSpace, view_features
 from explore_plugins.tasks.reconstruction.model import ReconstructionConfig, ReconstructionModel, kl_loss
 from explore_plugins.tasks.scene_views import Render, grid_query_poses, render_views
-
-QUERY_GRID = {"avd-like": (1.0, 4), "mp3d-like": (2.0, 3)}  # spacing (m), headings per point
 
 
 @dataclass(frozen=True)
@@ -39,7 +38,8 @@ def scene_queries(
 ) -> SceneQueries:  # fmt: skip
     """The query poses of a scene and their true concepts, rendered with ``render(pose=)``;
     ``snap`` maps a grid pose to the pose ``render`` shows (graph backends snap to a view)."""
-    spacing, headings = QUERY_GRID[profile]
+    constants = get_profile(profile).tasks  # the query grid: spacing (m), headings per point
+    spacing, headings = constants.query_spacing_m, constants.query_headings
     poses = grid_query_poses(navgrid=navgrid, spacing_m=spacing, headings=headings, snap=snap)
     views = render_views(render, poses)
     return SceneQueries(poses=views.poses, targets=concepts.targets(view_features(views.rgb)))

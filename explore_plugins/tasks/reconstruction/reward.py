@@ -17,19 +17,20 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 
 from core.errors import ConfigError
 from core.interfaces import Reward
+from core.options import Opt, reward_scale_by_profile
+from core.profiles import get_profile
 from core.types import EpisodeContext, Transition
 from explore_plugins.paradigms.scales import check_scale, scale_for
 from explore_plugins.tasks.reconstruction.concepts import view_features
 from explore_plugins.tasks.reconstruction.model import model_inputs
 from explore_plugins.tasks.reconstruction.predictor import Reconstructor, SceneQueries, scene_queries
 from explore_plugins.tasks.scene_views import pose_snapper
-
-DELTA_REC = {"avd-like": 1, "mp3d-like": 5}
 
 
 class ReconstructionReward(Reward):
@@ -38,8 +39,17 @@ class ReconstructionReward(Reward):
     id = "reconstruction"
     description = "reduction of a trained reconstruction model's KL loss at grid query poses"
 
-    def __init__(self, *, checkpoint: str, scale: float | None = None, delta: int | None = None,
-                 max_memory: int = 512, max_queries: int = 32) -> None:  # fmt: skip
+    def __init__(
+        self,
+        *,
+        checkpoint: Annotated[str, Opt("a reconstruction trainer checkpoint file or output folder")],
+        scale: Annotated[
+            float | None, Opt("reward scale; null: the paper's for the profile", ge=0, profile=reward_scale_by_profile)
+        ] = None,
+        delta: Annotated[int | None, Opt("Delta_rec: steps between rewards", ge=1, profile="tasks.delta_rec")] = None,
+        max_memory: Annotated[int, Opt("views kept in the model's memory (oldest dropped)", ge=1)] = 512,
+        max_queries: Annotated[int, Opt("query poses per episode (a seeded subset of the grid)", ge=1)] = 32,
+    ) -> None:
         """``checkpoint``: a ``reconstruction`` trainer checkpoint; ``scale`` (default 0.1
         avd-like / 1.0 mp3d-like); ``delta`` = Δ_rec steps between rewards (default 1 / 5);
         ``max_memory``: views kept (the oldest are dropped beyond it); ``max_queries``: query
@@ -63,7 +73,7 @@ class ReconstructionReward(Reward):
             )
         self.max_memory, self.max_queries = max_memory, max_queries
         self.scale = scale_for(reward_id=self.id, profile=self.reconstructor.profile, override=scale)
-        self.delta = delta or DELTA_REC[self.reconstructor.profile]
+        self.delta = delta or get_profile(self.reconstructor.profile).tasks.delta_rec
         self._queries_by_scene: dict[str, SceneQueries] = {}
         self._reset_memory()
 
@@ -82,7 +92,7 @@ class ReconstructionReward(Reward):
                 f"{self.reconstructor.profile} profile, the episode uses {context.map_profile}"
             )
         self.scale = scale_for(reward_id=self.id, profile=context.map_profile, override=self._scale_override)
-        self.delta = self._delta_override or DELTA_REC[context.map_profile]
+        self.delta = self._delta_override or get_profile(context.map_profile).tasks.delta_rec
         scene = context.episode.scene_id
         if scene not in self._queries_by_scene:
             backend = context.backend

@@ -14,12 +14,13 @@ concept frequencies, but not where they are).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 
 from core.errors import ConfigError
 from core.interfaces import Task
+from core.options import Opt
 from core.tasks import ExplorationRecord, GroundTruth, TaskScene
 from explore_plugins.tasks.exploration_views import gathered_views
 from explore_plugins.tasks.reconstruction.concepts import precision_at_k, view_features
@@ -41,7 +42,15 @@ class ReconstructionTask(Task):
     needs_views: ClassVar[bool] = True
     value_range: ClassVar[dict[str, tuple[float, float]]] = {precision_value_name(k): (0.0, 1.0) for k in PRECISION_KS}
 
-    def __init__(self, *, checkpoint: str, predictor: Literal["model", "frequent-concepts"] = "model") -> None:
+    def __init__(
+        self,
+        *,
+        checkpoint: Annotated[str, Opt("a reconstruction trainer checkpoint file or output folder")],
+        predictor: Annotated[
+            Literal["model", "frequent-concepts"],
+            Opt("the trained model, or the frequent-concepts baseline", choices=("model", "frequent-concepts")),
+        ] = "model",
+    ) -> None:
         """``checkpoint``: a ``reconstruction`` trainer checkpoint (the concepts and the model);
         ``predictor``: ``model`` or the ``frequent-concepts`` baseline."""
         if predictor not in ("model", "frequent-concepts"):

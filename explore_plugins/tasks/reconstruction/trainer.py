@@ -22,15 +22,14 @@ import torch
 from core.errors import ConfigError
 from core.interfaces import Reward, Trainer
 from core.options import Opt, build_options
+from core.profiles import get_profile
 from explore_plugins.tasks.model_training import SupervisedBudget, enter_scene, run_supervised, training_scenes
-from explore_plugins.tasks.reconstruction.concepts import CONCEPTS_K, ConceptSpace, view_features
+from explore_plugins.tasks.reconstruction.concepts import ConceptSpace, view_features
 from explore_plugins.tasks.reconstruction.model import ReconstructionConfig, ReconstructionModel, kl_loss, model_inputs
 from explore_plugins.tasks.reconstruction.predictor import scene_queries
 from explore_plugins.tasks.scene_views import pose_snapper, sample_views
 
 KIND = "reconstruction"
-LEARNING_RATE = {"avd-like": 1e-4, "mp3d-like": 3e-5}
-CUT_EVERY = {"avd-like": 20, "mp3d-like": 100}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -42,11 +41,10 @@ class ReconstructionTrainerConfig(SupervisedBudget):
     episodes_per_scene: Annotated[int, Opt("expert exploration episodes recorded per scene", ge=1)] = 2
     expert: Annotated[str, Opt("id of the policy plugin whose trajectories are recorded")] = "oracle-random"
     episodes_per_batch: Annotated[int, Opt("episodes per mini-batch", ge=1)] = 8
-    lr: Annotated[float | None, Opt("Adam learning rate (null: by profile, 1e-4 avd-like / 3e-5 mp3d-like)", gt=0)] = (
-        None
-    )
+    lr: Annotated[float | None, Opt("Adam learning rate", gt=0, profile="tasks.reconstruction_lr")] = None
     cut_every: Annotated[
-        int | None, Opt("cut episodes at random multiples of this many steps (null: by profile, 20 / 100)", ge=1)
+        int | None,
+        Opt("episodes are cut at random multiples of this many steps", ge=1, profile="tasks.reconstruction_cut_every"),
     ] = None
     width: Annotated[int, Opt("transformer width (even: 2 attention heads)", ge=2)] = 64
 
@@ -72,7 +70,8 @@ class ReconstructionTrainer(Trainer):
         self.expert, self.episodes_per_batch, self.width = c.expert, c.episodes_per_batch, c.width
         self.lr, self.cut_every = c.lr, c.cut_every
 
-    def _collect(self, env: Any, seed: int) -> tuple[ConceptSpace, list[dict[str, np.ndarray]]]:
+    def _collect(self, env: Any, seed: int, registry: Any = None) -> tuple[ConceptSpace, list[dict[str, np.ndarray]]]:
+        from core.interfaces import Policy
         from core.plugins import get_registry
 
         rng = np.random.default_rng([seed, 7002])
@@ -82,8 +81,10 @@ class ReconstructionTrainer(Trainer):
             navgrid = enter_scene(env, scene_id)
             views = sample_views(backend=env.backend, navgrid=navgrid, count=self.views_per_scene, rng=rng)
             features.append(view_features(views.rgb))
-        concepts = ConceptSpace.fit(np.concatenate(features), k=CONCEPTS_K[env.profile], seed=seed)
-        expert = get_registry().instantiate("policy", self.expert, {}, f"trainer '{KIND}' option expert")
+        concepts = ConceptSpace.fit(np.concatenate(features), k=get_profile(env.profile).tasks.concepts_k, seed=seed)
+        # The expert comes from the registry passed in with make_env (the runner's), if any.
+        registry = registry if registry is not None else get_registry()
+        expert = registry.instantiate(Policy, self.expert, {}, f"trainer '{KIND}' option expert")
         episodes = []
         for s, scene_id in enumerate(scenes):
             navgrid = enter_scene(env, scene_id)
@@ -119,14 +120,14 @@ class ReconstructionTrainer(Trainer):
         env = make_env(rank=0)
         try:
             profile = env.profile
-            concepts, episodes = self._collect(env, seed)
+            concepts, episodes = self._collect(env, seed, registry=getattr(make_env, "registry", None))
         finally:
             env.close()
         config = ReconstructionConfig(concepts=concepts.k, width=self.width)
         model = ReconstructionModel(config)
-        lr = self.lr if self.lr is not None else LEARNING_RATE[profile]
+        lr = self.lr if self.lr is not None else get_profile(profile).tasks.reconstruction_lr
         opt = torch.optim.Adam(model.parameters(), lr=lr)
-        cut_every = self.cut_every or CUT_EVERY[profile]
+        cut_every = self.cut_every or get_profile(profile).tasks.reconstruction_cut_every
         k = concepts.k
 
         def step(iteration: int) -> dict[str, float]:

@@ -24,8 +24,6 @@ from core.types import Pose
 from explore_plugins.tasks.scene_views import pose_snapper, sample_views
 from explore_plugins.tasks.view_localization.geometry import focus_parameters, wrap
 
-# Depth ranges of the point of focus per profile (paper: AVD [1.5, 3] m, MP3D [1, 4] m).
-DEPTH_RANGE_M = {"avd-like": (1.5, 3.0), "mp3d-like": (1.0, 4.0)}
 MAX_BASELINE_DEG = 90.0
 
 
@@ -33,7 +31,8 @@ MAX_BASELINE_DEG = 90.0
 class PairSamplingConfig:
     """How pairs are drawn (defaults suit the avd-like graph: 30 deg views, 0.3 m hops)."""
 
-    depth_range: tuple[float, float] = DEPTH_RANGE_M["avd-like"]
+    # depth of the point of focus (paper: AVD [1.5, 3] m, MP3D [1, 4] m; Profile.tasks.pair_depth_range_m)
+    depth_range: tuple[float, float] = (1.5, 3.0)
     aim_tolerance_deg: float = 20.0
     occlusion_m: float = 0.4
     negative_min_m: float = 3.0

@@ -11,12 +11,13 @@ within k metres. Paper: Sec. 4.2 and the appendix "View localization pipeline".
 from __future__ import annotations
 
 from pathlib import Path
-from typing import ClassVar
+from typing import Annotated, ClassVar
 
 import numpy as np
 
 from core.errors import ConfigError, TaskUnavailable
 from core.interfaces import Task
+from core.options import Opt
 from core.tasks import ExplorationRecord, GroundTruth, TaskScene
 from explore_plugins.tasks.exploration_views import gathered_views
 from explore_plugins.tasks.scene_views import render_views
@@ -42,11 +43,11 @@ class ViewLocalizationTask(Task):
     def __init__(
         self,
         *,
-        checkpoint: str,
-        threshold: float = 0.95,
-        top_k: int = 10,
-        inlier_radius_m: float = 0.5,
-        retrieval_only: bool = False,
+        checkpoint: Annotated[str, Opt("a view-localization trainer checkpoint file or output folder")],
+        threshold: Annotated[float, Opt("retrieval scores (median-filtered) above this are kept", ge=0, lt=1)] = 0.95,
+        top_k: Annotated[int, Opt("retrieved views kept per landmark", ge=1)] = 10,
+        inlier_radius_m: Annotated[float, Opt("RANSAC inlier radius", gt=0)] = 0.5,
+        retrieval_only: Annotated[bool, Opt("place a landmark at the best retrieved view (no pose predictor)")] = False,
     ) -> None:
         """``checkpoint``: a ``view-localization`` trainer checkpoint; ``threshold``: the
         median-filtered retrieval score a memory view must exceed; ``top_k`` retrievals per

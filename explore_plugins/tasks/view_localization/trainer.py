@@ -20,6 +20,7 @@ from torch.nn import functional as F
 from core.errors import ConfigError
 from core.interfaces import Reward, Trainer
 from core.options import Opt, build_options
+from core.profiles import get_profile
 from explore_plugins.tasks.model_training import SupervisedBudget, enter_scene, run_supervised, training_scenes
 from explore_plugins.tasks.view_localization.models import (
     PosePredictor,
@@ -27,10 +28,9 @@ from explore_plugins.tasks.view_localization.models import (
     ViewLocalizationConfig,
     images_to_tensor,
 )
-from explore_plugins.tasks.view_localization.pairs import DEPTH_RANGE_M, PairSamplingConfig, sample_pairs
+from explore_plugins.tasks.view_localization.pairs import PairSamplingConfig, sample_pairs
 
 KIND = "view-localization"
-MAGNITUDE_BINS = {"avd-like": 0, "mp3d-like": 15}  # paper: regression on AVD, 15 bins on MP3D
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -65,7 +65,7 @@ class ViewLocalizationTrainer(Trainer):
 
     def _data(self, env: Any, seed: int) -> dict[str, np.ndarray]:
         rng = np.random.default_rng([seed, 7001])
-        sampling = PairSamplingConfig(depth_range=DEPTH_RANGE_M[env.profile])
+        sampling = PairSamplingConfig(depth_range=get_profile(env.profile).tasks.pair_depth_range_m)
         parts: dict[str, list[np.ndarray]] = {"pi": [], "pj": [], "labels": [], "ni": [], "nj": []}
         for scene_id in training_scenes(env, self.scenes):
             navgrid = enter_scene(env, scene_id)
@@ -93,7 +93,7 @@ class ViewLocalizationTrainer(Trainer):
         env = make_env(rank=0)
         try:
             config = ViewLocalizationConfig(image_px=self.image_px, feature_dim=self.feature_dim,
-                                            magnitude_bins=MAGNITUDE_BINS[env.profile])  # fmt: skip
+                                            magnitude_bins=get_profile(env.profile).tasks.magnitude_bins)  # fmt: skip
             data = self._data(env, seed)
             profile = env.profile
         finally:
