@@ -120,11 +120,13 @@ class _ImitationLoop(LearningLoop):
     def epsilon(self, update: int) -> float:
         return epsilon_at(update=update, **self.eps)
 
-    def select_actions(self, *, logits: torch.Tensor, expert: torch.Tensor | None, update: int) -> torch.Tensor:
+    def select_actions(
+        self, *, logits: torch.Tensor, expert: torch.Tensor | None, update: int, generator: torch.Generator
+    ) -> torch.Tensor:
         if expert is None:
             raise ConfigError("imitation: the envs report no expert action; is the expert a Policy plugin?")
-        sampled = torch.multinomial(torch.softmax(logits, dim=-1), 1, generator=self.generator).squeeze(1)
-        use_policy = torch.rand(expert.shape, generator=self.generator) < self.epsilon(update)
+        sampled = torch.multinomial(torch.softmax(logits, dim=-1), 1, generator=generator).squeeze(1)
+        use_policy = torch.rand(expert.shape, generator=generator) < self.epsilon(update)
         self._from_expert = (~use_policy).float()
         return torch.where(use_policy, sampled, expert)
 
@@ -158,7 +160,7 @@ class _ImitationLoop(LearningLoop):
                 chunk_length=self.config.chunk_length or self.config.rollout_length,
                 generator=self.generator,
             ):
-                logits, _, _ = self.net.forward_sequence(batch.obs, batch.hidden0, batch.masks)
+                logits, _, _ = self.net.forward_sequence(batch.obs, batch.hidden0, batch.masks, images=batch.images)
                 weights = inflection_weights(
                     expert_actions=batch.expert_actions, masks=batch.masks, coefficient=coefficient
                 )

@@ -30,6 +30,7 @@ ENCODERS = ("small-cnn", "resnet18")
 # The previous-action embedding has one extra row: "no action yet" at the start of an episode.
 START_ACTION = NUM_ACTIONS
 RUNTIME_OPTIONS = ("checkpoint", "greedy", "device")
+IMAGE_KEYS = ("rgb", "fine_map", "coarse_map")
 
 
 @dataclass(frozen=True)
@@ -86,6 +87,18 @@ class PolicyNetConfig:
 # --------------------------------------------------------------------------- encoders
 
 
+class _AdaptiveAvgPool2d(nn.AdaptiveAvgPool2d):
+    """``nn.AdaptiveAvgPool2d`` that passes an input already of the output size through: the
+    pool is then the identity (each output cell averages exactly one input cell), and skipping it
+    saved ~8 % of a PPO update's CPU time with 28x28 inputs (whose third conv gives 4x4 already)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        size = self.output_size
+        if x.shape[-2:] == ((size, size) if isinstance(size, int) else tuple(size)):
+            return x
+        return super().forward(x)
+
+
 class SmallCNN(nn.Module):
     """Three strided convolutions and an adaptive pool: size-agnostic and cheap on a CPU."""
 
@@ -98,7 +111,7 @@ class SmallCNN(nn.Module):
             nn.ReLU(inplace=True),
             nn.Conv2d(32, 32, 3, stride=2, padding=1),
             nn.ReLU(inplace=True),
-            nn.AdaptiveAvgPool2d(4),
+            _AdaptiveAvgPool2d(4),
             nn.Flatten(),
             nn.Linear(32 * 16, out_dim),
             nn.ReLU(inplace=True),
@@ -288,21 +301,30 @@ class ExplorationPolicyNet(nn.Module):
     def initial_state(self, *, batch: int) -> torch.Tensor:
         return torch.zeros(batch, self.config.hidden_dim)
 
-    def encode(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
-        """Everything before the GRU, for a flat batch (B, ...) of observations."""
+    def prepare_images(self, obs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """The encoders' inputs for a flat batch (B, ...): each image (B,H,W,C) uint8 becomes
+        (B,C,H',W') float in [0,1], average-pooled by ``downsample``. A rollout computes them once
+        per frame and keeps them, so the update's epochs do not redo it (see :meth:`encode`)."""
 
-        def image(x: torch.Tensor) -> torch.Tensor:  # (B,H,W,C) uint8 -> (B,C,H,W) float in [0,1]
+        def image(x: torch.Tensor) -> torch.Tensor:
             # contiguous: pooling/convolving the permuted (channels-last) view was ~10x slower on CPU
             x = x.permute(0, 3, 1, 2).contiguous().float().div_(255.0)
             if self.config.downsample > 1:
                 x = nn.functional.avg_pool2d(x, self.config.downsample, ceil_mode=True)
             return x
 
+        return {key: image(obs[key]) for key in IMAGE_KEYS}
+
+    def encode(self, obs: dict[str, torch.Tensor], images: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
+        """Everything before the GRU, for a flat batch (B, ...) of observations; ``images``, if
+        given, are :meth:`prepare_images` of ``obs`` (whose own image keys are then not read)."""
+        if images is None:
+            images = self.prepare_images(obs)
         visual = torch.cat(
             [
-                self.rgb_encoder(image(obs["rgb"])),
-                self.fine_encoder(image(obs["fine_map"])),
-                self.coarse_encoder(image(obs["coarse_map"])),
+                self.rgb_encoder(images["rgb"]),
+                self.fine_encoder(images["fine_map"]),
+                self.coarse_encoder(images["coarse_map"]),
             ],
             dim=1,
         )
@@ -317,20 +339,30 @@ class ExplorationPolicyNet(nn.Module):
         return self.pre_gru(embedded)
 
     def forward(
-        self, obs: dict[str, torch.Tensor], hidden: torch.Tensor, masks: torch.Tensor
+        self,
+        obs: dict[str, torch.Tensor],
+        hidden: torch.Tensor,
+        masks: torch.Tensor,
+        images: dict[str, torch.Tensor] | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """One step for a batch: ``masks`` (B,) is 0 where an episode starts (state is cleared).
+        """One step for a batch: ``masks`` (B,) is 0 where an episode starts (state is cleared);
+        ``images`` optionally the batch's :meth:`prepare_images`.
 
         Returns (action logits (B,A), values (B,), new hidden (B,H)).
         """
-        _, hidden = self.gru(self.encode(obs).unsqueeze(0), (hidden * masks.unsqueeze(1)).unsqueeze(0))
+        _, hidden = self.gru(self.encode(obs, images).unsqueeze(0), (hidden * masks.unsqueeze(1)).unsqueeze(0))
         hidden = hidden.squeeze(0)
         return self.actor(hidden), self.critic(hidden).squeeze(1), hidden
 
     def forward_sequence(
-        self, obs: dict[str, torch.Tensor], hidden0: torch.Tensor, masks: torch.Tensor
+        self,
+        obs: dict[str, torch.Tensor],
+        hidden0: torch.Tensor,
+        masks: torch.Tensor,
+        images: dict[str, torch.Tensor] | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Unroll over (L, B, ...) observations from ``hidden0`` (B,H), masks (L,B).
+        """Unroll over (L, B, ...) observations from ``hidden0`` (B,H), masks (L,B); ``images``
+        optionally (L, B, C, H', W') prepared images (:meth:`prepare_images`) of the same frames.
 
         The encoders run once over all L*B frames. The GRU runs fused (``nn.GRU``) over each
         stretch of time in which no env starts an episode, clearing states only at those starts
@@ -339,7 +371,8 @@ class ExplorationPolicyNet(nn.Module):
         """
         length, batch = masks.shape
         flat = {k: v.reshape(length * batch, *v.shape[2:]) for k, v in obs.items()}
-        inputs = self.encode(flat).reshape(length, batch, -1)
+        flat_images = None if images is None else {k: v.flatten(0, 1) for k, v in images.items()}
+        inputs = self.encode(flat, flat_images).reshape(length, batch, -1)
         resets = (torch.nonzero((masks[1:] == 0).any(dim=1)).flatten() + 1).tolist()
         starts = [0, *resets, length]
         hidden = hidden0.unsqueeze(0)

@@ -81,8 +81,10 @@ class _PPOLoop(LearningLoop):
         self.gamma, self.gae_lambda = gamma, gae_lambda
         self.normalize_advantage, self.clip_value_loss = normalize_advantage, clip_value_loss
 
-    def select_actions(self, *, logits: torch.Tensor, expert: torch.Tensor | None, update: int) -> torch.Tensor:
-        return torch.multinomial(torch.softmax(logits, dim=-1), 1, generator=self.generator).squeeze(1)
+    def select_actions(
+        self, *, logits: torch.Tensor, expert: torch.Tensor | None, update: int, generator: torch.Generator
+    ) -> torch.Tensor:
+        return torch.multinomial(torch.softmax(logits, dim=-1), 1, generator=generator).squeeze(1)
 
     def update(self, *, storage: RolloutStorage, update: int) -> dict[str, torch.Tensor]:
         if self.normalize_advantage:
@@ -96,7 +98,9 @@ class _PPOLoop(LearningLoop):
                 chunk_length=self.config.chunk_length or self.config.rollout_length,
                 generator=self.generator,
             ):
-                logits, values, _ = self.net.forward_sequence(batch.obs, batch.hidden0, batch.masks)
+                logits, values, _ = self.net.forward_sequence(
+                    batch.obs, batch.hidden0, batch.masks, images=batch.images
+                )
                 dist = Categorical(logits=logits)
                 terms = ppo_loss(
                     new_log_probs=dist.log_prob(batch.actions),
@@ -131,6 +135,14 @@ class PPOConfig(LoopConfig):
     gae_lambda: Annotated[float, Opt("GAE lambda", ge=0, le=1)] = 0.95
     normalize_advantage: Annotated[bool, Opt("normalise advantages over the rollout")] = True
     clip_value_loss: Annotated[bool, Opt("also clip the value update (max with the clipped-value error)")] = False
+    # docs/method.md, "Overlapped rollouts": off by default, so updates stay strictly on-policy.
+    overlap: Annotated[
+        bool,
+        Opt(
+            "collect the next rollout (in a thread, on a copy of the policy) while updating on the current "
+            "one: rollouts then come from the policy one update behind the learner's"
+        ),
+    ] = False
 
 
 class PPOTrainer(Trainer):

@@ -61,6 +61,9 @@ class MiniBatch:
     returns: torch.Tensor
     expert_actions: torch.Tensor
     expert_executed: torch.Tensor  # 1.0 where the executed action was the expert's (imitation)
+    images: dict[str, torch.Tensor] | None = None
+    """(L, B, C, H', W') prepared images (the network's ``prepare_images``) where the rollout kept
+    them; ``obs`` then holds only the non-image keys."""
 
 
 class RolloutStorage:
@@ -94,7 +97,20 @@ class RolloutStorage:
         self.dones = torch.zeros(steps, num_envs)
         self.advantages = torch.zeros(steps, num_envs)
         self.returns = torch.zeros(steps, num_envs)
+        # The network's prepared images of obs[t] (float, pooled), kept by the rollout's forward so
+        # the update's epochs reuse them; allocated at the first put_images (shapes from the net).
+        self.images: dict[str, torch.Tensor] | None = None
         self.step = 0
+
+    def put_images(self, *, t: int, images: dict[str, torch.Tensor]) -> None:
+        """Keep the prepared images of ``obs[t]`` (all or none of the slots a rollout uses)."""
+        if self.images is None:
+            self.images = {
+                key: torch.zeros((self.steps + 1, self.num_envs, *value.shape[1:]), dtype=value.dtype)
+                for key, value in images.items()
+            }
+        for key, value in images.items():
+            self.images[key][t].copy_(value)
 
     def set_first(self, *, obs: dict[str, torch.Tensor], hidden: torch.Tensor, masks: torch.Tensor) -> None:
         """Seed slot 0 with the observation / state the next rollout starts from."""
@@ -103,6 +119,17 @@ class RolloutStorage:
         self.hidden[0].copy_(hidden)
         self.masks[0].copy_(masks)
         self.step = 0
+
+    def carry_over(self, *, into: RolloutStorage | None = None) -> None:
+        """Start the next rollout (in ``into``, default this storage) where this one ended:
+        observation, GRU state, mask and prepared images of the last slot go to slot 0."""
+        target = self if into is None else into
+        obs, hidden, masks = self.last()
+        if target is self:  # slot T is read while slot 0 is written: copy first
+            obs, hidden, masks = {k: v.clone() for k, v in obs.items()}, hidden.clone(), masks.clone()
+        target.set_first(obs=obs, hidden=hidden, masks=masks)
+        if self.images is not None:
+            target.put_images(t=0, images={k: v[self.step] for k, v in self.images.items()})
 
     def insert(
         self,
@@ -178,8 +205,10 @@ class RolloutStorage:
             def take(x: torch.Tensor, time=time, env_idx=env_idx) -> torch.Tensor:
                 return x[time, env_idx]
 
+            images = None if self.images is None else {k: take(v) for k, v in self.images.items()}
             yield MiniBatch(
-                obs={k: take(v) for k, v in self.obs.items()},
+                obs={k: take(v) for k, v in self.obs.items() if images is None or k not in images},
+                images=images,
                 hidden0=self.hidden[t0s, envs],
                 masks=take(self.masks),
                 actions=take(self.actions),

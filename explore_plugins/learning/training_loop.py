@@ -9,11 +9,13 @@ chosen during a rollout and what one update optimises.
 
 from __future__ import annotations
 
+import copy
 import random
+import threading
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -130,8 +132,11 @@ class LearningLoop(ABC):
         return None
 
     @abstractmethod
-    def select_actions(self, *, logits: torch.Tensor, expert: torch.Tensor | None, update: int) -> torch.Tensor:
-        """Actions to execute, given the policy's logits and (if any) the expert's actions."""
+    def select_actions(
+        self, *, logits: torch.Tensor, expert: torch.Tensor | None, update: int, generator: torch.Generator
+    ) -> torch.Tensor:
+        """Actions to execute, given the policy's logits and (if any) the expert's actions;
+        random draws come from ``generator``."""
 
     def expert_executed(self) -> torch.Tensor | None:
         """(N,) float, 1 where the actions :meth:`select_actions` just chose are the expert's own
@@ -179,6 +184,7 @@ class LearningLoop(ABC):
             "env_steps": self.env_steps,
             "rng": rng_state(),
             "sampler_rng": self.generator.get_state(),
+            "actor_rng": self.actor_generator.get_state(),
             "config": {k: v for k, v in asdict(self.config).items() if _plain(v)},
             "architecture": architecture_signature(self.net),
             "trainer_state": self.extra_state(),
@@ -202,6 +208,8 @@ class LearningLoop(ABC):
         self.optimizer.load_state_dict(payload["optimizer"])
         set_rng_state(payload["rng"])
         self.generator.set_state(payload["sampler_rng"])
+        if "actor_rng" in payload:
+            self.actor_generator.set_state(payload["actor_rng"])
         self.env_steps = int(payload["env_steps"])
         self.load_extra_state(payload.get("trainer_state", {}))
         if self.reward is not None and payload.get("reward_state"):
@@ -252,6 +260,7 @@ class LearningLoop(ABC):
         np.random.seed(seed)
         torch.manual_seed(seed)
         self.generator = torch.Generator().manual_seed(seed)
+        self.actor_generator = torch.Generator().manual_seed(seed + 1)  # overlap's rollout sampler
         env_seeds = [seed * 10_007 + i for i in range(cfg.num_envs)]
 
         self.net = ExplorationPolicyNet(config=PolicyNetConfig.from_options(policy_options))
@@ -281,6 +290,66 @@ class LearningLoop(ABC):
             writer.close()
             envs.close()
 
+    def _collect(
+        self,
+        *,
+        envs: Any,
+        storage: RolloutStorage,
+        net: ExplorationPolicyNet,
+        generator: torch.Generator,
+        carry: _Carry,
+        update: int,
+        env_steps: int,
+        stop: threading.Event | None = None,
+    ) -> _Rollout:
+        """Phase 1: one rollout of ``net`` into ``storage`` (from its slot 0), then the bootstrap
+        value of the last observation. ``env_steps`` (steps before this rollout) only names the
+        step in errors; the caller logs the episodes and counts the steps."""
+        n = self.config.num_envs
+        net.eval()
+        rollout = _Rollout()
+        for t in range(self.config.rollout_length):
+            if stop is not None and stop.is_set():
+                raise _Stopped
+            obs_t, hidden_t, masks_t = storage.last()
+            with torch.no_grad():
+                images = net.prepare_images(obs_t)
+                storage.put_images(t=t, images=images)
+                logits, values, features = net(obs_t, hidden_t, masks_t, images=images)
+                actions = self.select_actions(logits=logits, expert=carry.expert, update=update, generator=generator)
+                log_probs = Categorical(logits=logits).log_prob(actions)
+            obs_np, rewards, terminated, truncated, info = envs.step(actions.numpy())
+            done = np.logical_or(terminated, truncated)
+            if not np.all(np.isfinite(rewards)):
+                raise TrainingError(
+                    f"{self.algorithm}: non-finite env reward {rewards.tolist()} at env step "
+                    f"{env_steps + t * n} (update {update}); last good checkpoint kept in {self.output_dir}"
+                )
+            prev_action = np.where(done, START_ACTION, actions.numpy())
+            next_expert = torch.from_numpy(expert_actions(info=info, num_envs=n)) if carry.expert is not None else None
+            storage.insert(
+                next_obs=obs_to_tensors(obs=obs_np, prev_action=prev_action),
+                features=features,
+                next_masks=torch.from_numpy((~done).astype(np.float32)),
+                actions=actions,
+                log_probs=log_probs,
+                values=values,
+                rewards=torch.from_numpy(np.asarray(rewards, dtype=np.float32)),
+                dones=torch.from_numpy(done.astype(np.float32)),
+                expert_actions=carry.expert,
+                expert_executed=self.expert_executed(),
+            )
+            carry.expert = next_expert
+            rollout.episodes.extend(((t + 1) * n, row) for row in episode_ends(info=info, done=done))
+            rollout.rewards.append(float(np.mean(rewards)))
+        # Phase 2a: the bootstrap value (and the GRU state curiosity reads) after the last step.
+        obs_t, hidden_t, masks_t = storage.last()
+        with torch.no_grad():
+            images = net.prepare_images(obs_t)
+            storage.put_images(t=storage.step, images=images)
+            _, rollout.next_value, rollout.last_features = net(obs_t, hidden_t, masks_t, images=images)
+        return rollout
+
     def _loop(self, *, envs: Any, writer: Any, env_seeds: list[int], start_update: int) -> Path:
         cfg = self.config
         n = cfg.num_envs
@@ -288,16 +357,22 @@ class LearningLoop(ABC):
         obs_np, info = envs.reset(seed=[s + 7919 * start_update for s in env_seeds])
         space = envs.single_observation_space
         shapes = {k: tuple(space[k].shape) for k in ("rgb", "fine_map", "coarse_map")}
-        storage = RolloutStorage(
-            steps=cfg.rollout_length, num_envs=n, obs_shapes=shapes, hidden_dim=self.net.hidden_dim
-        )
+
+        def new_storage() -> RolloutStorage:
+            return RolloutStorage(
+                steps=cfg.rollout_length, num_envs=n, obs_shapes=shapes, hidden_dim=self.net.hidden_dim
+            )
+
+        storage = new_storage()
         prev_action = np.full(n, START_ACTION, dtype=np.int64)
         storage.set_first(
             obs=obs_to_tensors(obs=obs_np, prev_action=prev_action),
             hidden=self.net.initial_state(batch=n),
             masks=torch.zeros(n),
         )
-        expert = torch.from_numpy(expert_actions(info=info, num_envs=n)) if "expert_action" in info else None
+        carry = _Carry(
+            expert=torch.from_numpy(expert_actions(info=info, num_envs=n)) if "expert_action" in info else None
+        )
         reward_cls = type(self.reward) if self.reward is not None else None
         from_batch = reward_cls is not None and reward_cls.rewards_from_batch
         update = start_update
@@ -306,85 +381,91 @@ class LearningLoop(ABC):
         started = time.perf_counter()
         steps_at_start = self.env_steps
         budget_s = None if cfg.time_budget_minutes is None else 60.0 * cfg.time_budget_minutes
+        per_rollout = cfg.rollout_length * n
 
-        while self.env_steps < cfg.total_steps and (budget_s is None or time.perf_counter() - started < budget_s):
-            # ---- Phase 1: collect a rollout with the current policy.
-            self.net.eval()
-            rollout_rewards = []
-            for _ in range(cfg.rollout_length):
-                obs_t, hidden_t, masks_t = storage.last()
-                with torch.no_grad():
-                    logits, values, features = self.net(obs_t, hidden_t, masks_t)
-                    actions = self.select_actions(logits=logits, expert=expert, update=update)
-                    log_probs = Categorical(logits=logits).log_prob(actions)
-                obs_np, rewards, terminated, truncated, info = envs.step(actions.numpy())
-                done = np.logical_or(terminated, truncated)
-                if not np.all(np.isfinite(rewards)):
-                    raise TrainingError(
-                        f"{self.algorithm}: non-finite env reward {rewards.tolist()} at env step "
-                        f"{self.env_steps} (update {update}); last good checkpoint kept in {self.output_dir}"
-                    )
-                prev_action = np.where(done, START_ACTION, actions.numpy())
-                next_expert = torch.from_numpy(expert_actions(info=info, num_envs=n)) if expert is not None else None
-                storage.insert(
-                    next_obs=obs_to_tensors(obs=obs_np, prev_action=prev_action),
-                    features=features,
-                    next_masks=torch.from_numpy((~done).astype(np.float32)),
-                    actions=actions,
-                    log_probs=log_probs,
-                    values=values,
-                    rewards=torch.from_numpy(np.asarray(rewards, dtype=np.float32)),
-                    dones=torch.from_numpy(done.astype(np.float32)),
-                    expert_actions=expert,
-                    expert_executed=self.expert_executed(),
-                )
-                expert = next_expert
-                self.env_steps += n
-                for row in episode_ends(info=info, done=done):
+        def more(steps: int) -> bool:
+            return steps < cfg.total_steps and (budget_s is None or time.perf_counter() - started < budget_s)
+
+        # overlap: rollout k+1 runs in a thread on a copy of the net holding the weights that
+        # collected rollout k, while this thread updates on rollout k (docs/method.md, "Overlapped
+        # rollouts"); its own sampler keeps the action draws independent of the update's shuffles.
+        overlap = bool(getattr(cfg, "overlap", False))  # a PPOConfig option
+        actor = copy.deepcopy(self.net) if overlap else self.net
+        actor_generator = self.actor_generator if overlap else self.generator
+        spare = new_storage() if overlap else None
+        stop = threading.Event()
+        pending: _Prefetch | None = None
+        rollout: _Rollout | None = None
+        try:
+            while more(self.env_steps):
+                # ---- Phase 1: the rollout of the current policy (overlap: the one collected meanwhile).
+                if pending is None:
+                    rollout = self._collect(envs=envs, storage=storage, net=actor, generator=actor_generator,
+                                            carry=carry, update=update, env_steps=self.env_steps)  # fmt: skip
+                else:
+                    rollout, storage, spare = pending.result(), pending.storage, storage
+                    pending = None
+                for offset, row in rollout.episodes:
                     for key, value in row.items():
-                        writer.add_scalar(f"episode/{key}", value, self.env_steps)
-                rollout_rewards.append(float(np.mean(rewards)))
-
-            # ---- Phase 2: bootstrap value and trainer-side rewards (curiosity on GRU states).
-            obs_t, hidden_t, masks_t = storage.last()
-            with torch.no_grad():
-                _, next_value, last_features = self.net(obs_t, hidden_t, masks_t)
-            logs: dict[str, float] = {"rollout/env_reward": float(np.mean(rollout_rewards))}
-            if self.reward is not None:
-                batch = reward_batch(reward=self.reward, storage=storage, last_features=last_features)
-                if from_batch:
-                    intrinsic = torch.from_numpy(np.asarray(self.reward.batch_rewards(batch=batch), dtype=np.float32))
-                    if intrinsic.shape != storage.rewards.shape or not torch.isfinite(intrinsic).all():
-                        raise TrainingError(
-                            f"{self.algorithm}: reward '{self.reward.id}'.batch_rewards returned shape "
-                            f"{tuple(intrinsic.shape)} (finite: {bool(torch.isfinite(intrinsic).all())}); expected "
-                            f"finite values of shape {tuple(storage.rewards.shape)} (T, N)"
+                        writer.add_scalar(f"episode/{key}", value, self.env_steps + offset)
+                self.env_steps += per_rollout
+                if overlap and spare is not None and more(self.env_steps):
+                    storage.carry_over(into=spare)
+                    pending = _Prefetch(storage=spare)
+                    pending.start(
+                        lambda target=spare, steps=self.env_steps, at=update + 1: self._collect(
+                            envs=envs, storage=target, net=actor, generator=actor_generator, carry=carry,
+                            update=at, env_steps=steps, stop=stop,
                         )
-                    storage.rewards += intrinsic
-                    logs["rollout/batch_reward"] = float(intrinsic.mean())
-                logs.update({f"reward/{k}": v for k, v in self.reward.update(batch=batch).items()})
+                    )  # fmt: skip
 
-            # ---- Phase 3: learn.
-            storage.finish(next_value=next_value, gamma=self.gamma, gae_lambda=self.gae_lambda)
-            self.net.train()
-            torch.set_num_threads(cfg.update_threads or cfg.torch_threads)
-            try:
-                losses = self.update(storage=storage, update=update)
-            finally:
-                torch.set_num_threads(cfg.torch_threads)
-            update += 1
+                # ---- Phase 2: trainer-side rewards (curiosity on GRU states).
+                logs: dict[str, float] = {"rollout/env_reward": float(np.mean(rollout.rewards))}
+                if self.reward is not None:
+                    batch = reward_batch(reward=self.reward, storage=storage, last_features=rollout.last_features)
+                    if from_batch:
+                        intrinsic = torch.from_numpy(
+                            np.asarray(self.reward.batch_rewards(batch=batch), dtype=np.float32)
+                        )
+                        if intrinsic.shape != storage.rewards.shape or not torch.isfinite(intrinsic).all():
+                            raise TrainingError(
+                                f"{self.algorithm}: reward '{self.reward.id}'.batch_rewards returned shape "
+                                f"{tuple(intrinsic.shape)} (finite: {bool(torch.isfinite(intrinsic).all())}); "
+                                f"expected finite values of shape {tuple(storage.rewards.shape)} (T, N)"
+                            )
+                        storage.rewards += intrinsic
+                        logs["rollout/batch_reward"] = float(intrinsic.mean())
+                    logs.update({f"reward/{k}": v for k, v in self.reward.update(batch=batch).items()})
 
-            # ---- Phase 4: logs, checkpoint, next rollout's start.
-            elapsed = time.perf_counter() - started
-            logs.update({f"loss/{k}": float(v) for k, v in losses.items()})
-            logs["perf/steps_per_s"] = (self.env_steps - steps_at_start) / max(elapsed, 1e-9)
-            for key, value in logs.items():
-                writer.add_scalar(key, value, self.env_steps)
-            self.last_logs = logs
-            if update % cfg.checkpoint_every == 0:
-                last_path, saved_update = self._save(update=update), update
-            obs_t, hidden_t, masks_t = storage.last()
-            storage.set_first(obs=obs_t, hidden=hidden_t, masks=masks_t)
+                # ---- Phase 3: learn.
+                storage.finish(next_value=rollout.next_value, gamma=self.gamma, gae_lambda=self.gae_lambda)
+                self.net.train()
+                torch.set_num_threads(cfg.update_threads or cfg.torch_threads)
+                try:
+                    losses = self.update(storage=storage, update=update)
+                finally:
+                    torch.set_num_threads(cfg.torch_threads)
+                update += 1
+                if pending is not None:  # the next rollout must finish before its net changes
+                    pending.wait()
+                if actor is not self.net:
+                    actor.load_state_dict(self.net.state_dict())
+
+                # ---- Phase 4: logs, checkpoint, next rollout's start.
+                elapsed = time.perf_counter() - started
+                logs.update({f"loss/{k}": float(v) for k, v in losses.items()})
+                logs["perf/steps_per_s"] = (self.env_steps - steps_at_start) / max(elapsed, 1e-9)
+                for key, value in logs.items():
+                    writer.add_scalar(key, value, self.env_steps)
+                self.last_logs = logs
+                if update % cfg.checkpoint_every == 0:
+                    last_path, saved_update = self._save(update=update), update
+                if pending is None:
+                    storage.carry_over()
+        finally:
+            if pending is not None:  # stopped early (budget, error): let the prefetch end first
+                stop.set()
+                pending.wait()
 
         if saved_update != update:
             last_path = self._save(update=update)
@@ -393,6 +474,59 @@ class LearningLoop(ABC):
     # PPO overrides these; imitation has no critic targets worth tuning.
     gamma: float = 0.99
     gae_lambda: float = 0.95
+
+
+@dataclass
+class _Carry:
+    """What one rollout hands the next besides the storage's last slot: the experts' actions."""
+
+    expert: torch.Tensor | None
+
+
+@dataclass
+class _Rollout:
+    """A collected rollout's by-products: mean env reward per step, finished episodes (steps into
+    the rollout, final scalars), and the bootstrap value / last GRU state."""
+
+    rewards: list[float] = field(default_factory=list)
+    episodes: list[tuple[int, dict[str, float]]] = field(default_factory=list)
+    next_value: torch.Tensor = field(default_factory=lambda: torch.zeros(0))
+    last_features: torch.Tensor = field(default_factory=lambda: torch.zeros(0))
+
+
+class _Stopped(Exception):
+    """A prefetched rollout abandoned because the loop ended first."""
+
+
+class _Prefetch:
+    """A rollout collected in a thread (torch and the env pipes release the GIL while they work)."""
+
+    def __init__(self, *, storage: RolloutStorage) -> None:
+        self.storage = storage
+        self._result: _Rollout | None = None
+        self._error: BaseException | None = None
+        self._thread: threading.Thread | None = None
+
+    def start(self, collect: Callable[[], _Rollout]) -> None:
+        def target() -> None:
+            try:
+                self._result = collect()
+            except BaseException as error:  # re-raised in the learner's thread by result()
+                self._error = error
+
+        self._thread = threading.Thread(target=target, name="rollout-prefetch", daemon=True)
+        self._thread.start()
+
+    def wait(self) -> None:
+        if self._thread is not None:
+            self._thread.join()
+
+    def result(self) -> _Rollout:
+        self.wait()
+        if self._error is not None:
+            raise self._error
+        assert self._result is not None
+        return self._result
 
 
 def _plain(value: Any) -> bool:

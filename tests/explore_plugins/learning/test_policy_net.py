@@ -119,3 +119,37 @@ def test_resnet18_inputs_get_imagenet_normalisation():
     torch.testing.assert_close(seen[0], (x - mean) / std)
     # Not part of the state dict: checkpoints keep their shapes and load as before.
     assert not any("input_mean" in k for k in encoder.state_dict())
+
+
+@pytest.mark.parametrize("downsample", [1, 3])
+def test_prepared_images_give_the_same_outputs_and_gradients_as_raw_observations(downsample):
+    # The rollout keeps prepare_images() of each frame and the update reuses them: bit-identical.
+    torch.manual_seed(0)
+    config = PolicyNetConfig(hidden_dim=16, fused_dim=16, feature_dim=8, head_dim=8, downsample=downsample)
+    net = ExplorationPolicyNet(config=config)
+    length, batch = 4, 3
+    steps = [_obs(batch, px=28, seed=t) for t in range(length)]
+    seq = {k: torch.stack([s[k] for s in steps]) for k in steps[0]}
+    images = {k: torch.stack([net.prepare_images(s)[k] for s in steps]) for k in ("rgb", "fine_map", "coarse_map")}
+    assert images["rgb"].shape == (length, batch, 3, -(-28 // downsample), -(-28 // downsample))
+    masks, h0 = torch.ones(length, batch), torch.randn(batch, 16)
+    grads = []
+    for kwargs in ({}, {"images": images}):
+        net.zero_grad()
+        logits, values, states = net.forward_sequence(seq, h0, masks, **kwargs)
+        (logits.square().sum() + values.sum()).backward()
+        grads.append((logits.detach(), values.detach(), [p.grad.clone() for p in net.parameters()]))
+    (la, va, ga), (lb, vb, gb) = grads
+    assert torch.equal(la, lb) and torch.equal(va, vb)
+    assert all(torch.equal(a, b) for a, b in zip(ga, gb))
+    only_other_keys = {k: v for k, v in seq.items() if k in ("prev_action", "collision")}
+    assert torch.equal(net.forward_sequence(only_other_keys, h0, masks, images=images)[0], la)
+
+
+def test_adaptive_pool_passes_an_input_of_its_output_size_through_and_pools_others():
+    net = ExplorationPolicyNet(config=PolicyNetConfig(feature_dim=8))
+    pool = net.rgb_encoder.net[6]
+    x = torch.randn(2, 32, 4, 4)
+    assert pool(x) is x
+    y = torch.randn(2, 32, 11, 11)
+    torch.testing.assert_close(pool(y), torch.nn.functional.adaptive_avg_pool2d(y, 4), rtol=0, atol=0)

@@ -225,3 +225,50 @@ def test_ppo_starts_from_an_imitation_checkpoint(tmp_path):
     with pytest.raises(ConfigError, match="init_checkpoint: no file or folder"):
         _trainer(total_steps=40, init_checkpoint=str(tmp_path / "nowhere")).train(
             make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path / "x", seed=2)  # fmt: skip
+
+
+def _losses_after(tmp_path, **overrides):
+    trainer = _trainer(total_steps=160, **overrides)
+    path = trainer.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path, seed=0)
+    logs = trainer.last_loop.last_logs
+    weights = read_checkpoint(path=path)["model"]
+    return {k: v for k, v in logs.items() if k.startswith("loss/")}, sum(
+        float(t.double().abs().sum()) for t in weights.values()
+    )
+
+
+def test_same_seed_gives_the_losses_of_the_code_before_the_throughput_work(tmp_path):
+    # Known answer: the final update's losses of this 160-step seeded run, recorded with the
+    # trainer as it was before prepared images were kept in the rollout and the identity pool was
+    # skipped (main 20886b9). Those changes must not move PPO's numbers.
+    losses, weight_sum = _losses_after(tmp_path)
+    assert losses["loss/policy_loss"] == pytest.approx(-0.0025996267795562744, rel=1e-4)
+    assert losses["loss/value_loss"] == pytest.approx(0.6520347595214844, rel=1e-5)
+    assert losses["loss/entropy"] == pytest.approx(1.0975093841552734, rel=1e-6)
+    assert losses["loss/grad_norm"] == pytest.approx(1.461870789527893, rel=1e-5)
+    assert weight_sum == pytest.approx(6004.349558938173, rel=1e-7)
+
+
+@pytest.mark.slow
+def test_overlapped_rollouts_train_the_same_steps_deterministically(tmp_path):
+    first, w1 = _losses_after(tmp_path / "a", overlap=True)
+    second, w2 = _losses_after(tmp_path / "b", overlap=True)
+    assert first == second and w1 == w2  # the prefetch thread does not make runs irreproducible
+    strict, w3 = _losses_after(tmp_path / "c")
+    assert w1 != w3  # rollouts after the first come from the policy one update behind
+    payload = read_checkpoint(path=latest_checkpoint(output_dir=tmp_path / "a"))
+    assert payload["update"] == 4 and payload["env_steps"] == 160  # 4 rollouts of 20 steps x 2 envs
+    assert float(payload["optimizer"]["state"][0]["step"]) == 4 * 2 * 2
+
+
+@pytest.mark.slow
+def test_overlapped_run_reports_an_env_failure_and_resumes(tmp_path):
+    trainer = _trainer(total_steps=1200, checkpoint_every=5, overlap=True)
+    with pytest.raises(KeyboardInterrupt):  # raised in the prefetch thread, re-raised by the learner
+        trainer.train(make_env=functools.partial(_CrashingEnv, crash_at=330), policy_options=TINY, reward=None,
+                      output_dir=tmp_path, seed=0)  # fmt: skip
+    saved = read_checkpoint(path=latest_checkpoint(output_dir=tmp_path))
+    assert saved["update"] == 15 and saved["env_steps"] == 600
+    resumed = _trainer(total_steps=1200, checkpoint_every=5, overlap=True)
+    path = resumed.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path, seed=0)
+    assert read_checkpoint(path=path)["update"] == 30
