@@ -17,6 +17,7 @@ Usage: ``python benchmarks/bench_train_throughput.py [experiments/ppo_smooth_cov
 from __future__ import annotations
 
 import argparse
+import inspect
 import multiprocessing
 import os
 import tempfile
@@ -76,7 +77,9 @@ def main() -> None:
         return out
 
     ppo._PPOLoop.update = timed_update
-    trainer = ppo.PPOTrainer(**options)
+    known = inspect.signature(ppo.PPOTrainer).parameters
+    dropped = sorted(set(options) - set(known))  # options an older checkout's trainer lacks
+    trainer = ppo.PPOTrainer(**{k: v for k, v in options.items() if k in known})
     started = time.perf_counter()
     trainer.train(make_env=make_env, policy_options=policy_options, reward=None,
                   output_dir=Path(tempfile.mkdtemp(prefix="train-tp-")), seed=0)  # fmt: skip
@@ -88,7 +91,8 @@ def main() -> None:
         f"{args.label or 'run'}: {rate:.0f} env steps/s end to end (perf/steps_per_s, {args.updates} updates of "
         f"{per_update} steps, {wall:.0f} s wall incl. start-up); after update 1: {steps / (w1 - w0):.0f} steps/s, "
         f"CPU per 1,000 steps learner {1000 * (l1 - l0) / steps:.2f} s + workers {1000 * (c1 - c0) / steps:.2f} s; "
-        f"load {os.getloadavg()[0]:.1f}",
+        f"load {os.getloadavg()[0]:.1f}{f'; options this code lacks, dropped: {dropped}' if dropped else ''} "
+        f"[{Path(ppo.__file__).parent}]",
         flush=True,
     )
 

@@ -307,8 +307,10 @@ class ExplorationPolicyNet(nn.Module):
         per frame and keeps them, so the update's epochs do not redo it (see :meth:`encode`)."""
 
         def image(x: torch.Tensor) -> torch.Tensor:
-            # contiguous: pooling/convolving the permuted (channels-last) view was ~10x slower on CPU
-            x = x.permute(0, 3, 1, 2).contiguous().float().div_(255.0)
+            # The permuted view keeps channels-last strides, which pooling keeps too: oneDNN's
+            # convolutions (forward and backward) ran ~10 % faster on them than on contiguous NCHW
+            # (torch 2.13 CPU; with older torch, pooling the permuted view was ~10x slower).
+            x = x.permute(0, 3, 1, 2).float().div_(255.0)
             if self.config.downsample > 1:
                 x = nn.functional.avg_pool2d(x, self.config.downsample, ceil_mode=True)
             return x

@@ -104,9 +104,11 @@ class RolloutStorage:
 
     def put_images(self, *, t: int, images: dict[str, torch.Tensor]) -> None:
         """Keep the prepared images of ``obs[t]`` (all or none of the slots a rollout uses)."""
-        if self.images is None:
+        if self.images is None:  # (T+1, N, C, H, W) views of channels-last buffers, as the net makes them
             self.images = {
-                key: torch.zeros((self.steps + 1, self.num_envs, *value.shape[1:]), dtype=value.dtype)
+                key: torch.zeros(
+                    (self.steps + 1, self.num_envs, *value.shape[2:], value.shape[1]), dtype=value.dtype
+                ).permute(0, 1, 4, 2, 3)
                 for key, value in images.items()
             }
         for key, value in images.items():
