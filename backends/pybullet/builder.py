@@ -19,6 +19,7 @@ import pybullet as p
 
 from backends.pybullet.furniture import Part
 from backends.pybullet.layout import WALL_T, HouseLayout
+from backends.pybullet.leaks import without_row_leak
 from backends.pybullet.textures import make_texture, texture_path
 
 # The 6 faces of a unit box: outward normal, and the two in-face axes (u, v) used for UVs.
@@ -148,7 +149,8 @@ class SceneBuilder:
         c = self.client
         v, n, uv, idx = box_faces_mesh(centers, halves, faces=faces)
         if self.mesh_dir is None:
-            vis = c.createVisualShape(
+            vis = without_row_leak(
+                c.createVisualShape,
                 p.GEOM_MESH,
                 vertices=v.tolist(),
                 indices=idx.astype(int).tolist(),

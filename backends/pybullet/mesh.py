@@ -35,6 +35,7 @@ import trimesh
 from trimesh.intersections import slice_faces_plane
 
 from backends.pybullet.builder import BuiltScene
+from backends.pybullet.leaks import without_row_leak
 from backends.pybullet.navigability import CELL, traversable_from_masks
 from core.errors import SceneLoadError
 from core.navgrid import NavGrid
@@ -374,7 +375,8 @@ def split_by_objects(parts, objects: list[SceneObject], *, tol: float = 0.01, ch
 
 
 def _visual_from_arrays(client, mesh: trimesh.Trimesh, rgba) -> int:
-    return client.createVisualShape(
+    return without_row_leak(
+        client.createVisualShape,
         p.GEOM_MESH,
         vertices=mesh.vertices.tolist(),
         indices=mesh.faces.reshape(-1).tolist(),
@@ -425,7 +427,8 @@ def load_mesh_scene(
     with tempfile.TemporaryDirectory(prefix="explore-mesh-") as tmp:
         folder = Path(tmp)
         if len(whole.vertices) <= ARRAY_PATH_MAX_VERTICES:
-            col = client.createCollisionShape(
+            col = without_row_leak(
+                client.createCollisionShape,
                 p.GEOM_MESH,
                 vertices=whole.vertices.tolist(),
                 indices=whole.faces.reshape(-1).tolist(),
