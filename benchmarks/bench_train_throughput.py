@@ -17,6 +17,7 @@ Usage: ``python benchmarks/bench_train_throughput.py [experiments/ppo_smooth_cov
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import inspect
 import multiprocessing
 import os
@@ -77,7 +78,12 @@ def main() -> None:
         return out
 
     ppo._PPOLoop.update = timed_update
-    known = inspect.signature(ppo.PPOTrainer).parameters
+    config_class = getattr(ppo.PPOTrainer, "options_class", None)  # PPOConfig since the trainer config classes
+    known = (
+        {f.name for f in dataclasses.fields(config_class)}
+        if config_class is not None
+        else set(inspect.signature(ppo.PPOTrainer).parameters)
+    )
     dropped = sorted(set(options) - set(known))  # options an older checkout's trainer lacks
     trainer = ppo.PPOTrainer(**{k: v for k, v in options.items() if k in known})
     started = time.perf_counter()
