@@ -13,12 +13,8 @@ from core.errors import ConfigError, UnknownComponent
 from core.interfaces import Policy
 from core.options import describe_options
 from core.plugins import Provenance, Registry, get_plugin_manager, get_registry
+from core.testing.room_backend import BoxRoomBackend
 from core.types import Action
-
-try:  # the shared synthetic backend (core.testing.room_backend) replaces the tests' own copy
-    from core.testing.room_backend import BoxRoomBackend
-except ImportError:
-    from fake_box_room_backend import BoxRoomBackend
 
 
 class OnlyHereExpert(Policy):

@@ -14,11 +14,7 @@ from core.config import load_experiment, resolved_options
 from core.errors import ConfigError
 from core.plugins import Provenance, Registry, get_plugin_manager, get_registry
 from core.runner import prepare_run_dir, run_experiment
-
-try:  # the shared synthetic backend (core.testing.room_backend) replaces the tests' own copy
-    from core.testing.room_backend import BoxRoomBackend
-except ImportError:
-    from fake_box_room_backend import BoxRoomBackend
+from core.testing.room_backend import BoxRoomBackend
 
 
 @hookimpl
