@@ -28,7 +28,9 @@ METHODS = ("random-actions", "forward-action", "forward-action-plus", "frontier"
 ORACLES = ("oracle-random", "oracle-landmarks", "oracle-objects")
 
 
-def write_experiment(*, folder: Path, scene_set: str, profile: str, steps: int, count: int, workers: int) -> Path:
+def write_experiment(
+    *, folder: Path, scene_set: str, profile: str, steps: int, count: int, workers: int, episodes: int = 1
+) -> Path:
     config = {
         "name": f"oracle-bound-{scene_set}",
         "backend": {"id": "pybullet", "options": {"scene_set": scene_set}},
@@ -37,7 +39,7 @@ def write_experiment(*, folder: Path, scene_set: str, profile: str, steps: int, 
         "methods": [{"name": m, "policy": m} for m in METHODS + ORACLES],
         "metrics": ["area-visited"],
         "seeds": [0],
-        "episodes": 1,
+        "episodes": episodes,
         "interval_steps": [steps],
         "output": str(folder / "run"),
         "executor": {"type": "process", "workers": workers},
@@ -84,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--count", type=int, default=10)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--episodes", type=int, default=1, help="fixed test episodes per scene")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args(argv)
     from core.config import load_experiment
@@ -92,12 +95,14 @@ def main(argv: list[str] | None = None) -> int:
 
     folder = args.out or Path(f"/tmp/oracle-bound-{args.set}")
     path = write_experiment(folder=folder, scene_set=args.set, profile=args.profile, steps=args.steps,
-                            count=args.count, workers=args.workers)  # fmt: skip
+                            count=args.count, workers=args.workers, episodes=args.episodes)  # fmt: skip
     started = time.perf_counter()
     run_dir = run_experiment(load_experiment(path), progress=False)
     wall = time.perf_counter() - started
     table, _ = bound_table(EpisodeLog(path=run_dir / "episodes.jsonl").read(), steps=args.steps)
-    print(f"{args.set}, {args.profile}, T={args.steps}, {args.count} test scenes x 1 fixed episode ({wall:.0f} s)\n")
+    print(
+        f"{args.set}, {args.profile}, T={args.steps}, {args.count} test scenes x {args.episodes} fixed episode(s) ({wall:.0f} s)\n"
+    )
     print(table)
     return 0
 

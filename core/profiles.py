@@ -136,6 +136,7 @@ class Profile:
     reward_scales: tuple[tuple[str, float], ...]
     oracle_gain_radius_m: float  # this project's: radius of the unseen floor an oracle's goal is scored by
     oracle_min_gain_m2: float  # ... and the least unseen floor (m^2) that keeps a goal worth visiting
+    oracle_gain_visibility: bool  # ... re-scored by the unseen floor in line of sight (measured on avd-like)
 
     def reward_scale(self, reward_id: str) -> float:
         """The paper's scale of the paradigm reward ``reward_id`` under this profile (KeyError if none)."""
@@ -197,8 +198,9 @@ _PROFILES: dict[str, Profile] = {
                 ("curiosity", 0.001),
                 ("reconstruction", 0.1),
             ),
-            oracle_gain_radius_m=1.5,
+            oracle_gain_radius_m=2.5,
             oracle_min_gain_m2=0.25,
+            oracle_gain_visibility=True,
         ),
         Profile(
             name="mp3d-like",
@@ -248,6 +250,7 @@ _PROFILES: dict[str, Profile] = {
             ),
             oracle_gain_radius_m=3.0,
             oracle_min_gain_m2=1.0,
+            oracle_gain_visibility=False,
         ),
     )
 }

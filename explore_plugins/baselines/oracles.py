@@ -24,6 +24,7 @@ from typing import Annotated, Any, ClassVar
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from core import hookimpl
 from core.errors import ConfigError, ExploreError
@@ -88,6 +89,17 @@ class _NavGridOracle(Policy):
             float | None, Opt("radius of the unseen floor a goal is scored by", gt=0, profile="oracle_gain_radius_m")
         ] = None,
         clearance_m: Annotated[float, Opt("distance kept from obstacles when planning", ge=0)] = 0.1,
+        gain_region: Annotated[
+            str,
+            Opt(
+                "floor: the reachable floor; house: also what it encloses (furniture, inner walls)",
+                choices=("floor", "house"),
+            ),
+        ] = "floor",
+        gain_visibility: Annotated[
+            bool | None,
+            Opt("re-score the best candidates by the unseen floor in line of sight", profile="oracle_gain_visibility"),
+        ] = None,
     ) -> None:
         """``reach_m`` (goal reached) defaults to PointNav's success radius (avd-like 0.5 m,
         mp3d-like 0.25 m); a goal is given up after ``max_collisions_per_goal`` collisions;
@@ -95,9 +107,13 @@ class _NavGridOracle(Policy):
 
         Random goals: with ``goal_choice: coverage`` (default) the oracle draws
         ``num_candidates`` random reachable points and always heads for the one with the most
-        unseen floor within ``gain_radius_m`` (default 1.5 m avd-like, 3 m mp3d-like) per step
+        unseen floor within ``gain_radius_m`` (default 2.5 m avd-like, 3 m mp3d-like) per step
         of the way, dropping it once that floor has been seen (re-planned with full knowledge
-        of the true map and of what the agent has seen, ``info['gt_map']``). Paths are planned
+        of the true map and of what the agent has seen, ``info['gt_map']``); with
+        ``gain_visibility`` (default: on avd-like, off mp3d-like) the best 16 candidates are re-scored by the part of that
+        floor in line of sight of the candidate through the true obstacles, so floor behind a
+        wall does not attract it; ``gain_region: house`` also counts what the floor encloses
+        (furniture tops, inner walls). Paths are planned
         ``clearance_m`` off the true grid's obstacles where such a path exists. With ``nearest``
         (the former behaviour) it draws ``num_random`` points at least ``min_separation_m``
         apart (default 1 m avd-like, 2 m mp3d-like) and visits them nearest first."""
@@ -128,6 +144,11 @@ class _NavGridOracle(Policy):
         )
         self._require(isinstance(clearance_m, (int, float)) and clearance_m >= 0, "clearance_m", "a number >= 0",
                       clearance_m)  # fmt: skip
+        self._require(gain_region in ("floor", "house"), "gain_region", "'floor' or 'house'", gain_region)
+        self.gain_region = gain_region
+        self._require(gain_visibility is None or isinstance(gain_visibility, bool), "gain_visibility",
+                      "true, false or null", gain_visibility)  # fmt: skip
+        self.gain_visibility_option = gain_visibility
         self.clearance_m = float(clearance_m)
         self.goal_choice = goal_choice
         self.num_candidates = num_candidates
@@ -187,6 +208,11 @@ class _NavGridOracle(Policy):
         self._goal_gain = 0.0
         self._info: dict[str, Any] = {}
         self._unseen_index: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._sight: np.ndarray | None = None
+        # Sight re-scoring (Profile.oracle_gain_visibility): measured on avd-like (docs/benchmarks.md,
+        # "Oracle bound"); the mp3d-like bound was measured without it, so it is off there.
+        vis = self.gain_visibility_option
+        self.gain_visibility = profile.oracle_gain_visibility if vis is None else vis
 
     @abstractmethod
     def _make_goals(self, *, start: tuple[float, float], reachable: np.ndarray) -> list[Goal]:
@@ -234,6 +260,10 @@ class _NavGridOracle(Policy):
             # beside walls and furniture the centre never stands on, which the metric counts).
             grow = int(math.ceil((self._motion.agent_radius + self.floor_margin_m) / s))
             floor = cv2.dilate(self._reachable.astype(np.uint8), disk_kernel(grow)) > 0
+            if self.gain_region == "house":
+                # Also what the floor encloses: furniture tops and inner walls, which the area
+                # metric counts once seen.
+                floor = ndimage.binary_fill_holes(floor)
             rows, cols = np.nonzero(floor)
             xs = nav.origin[0] + (cols + 0.5) * s
             ys = nav.origin[1] + (rows + 0.5) * s
@@ -261,6 +291,36 @@ class _NavGridOracle(Policy):
         r = np.clip(cells[:, 0], 0, h - 1)
         c = np.clip(cells[:, 1], 0, w - 1)
         return summed[r, c] * s * s
+
+    def _rerank_by_sight(self, score: np.ndarray, cost: np.ndarray, top: int = 16) -> np.ndarray:
+        """Re-score the ``top`` candidates by the unseen floor within ``gain_radius_m`` that is
+        in line of sight of the candidate (through the true obstacles), per step of the way;
+        the others keep ``-inf`` so one of the re-scored ones is chosen."""
+        unseen = self._unseen_floor()
+        order = np.argsort(-score, kind="stable")[:top]
+        order = order[np.isfinite(score[order])]
+        if unseen is None or order.size == 0:
+            return score
+        if self._sight is None:
+            radius_cells = int(math.ceil(self._motion.agent_radius / self._frame.cell_size))
+            blocked = (~self._navgrid.traversable).astype(np.uint8)
+            walls = cv2.erode(blocked, disk_kernel(radius_cells), borderType=cv2.BORDER_CONSTANT, borderValue=0)
+            self._sight = walls == 0
+        s = self._navgrid.cell_size
+        radius = max(1, int(round(self.gain_radius_m / s)))
+        h, w = unseen.shape
+        out = np.full_like(score, -np.inf)
+        for k in order:
+            g = self._goals[k]
+            r, c = self._frame.to_cell(g.x, g.y)
+            r0, r1, c0, c1 = max(r - radius, 0), min(r + radius + 1, h), max(c - radius, 0), min(c + radius + 1, w)
+            cells = np.argwhere(unseen[r0:r1:2, c0:c1:2] > 0) * 2 + (r0, c0)  # every other cell: 4x cheaper
+            if len(cells) == 0:
+                out[k] = 0.0
+                continue
+            seen = visible_from(free=self._sight, origin=(r, c), cells=cells)
+            out[k] = float(seen.sum()) * 4 * s * s / (cost[k] + 5.0)
+        return out
 
     @property
     def _min_gain(self) -> float:
@@ -321,6 +381,8 @@ class _NavGridOracle(Policy):
                 return self._next_goal(start, heading) if self._goals else None
             # Most unseen floor per step of the way (a few steps' overhead: arriving, turning).
             score = np.where(useful, gains / (cost + 5.0), -np.inf)
+            if self.gain_visibility:
+                score = self._rerank_by_sight(score, cost)
             k = int(np.argmax(score))
             self._goal_gain = float(gains[k])
         else:
@@ -594,6 +656,17 @@ class ObjectsOracle(_NavGridOracle):
             float | None, Opt("radius of the unseen floor a goal is scored by", gt=0, profile="oracle_gain_radius_m")
         ] = None,
         clearance_m: Annotated[float, Opt("distance kept from obstacles when planning", ge=0)] = 0.1,
+        gain_region: Annotated[
+            str,
+            Opt(
+                "floor: the reachable floor; house: also what it encloses (furniture, inner walls)",
+                choices=("floor", "house"),
+            ),
+        ] = "floor",
+        gain_visibility: Annotated[
+            bool | None,
+            Opt("re-score the best candidates by the unseen floor in line of sight", profile="oracle_gain_visibility"),
+        ] = None,
         max_view_distance_m: Annotated[
             float | None, Opt("farthest the object oracle stands from an object", gt=0, profile="oracle_max_view_m")
         ] = None,
@@ -612,6 +685,8 @@ class ObjectsOracle(_NavGridOracle):
             num_candidates=num_candidates,
             gain_radius_m=gain_radius_m,
             clearance_m=clearance_m,
+            gain_region=gain_region,
+            gain_visibility=gain_visibility,
         )
         self._require(
             max_view_distance_m is None or (isinstance(max_view_distance_m, (int, float)) and max_view_distance_m > 0),

@@ -105,8 +105,8 @@ def test_task_constants_and_reward_scales_from_the_paper():
     with pytest.raises(KeyError, match="no reward scale for 'unknown'"):
         avd.reward_scale("unknown")
     # This project's oracle defaults (not from the paper).
-    assert (avd.oracle_gain_radius_m, avd.oracle_min_gain_m2) == (1.5, 0.25)
-    assert (mp3d.oracle_gain_radius_m, mp3d.oracle_min_gain_m2) == (3.0, 1.0)
+    assert (avd.oracle_gain_radius_m, avd.oracle_min_gain_m2, avd.oracle_gain_visibility) == (2.5, 0.25, True)
+    assert (mp3d.oracle_gain_radius_m, mp3d.oracle_min_gain_m2, mp3d.oracle_gain_visibility) == (3.0, 1.0, False)
 
 
 def test_the_plugins_read_the_profile_not_tables_of_their_own():

@@ -285,3 +285,34 @@ def test_coverage_oracle_heads_for_unseen_floor_and_drops_goals_once_seen():
     assert not nearest._covering
     with pytest.raises(ConfigError, match="goal_choice"):
         RandomOracle(goal_choice="greedy")
+
+
+def test_sight_reranking_discounts_unseen_floor_behind_a_wall():
+    """gain_visibility: unseen floor across a wall is within the gain radius of a candidate on
+    the near side but not in its line of sight; the candidate in the unseen room wins."""
+    from core.occupancy import FREE, MapProfile, OccupancyMap
+    from explore_plugins.baselines.oracles import Goal
+
+    t = np.zeros((60, 100), bool)
+    t[5:25, 5:95] = True  # south room, y in [0.5, 2.5]
+    t[30:55, 5:95] = True  # north room, y in [3.0, 5.5]; the 0.5 m wall between is y in [2.5, 3.0]
+    t[25:30, 85:95] = True  # a door at the east end
+    nav = NavGrid(traversable=t, origin=(0.0, 0.0), cell_size=0.1)
+    gt_map = OccupancyMap(profile=MapProfile.named("mp3d-like"), center=(5.0, 3.0))
+    r0, _ = gt_map.world_to_cell(0.0, 0.0)
+    r1, _ = gt_map.world_to_cell(0.0, 2.9)
+    gt_map.grid[r0:r1, :] = FREE  # the south room is seen, the north room is not
+    oracle = RandomOracle(gain_visibility=True, gain_radius_m=1.5)  # on explicitly: the context is mp3d-like
+    oracle.reset(context=_context(nav), seed=0)
+    oracle._info = {"gt_map": gt_map}
+    oracle._reachable = np.isfinite(nav.geodesic_from(1.0, 1.0))
+    oracle._goals = [Goal(3.0, 2.3), Goal(3.0, 3.8)]  # beside the wall (south) / in the north room
+    plain = oracle._gains(oracle._goals)
+    assert plain[0] > 0.5  # without sight, the wall-side candidate counts the north room's floor
+    cost = np.array([10.0, 60.0])  # the north candidate is far by the door
+    score = plain / (cost + 5.0)
+    assert score[0] > score[1]
+    seen = oracle._rerank_by_sight(score, cost)
+    assert seen[0] < 0.05 * seen[1] and np.argmax(seen) == 1
+    with pytest.raises(ConfigError, match="gain_visibility"):
+        RandomOracle(gain_visibility="yes")
