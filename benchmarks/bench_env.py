@@ -15,8 +15,9 @@ Measures, each printed as a ratio against a named baseline:
 * the ratio counting resets: 200-step episodes, each reset moving to another house (the
   backend keeps up to 4 built scenes; the same without that cache, ``scene_cache: 1``);
 * two processes (one env each, ``multiprocessing`` spawn) against one (target >= 1.7x);
-* peak resident memory of one env process (``ru_maxrss``; target < 300 MB) and its private
-  anonymous part (``/proc/self/smaps_rollup``).
+* peak resident memory of one env process (``VmHWM``, not ``ru_maxrss``, which a spawned
+  child inherits from its parent; target < 300 MB) and its private anonymous part
+  (``/proc/self/smaps_rollup``).
 
 Usage: ``python benchmarks/bench_env.py [--steps 400] [--scene procedural-small/test-003]
 [--write docs/benchmarks.md]``. ``--write`` replaces the "Environment" section of that file.
@@ -258,11 +259,25 @@ def _in_loop_costs(scene: str, steps: int, seed: int = 0) -> dict:
     return ms
 
 
+def _peak_rss_mb() -> float:
+    """This process's own peak resident set (MB): ``VmHWM`` from /proc/self/status.
+
+    Not ``ru_maxrss``: Linux carries that across ``execve``, so a spawned child reports at
+    least the RSS its parent had when it forked (this benchmark's parent holds the houses of
+    the counting-resets runs by then), not what the env process itself used."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def _worker(args):
     scene, steps, seed = args
     sps = _run_env(scene, steps, seed=seed)["env_wall"]
-    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    return sps, peak_mb, _anonymous_mb()
+    return sps, _peak_rss_mb(), _anonymous_mb()
 
 
 def _parallel(scene: str, steps: int, n: int) -> tuple[float, list[float]]:

@@ -128,3 +128,36 @@ def fuse_window(free, obstacle, grid, counts):
             out[m] = counts[r, c]
             m += 1
     return known, rows[:m].copy(), cols[:m].copy(), out[:m].copy()
+
+
+@compiled
+def patch_medians(image, vs, us, k):
+    """Median of the valid (> 0) readings of the ``(2k+1)``-square patch of ``image`` (2-D
+    float32) around each pixel ``(vs[i], us[i])``, clipped to the image; 0.0 where a patch holds
+    no valid reading. The objects-visited test reads one patch per candidate object every step.
+
+    Bit-identical to ``float(np.median(patch[patch > 0]))``: the middle value of the sorted
+    readings, or for an even count the float32 mean of the two middle ones (numpy's median of a
+    float32 array adds in float32 and halves). One call for all candidates instead of ~4 numpy
+    calls per candidate.
+    """
+    h, w = image.shape
+    out = np.zeros(vs.shape[0], np.float64)
+    buf = np.empty((2 * k + 1) * (2 * k + 1), np.float32)
+    for i in range(vs.shape[0]):
+        n = 0
+        for r in range(max(0, vs[i] - k), min(h, vs[i] + k + 1)):
+            for c in range(max(0, us[i] - k), min(w, us[i] + k + 1)):
+                d = image[r, c]
+                if d > 0:
+                    buf[n] = d
+                    n += 1
+        if n == 0:
+            continue
+        vals = np.sort(buf[:n])
+        half = n // 2
+        if n % 2 == 1:
+            out[i] = vals[half]
+        else:
+            out[i] = (vals[half - 1] + vals[half]) / np.float32(2.0)
+    return out

@@ -23,6 +23,7 @@ import math
 import numpy as np
 from scipy import ndimage
 
+from core._mapkernels import patch_medians
 from core.navgrid import NavGrid
 from core.profiles import LandmarkCriteria, ObjectCriteria, Profile, get_profile
 from core.types import CameraSpec, Pose
@@ -43,7 +44,8 @@ class ObjectsInView:
     so it is plain Python over the objects (a few dozen in a house): after the renderer has run,
     one pass of scalar arithmetic costs a fraction of the ~25 numpy calls a vectorised version
     makes, and the results are bit-identical (IEEE double arithmetic either way, ``round`` and
-    ``np.rint`` both round half to even).
+    ``np.rint`` both round half to even). The candidates' depth patches are read by one compiled
+    call (:func:`core._mapkernels.patch_medians`, bit-identical to ``np.median`` per patch).
     """
 
     def __init__(
@@ -102,12 +104,8 @@ class ObjectsInView:
         if not candidates:
             return []
         image = np.asarray(depth, np.float32).reshape(height, width)
-        k = self._half_patch
-        measured = []
-        for _, _, _, (v, u) in candidates:
-            patch = image[max(0, v - k) : v + k + 1, max(0, u - k) : u + k + 1]
-            valid = patch[patch > 0]
-            measured.append(float(np.median(valid)) if valid.size else 0.0)
+        pixels = np.array([c[3] for c in candidates], np.int64)
+        measured = patch_medians(image, pixels[:, 0], pixels[:, 1], self._half_patch).tolist()
         if self.reference == "centre":
             expected = [fwd for _, fwd, _, _ in candidates]
         else:

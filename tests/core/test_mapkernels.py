@@ -121,3 +121,24 @@ def test_kernels_compile_without_a_writable_cache(monkeypatch):
     with pytest.warns(RuntimeWarning, match="no writable numba cache"):
         kernel = compiled(add_one)
     assert kernel(41) == 42
+
+
+def test_patch_medians_match_numpy_median_bit_for_bit():
+    """The objects tracker's compiled patch medians equal ``np.median(patch[patch > 0])`` per patch:
+    odd and even counts (the float32 mean of the middle two), holes, NaN, patches cut by the edge."""
+    from core._mapkernels import patch_medians
+
+    rng = np.random.default_rng(7)
+    for trial in range(200):
+        image = rng.uniform(0.1, 10.0, (84, 84)).astype(np.float32)
+        image[rng.random((84, 84)) < rng.uniform(0, 0.9)] = 0.0  # holes: even and odd valid counts
+        image[rng.random((84, 84)) < 0.02] = np.nan
+        vs = rng.integers(-1, 86, 12)
+        us = rng.integers(-1, 86, 12)
+        k = int(rng.integers(0, 4))
+        got = patch_medians(image, vs, us, k)
+        for v, u, g in zip(vs, us, got):
+            patch = image[max(0, v - k) : max(0, v + k + 1), max(0, u - k) : max(0, u + k + 1)]
+            valid = patch[patch > 0]
+            want = float(np.median(valid)) if valid.size else 0.0
+            assert g == want, (trial, v, u, k, g, want)
