@@ -130,34 +130,67 @@ def fuse_window(free, obstacle, grid, counts):
     return known, rows[:m].copy(), cols[:m].copy(), out[:m].copy()
 
 
+
+@compiled
+def _patch_median(image, v, u, k, buf):
+    """Median of the valid (> 0) readings of ``image``'s ``(2k+1)``-square patch at ``(v, u)``
+    (clipped to the image), 0.0 when none is valid; ``buf`` holds at least ``(2k+1)^2`` floats.
+    Bit-identical to ``float(np.median(patch[patch > 0]))``: the middle sorted reading, or for an
+    even count the float32 mean of the middle two (numpy adds a float32 array in float32)."""
+    h, w = image.shape
+    n = 0
+    for r in range(max(0, v - k), min(h, v + k + 1)):
+        for c in range(max(0, u - k), min(w, u + k + 1)):
+            d = image[r, c]
+            if d > 0:
+                buf[n] = d
+                n += 1
+    if n == 0:
+        return 0.0
+    vals = np.sort(buf[:n])
+    half = n // 2
+    if n % 2 == 1:
+        return np.float64(vals[half])
+    return np.float64((vals[half - 1] + vals[half]) / np.float32(2.0))
+
+
 @compiled
 def patch_medians(image, vs, us, k):
-    """Median of the valid (> 0) readings of the ``(2k+1)``-square patch of ``image`` (2-D
-    float32) around each pixel ``(vs[i], us[i])``, clipped to the image; 0.0 where a patch holds
-    no valid reading. The objects-visited test reads one patch per candidate object every step.
-
-    Bit-identical to ``float(np.median(patch[patch > 0]))``: the middle value of the sorted
-    readings, or for an even count the float32 mean of the two middle ones (numpy's median of a
-    float32 array adds in float32 and halves). One call for all candidates instead of ~4 numpy
-    calls per candidate.
-    """
-    h, w = image.shape
+    """:func:`_patch_median` of ``image`` (2-D float32) at each pixel ``(vs[i], us[i])``."""
     out = np.zeros(vs.shape[0], np.float64)
     buf = np.empty((2 * k + 1) * (2 * k + 1), np.float32)
     for i in range(vs.shape[0]):
-        n = 0
-        for r in range(max(0, vs[i] - k), min(h, vs[i] + k + 1)):
-            for c in range(max(0, us[i] - k), min(w, us[i] + k + 1)):
-                d = image[r, c]
-                if d > 0:
-                    buf[n] = d
-                    n += 1
-        if n == 0:
-            continue
-        vals = np.sort(buf[:n])
-        half = n // 2
-        if n % 2 == 1:
-            out[i] = vals[half]
-        else:
-            out[i] = (vals[half - 1] + vals[half]) / np.float32(2.0)
+        out[i] = _patch_median(image, vs[i], us[i], k, buf)
     return out
+
+
+@compiled
+def objects_visited_centre(objects, px, py, ch, sh, max_d, cos_max, fx, fy, cx, cy, image, k, tol):
+    """Indices (ascending) of the objects visited by the geometric rule with the object centre as
+    the depth reference: :meth:`core.visitation.ObjectsInView.indices` in one compiled pass.
+
+    ``objects`` rows are ``(x, y, z - camera z, ...)``; the arithmetic is that method's, in the
+    same IEEE double operation order (``np.rint`` rounds half to even as Python's ``round``), so
+    the result is the same list; tests compare the two on random poses and frames.
+    """
+    h, w = image.shape
+    out = np.empty(objects.shape[0], np.int64)
+    buf = np.empty((2 * k + 1) * (2 * k + 1), np.float32)
+    m = 0
+    for i in range(objects.shape[0]):
+        dx = objects[i, 0] - px
+        dy = objects[i, 1] - py
+        fwd = ch * dx + sh * dy
+        dist = np.sqrt(dx * dx + dy * dy)
+        if not (dist < max_d and fwd > 1e-6 and fwd >= dist * cos_max):
+            continue
+        left = -sh * dx + ch * dy
+        uf = np.rint(cx - left * fx / fwd)
+        vf = np.rint(cy - objects[i, 2] * fy / fwd)
+        if not (0 <= uf < w and 0 <= vf < h):
+            continue
+        measured = _patch_median(image, np.int64(vf), np.int64(uf), k, buf)
+        if measured > 0 and abs(measured - fwd) < tol:
+            out[m] = i
+            m += 1
+    return out[:m].copy()

@@ -23,7 +23,7 @@ import math
 import numpy as np
 from scipy import ndimage
 
-from core._mapkernels import patch_medians
+from core._mapkernels import objects_visited_centre, patch_medians
 from core.navgrid import NavGrid
 from core.profiles import LandmarkCriteria, ObjectCriteria, Profile, get_profile
 from core.types import CameraSpec, Pose
@@ -44,8 +44,9 @@ class ObjectsInView:
     so it is plain Python over the objects (a few dozen in a house): after the renderer has run,
     one pass of scalar arithmetic costs a fraction of the ~25 numpy calls a vectorised version
     makes, and the results are bit-identical (IEEE double arithmetic either way, ``round`` and
-    ``np.rint`` both round half to even). The candidates' depth patches are read by one compiled
-    call (:func:`core._mapkernels.patch_medians`, bit-identical to ``np.median`` per patch).
+    ``np.rint`` both round half to even). With the paper's ``centre`` reference the whole test is
+    one compiled pass (:func:`core._mapkernels.objects_visited_centre`): the per-candidate
+    ``np.median`` of the depth patch cost ~0.12 ms a step; tests check it against the Python pass.
     """
 
     def __init__(
@@ -69,6 +70,7 @@ class ObjectsInView:
         self._objects = [
             (float(x), float(y), float(z - cam_z), float((z - cam_z) * (z - cam_z))) for x, y, z in centers.tolist()
         ]
+        self._object_rows = np.array(self._objects, np.float64).reshape(self.n, 4)
         self.camera = camera
         self.max_distance = float(max_distance)
         self.cos_max = math.cos(math.radians(max_angle_deg))
@@ -81,6 +83,21 @@ class ObjectsInView:
         """Indices (ascending) of the objects visited from ``pose`` with this ``depth`` frame."""
         if self.n == 0:
             return []
+        ch, sh = math.cos(pose.heading), math.sin(pose.heading)
+        px, py = pose.x, pose.y
+        max_d, cos_max = self.max_distance, self.cos_max
+        fx, fy, cx, cy = self._intrinsics
+        width, height = self.camera.width, self.camera.height
+        if self.reference == "centre":  # the paper's rule, every step: one compiled pass
+            image = np.asarray(depth, np.float32).reshape(height, width)
+            found = objects_visited_centre(self._object_rows, float(px), float(py), ch, sh, max_d, cos_max,
+                                           fx, fy, cx, cy, image, self._half_patch, self.depth_tolerance)  # fmt: skip
+            return found.tolist()
+        return self._indices_python(pose=pose, depth=depth)
+
+    def _indices_python(self, *, pose: Pose, depth: np.ndarray) -> list[int]:
+        """:meth:`indices` as plain Python over the objects (both references; the reference the
+        compiled ``centre`` pass is tested against)."""
         ch, sh = math.cos(pose.heading), math.sin(pose.heading)
         px, py = pose.x, pose.y
         max_d, cos_max = self.max_distance, self.cos_max

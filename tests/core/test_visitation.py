@@ -97,3 +97,28 @@ def test_avd_box_rule_is_area_and_distance():
     assert rows[box_visited_mask(rows=rows, width=84, height=84), 0].tolist() == [1.0]
     # Areas are rescaled to 84x84: the same 100 px^2 box at 168x168 is only 25 px^2 there.
     assert not box_visited_mask(rows=np.array([[1, 0, 0, 10, 10, 1.0]]), width=168, height=168).any()
+
+
+def test_compiled_centre_rule_matches_the_python_pass():
+    """ObjectsInView.indices (compiled, centre reference) equals its plain-Python pass on random
+    scenes, poses and depth frames, including frames whose readings sit near the expected depth."""
+    from core.visitation import ObjectsInView
+
+    rng = np.random.default_rng(3)
+    cam = CameraSpec()
+    hits = 0
+    for trial in range(300):
+        n = int(rng.integers(1, 40))
+        centers = np.column_stack([rng.uniform(-4, 4, n), rng.uniform(-4, 4, n), rng.uniform(0, 2.0, n)])
+        tracker = ObjectsInView(centers=centers, sizes=np.ones((n, 3)), camera=cam, floor_z=float(rng.uniform(-1, 1)))
+        pose = Pose(float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)), float(rng.uniform(-np.pi, np.pi)))
+        if trial % 2:
+            depth = rng.uniform(0.2, 5.0, (cam.height, cam.width)).astype(np.float32)
+        else:  # a wall at one distance: candidates whose expected depth is near it pass
+            depth = np.full((cam.height, cam.width), rng.uniform(0.3, 3.0), np.float32)
+            depth += rng.normal(0, 0.05, depth.shape).astype(np.float32)
+        depth[rng.random(depth.shape) < 0.3] = 0.0
+        got = tracker.indices(pose=pose, depth=depth)
+        assert got == tracker._indices_python(pose=pose, depth=depth), trial
+        hits += len(got)
+    assert hits > 20  # the comparison covered visited objects, not only empty lists
