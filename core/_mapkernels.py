@@ -130,7 +130,6 @@ def fuse_window(free, obstacle, grid, counts):
     return known, rows[:m].copy(), cols[:m].copy(), out[:m].copy()
 
 
-
 @compiled
 def _patch_median(image, v, u, k, buf):
     """Median of the valid (> 0) readings of ``image``'s ``(2k+1)``-square patch at ``(v, u)``
