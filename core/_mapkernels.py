@@ -193,3 +193,61 @@ def objects_visited_centre(objects, px, py, ch, sh, max_d, cos_max, fx, fy, cx, 
             out[m] = i
             m += 1
     return out[:m].copy()
+
+
+@compiled
+def fuse_cells(flat, labels, grid, counts):
+    """:func:`fuse_window` for a frame kept as its labelled cells: ``flat`` indices (ascending)
+    into the raveled ``grid``/``counts`` and their labels. Same writes in the same order, so the
+    map is bit-identical; only the labelled cells are visited, not the whole window.
+
+    Returns ``(cells newly known, counts after the increment)``.
+    """
+    out = np.empty(flat.shape[0], np.int32)
+    known = 0
+    for i in range(flat.shape[0]):
+        j = flat[i]
+        if grid[j] == 0:
+            known += 1
+        grid[j] = labels[i]
+        counts[j] += 1
+        out[i] = counts[j]
+    return known, out
+
+
+
+@compiled
+def lookup_pairs(crop, lut):
+    """``lut[crop]`` for a C-contiguous uint8 ``crop`` and a (256,) uint16 table, flattened: with
+    the table a (256, 2) uint8 table viewed as uint16, the result viewed as uint8 is
+    ``table.take(crop, axis=0)`` (two channels per label) in one pass; numpy's ``take`` costs
+    ~10 us more on an 84x84 crop."""
+    flat = crop.ravel()
+    out = np.empty(flat.shape[0], np.uint16)
+    for i in range(flat.shape[0]):
+        out[i] = lut[flat[i]]
+    return out
+
+
+@compiled
+def window_cells(free, obstacle, r0, c0, ncols):
+    """The labelled cells of a frame's closed windows as (flat indices into a map with ``ncols``
+    columns, int32, ascending; labels max(free, obstacle), uint8), in :func:`fuse_window`'s
+    row-major order: the compact form :func:`fuse_cells` fuses."""
+    h, w = free.shape
+    n = 0
+    for r in range(h):
+        for c in range(w):
+            if free[r, c] != 0 or obstacle[r, c] != 0:
+                n += 1
+    flat = np.empty(n, np.int32)
+    labels = np.empty(n, np.uint8)
+    m = 0
+    for r in range(h):
+        for c in range(w):
+            v = max(free[r, c], obstacle[r, c])
+            if v != 0:
+                flat[m] = (r0 + r) * ncols + (c0 + c)
+                labels[m] = v
+                m += 1
+    return flat, labels

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import cv2
 import numpy as np
 
-from core._mapkernels import fuse_window, project_frame
+from core._mapkernels import fuse_cells, fuse_window, lookup_pairs, project_frame, window_cells
 from core.errors import ConfigError
 from core.profiles import MapProfile
 from core.types import CameraSpec, Pose
@@ -35,20 +35,36 @@ class FrameUpdate:
     """What one ``update`` saw: the cells of this frame and their counts n_i after the increment.
 
     ``counts`` is computed with the update; ``cells`` ((N, 2) int rows, cols, in the same order)
-    on first access, since most consumers (the coverage rewards) read only the counts.
+    on first access, since most consumers (the coverage rewards) read only the counts. The cells
+    come from window rows/cols and the window's origin, or (``flat``, ``ncols``) from flat
+    indices into the map.
     """
 
-    __slots__ = ("counts", "_rows", "_cols", "_origin", "_cells")
+    __slots__ = ("counts", "_rows", "_cols", "_origin", "_cells", "_flat", "_ncols")
 
-    def __init__(self, *, counts: np.ndarray, rows: np.ndarray, cols: np.ndarray, origin: tuple[int, int] = (0, 0)):
+    def __init__(
+        self,
+        *,
+        counts: np.ndarray,
+        rows: np.ndarray | None = None,
+        cols: np.ndarray | None = None,
+        origin: tuple[int, int] = (0, 0),
+        flat: np.ndarray | None = None,
+        ncols: int = 0,
+    ):
         self.counts = counts
         self._rows, self._cols, self._origin = rows, cols, origin
+        self._flat, self._ncols = flat, ncols
         self._cells: np.ndarray | None = None
 
     @property
     def cells(self) -> np.ndarray:
         if self._cells is None:
-            self._cells = np.stack([self._rows + self._origin[0], self._cols + self._origin[1]], axis=1)
+            if self._flat is not None:
+                flat = self._flat.astype(np.intp)
+                self._cells = np.stack([flat // self._ncols, flat % self._ncols], axis=1)
+            else:
+                self._cells = np.stack([self._rows + self._origin[0], self._cols + self._origin[1]], axis=1)
         return self._cells
 
     def __eq__(self, other: object) -> bool:
@@ -62,10 +78,11 @@ class FrameUpdate:
         return f"FrameUpdate({len(self.counts)} cells)"
 
 
-# grid label -> the env's two map channels (occupied, explored), 0/255; one take() per crop
+# grid label -> the env's two map channels (occupied, explored), 0/255; one lookup per crop
 _CHANNELS_LUT = np.zeros((256, 2), np.uint8)
 _CHANNELS_LUT[OCCUPIED, 0] = 255
 _CHANNELS_LUT[[FREE, OCCUPIED], 1] = 255
+_CHANNELS_PAIRS = _CHANNELS_LUT.view(np.uint16).reshape(256).copy()  # both channels of a label as one uint16
 
 
 @lru_cache(maxsize=16)
@@ -106,6 +123,16 @@ class FrameWindows(NamedTuple):
     obstacle: np.ndarray
     row0: int
     col0: int
+
+
+class FrameCells(NamedTuple):
+    """One frame's labelled cells as flat indices (ascending, int32) into a map of ``shape`` and
+    their labels (1 free, 2 obstacle): :class:`FrameWindows` without the unlabelled cells, the
+    compact form a per-view cache keeps (5 bytes a cell) and fuses fastest."""
+
+    flat: np.ndarray
+    labels: np.ndarray
+    shape: tuple[int, int]
 
 
 class _CameraTables:
@@ -308,6 +335,27 @@ class OccupancyMap:
         self._box = (min(b[0], r0), min(b[1], c0), max(b[2], r0 + wh), max(b[3], c0 + ww))
         return FrameUpdate(counts=counts, rows=rows, cols=cols, origin=(r0, c0))
 
+    def frame_cells(self, windows: FrameWindows | None) -> FrameCells | None:
+        """The labelled cells of a frame's windows (from :meth:`frame_windows` of this map), in
+        the row-major order :meth:`fuse_windows` visits them."""
+        if windows is None:
+            return None
+        free_win, obst_win, r0, c0 = windows
+        flat, labels = window_cells(free_win, obst_win, r0, c0, self.shape[1])
+        flat.flags.writeable = labels.flags.writeable = False
+        return FrameCells(flat, labels, self.shape)
+
+    def fuse_cells(self, cells: FrameCells | None) -> FrameUpdate:
+        """:meth:`fuse_windows` for a frame kept as :class:`FrameCells` (of a map with the same
+        origin and shape): the same cells written in the same order, bit-identical."""
+        if cells is None:
+            return _empty_update()
+        if not (self.grid.flags.c_contiguous and self.counts.flags.c_contiguous):  # raveling must not copy
+            self.grid, self.counts = np.ascontiguousarray(self.grid), np.ascontiguousarray(self.counts)
+        known, counts = fuse_cells(cells.flat, cells.labels, self.grid.reshape(-1), self.counts.reshape(-1))
+        self._known_cells += int(known)
+        return FrameUpdate(counts=counts, flat=cells.flat, ncols=self.shape[1])
+
     # ------------------------------------------------------------------ crops
 
     def egocentric_crop(self, *, pose: Pose, size_m: float, out_px: int) -> np.ndarray:
@@ -339,4 +387,5 @@ class OccupancyMap:
     def egocentric_channels(self, *, pose: Pose, size_m: float, out_px: int) -> np.ndarray:
         """The crop as the env's (P, P, 2) uint8: channel 0 occupied, channel 1 explored (0/255)."""
         crop = self.egocentric_crop(pose=pose, size_m=size_m, out_px=out_px)
-        return _CHANNELS_LUT.take(crop, axis=0)
+        # = _CHANNELS_LUT.take(crop, axis=0), one compiled pass (tests/core/test_occupancy.py)
+        return lookup_pairs(crop, _CHANNELS_PAIRS).view(np.uint8).reshape(out_px, out_px, 2)

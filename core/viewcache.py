@@ -14,21 +14,22 @@ from typing import Any
 
 import numpy as np
 
-from core.occupancy import FrameWindows, OccupancyMap
+from core.occupancy import FrameCells, OccupancyMap
 from core.types import CameraSpec, Pose
 
 
 class ViewFrameCache:
-    """A bounded map from (view, map origin, map shape) to that view's :class:`FrameWindows`.
+    """A bounded map from (view, map origin, map shape) to that view's closed frame, kept as
+    its labelled cells (:class:`~core.occupancy.FrameCells`: fusing them visits only those cells).
 
     The map is placed around the episode's start pose, so a view's windows are shared by the
     episodes that start at the same place, and always within an episode. Oldest entries go
-    first once ``max_entries`` are kept (a window pair of an 84x84 AVD frame is a few kB).
+    first once ``max_entries`` are kept (an 84x84 frame's cells take 5 bytes each, a few kB).
     """
 
     def __init__(self, *, max_entries: int = 4096) -> None:
         self.max_entries = max_entries
-        self._windows: dict[tuple, FrameWindows | None] = {}
+        self._windows: dict[tuple, FrameCells | None] = {}
         self.hits = self.misses = 0
 
     def update(self, *, occupancy: OccupancyMap, view: tuple[int, int], depth: np.ndarray, pose: Pose,
@@ -38,13 +39,13 @@ class ViewFrameCache:
         windows = self._windows.get(key, _MISSING)
         if windows is _MISSING:
             self.misses += 1
-            windows = occupancy.frame_windows(depth=depth, pose=pose, camera=camera)
+            windows = occupancy.frame_cells(occupancy.frame_windows(depth=depth, pose=pose, camera=camera))
             if len(self._windows) >= self.max_entries:
                 del self._windows[next(iter(self._windows))]
             self._windows[key] = windows
         else:
             self.hits += 1
-        return occupancy.fuse_windows(windows)
+        return occupancy.fuse_cells(windows)
 
     def clear(self) -> None:
         self._windows.clear()

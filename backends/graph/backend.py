@@ -259,6 +259,10 @@ class GraphBackend(SceneBackend):
         graph = cache.graph
         self._fwd_node, self._fwd_k = graph.forward_table(cone_deg=self.forward_cone_deg)
         self._left, self._right = graph.turn_table()
+        # Per-view constants of the hot path, built once per loaded scene: each view's pose, and
+        # per (view, action) the view reached, the collision flag and the odometry delta.
+        self._poses = [[graph.view_pose(n, k) for k in range(graph.num_headings)] for n in range(graph.num_nodes)]
+        self._moves: dict[tuple[int, int, int], tuple[int, int, bool, OdometryDelta]] = {}
         self._node, self._k = 0, 0
 
     # ------------------------------------------------------------------ episode
@@ -303,19 +307,24 @@ class GraphBackend(SceneBackend):
         graph = self._loaded().graph
         if isinstance(action, bool) or not isinstance(action, (int, np.integer)) or not 0 <= int(action) <= 2:
             raise InvalidAction(f"backend 'graph': action must be 0 (forward), 1 (left) or 2 (right), got {action!r}")
-        old = graph.view_pose(self._node, self._k)
-        collided = False
-        if action == Action.MOVE_FORWARD:
-            nxt = int(self._fwd_node[self._node, self._k])
-            if nxt < 0:
-                collided = True
+        key = (self._node, self._k, int(action))
+        move = self._moves.get(key)
+        if move is None:  # a view's outcome under an action is fixed: worked out on first use
+            node, k = self._node, self._k
+            collided = False
+            if action == Action.MOVE_FORWARD:
+                nxt = int(self._fwd_node[node, k])
+                if nxt < 0:
+                    collided = True
+                else:
+                    node, k = nxt, int(self._fwd_k[node, k])
+            elif action == Action.TURN_LEFT:
+                k = int(self._left[k])
             else:
-                self._node, self._k = nxt, int(self._fwd_k[self._node, self._k])
-        elif action == Action.TURN_LEFT:
-            self._k = int(self._left[self._k])
-        else:
-            self._k = int(self._right[self._k])
-        delta = _ZERO if collided else old.delta_to(graph.view_pose(self._node, self._k))
+                k = int(self._right[k])
+            delta = _ZERO if collided else self._poses[self._node][self._k].delta_to(self._poses[node][k])
+            move = self._moves[key] = (node, k, collided, delta)
+        self._node, self._k, collided, delta = move
         return self._observe(delta, collided)
 
     def render(self, *, pose: Pose) -> Observation:
@@ -334,7 +343,8 @@ class GraphBackend(SceneBackend):
         return list(self._loaded().objects)
 
     def true_pose(self) -> Pose:
-        return self._loaded().graph.view_pose(self._node, self._k)
+        self._loaded()
+        return self._poses[self._node][self._k]
 
     def close(self) -> None:
         if self._cache is not None:

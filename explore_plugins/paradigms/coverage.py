@@ -54,11 +54,17 @@ class SmoothCoverageReward(_ScaledReward):
     description = "Mean of 1/sqrt(n_i) over the map cells seen in this frame."
 
     def __call__(self, *, transition: Transition) -> float:
-        counts = np.asarray(transition.frame_cell_counts, dtype=np.float64)
-        counts = counts[counts > 0]
+        counts = np.asarray(transition.frame_cell_counts)
         if counts.size == 0:
             return 0.0
-        return self.scale * float(np.mean(1.0 / np.sqrt(counts)))
+        if counts.min() <= 0:  # the env's counts are >= 1 (after the increment); a hand-built transition's may not be
+            counts = counts[counts > 0]
+            if counts.size == 0:
+                return 0.0
+        # np.mean's own arithmetic (pairwise sum, then one division) without its Python overhead:
+        # the same float, bit for bit; sqrt of the integer counts is taken in float64.
+        inv = 1.0 / np.sqrt(counts.astype(np.float64, copy=False))
+        return self.scale * float(np.add.reduce(inv) / inv.size)
 
 
 class _IncreaseReward(_ScaledReward):

@@ -142,3 +142,24 @@ def test_patch_medians_match_numpy_median_bit_for_bit():
             valid = patch[patch > 0]
             want = float(np.median(valid)) if valid.size else 0.0
             assert g == want, (trial, v, u, k, g, want)
+
+
+@pytest.mark.parametrize("profile", ["avd-like", "mp3d-like"])
+def test_fusing_kept_cells_equals_fusing_windows(profile):
+    """The per-view cache's compact form (FrameCells, fused by fuse_cells) writes the same map,
+    counts, seen area and frame cells as fusing the windows, frame after frame, revisits included."""
+    prof = MapProfile.named(profile)
+    by_windows = OccupancyMap(profile=prof, center=(prof.extent_m / 2 - 1.0, 0.0))  # frames cross the edge
+    by_cells = OccupancyMap(profile=prof, center=(prof.extent_m / 2 - 1.0, 0.0))
+    frames = list(_frames(np.random.default_rng(11), 12))
+    for depth, pose in frames + frames[::-1]:  # revisits: counts grow on cells already known
+        windows = by_windows.frame_windows(depth=depth, pose=pose, camera=CAM)
+        a = by_windows.fuse_windows(windows)
+        b = by_cells.fuse_cells(by_cells.frame_cells(windows))
+        np.testing.assert_array_equal(a.counts, b.counts)
+        np.testing.assert_array_equal(a.cells, b.cells)
+        assert a == b and by_windows.seen_area == by_cells.seen_area
+    np.testing.assert_array_equal(by_windows.grid, by_cells.grid)
+    np.testing.assert_array_equal(by_windows.counts, by_cells.counts)
+    assert by_cells.counts.max() >= 2
+    assert by_cells.fuse_cells(None).counts.size == 0

@@ -199,3 +199,22 @@ def test_bad_depth_shape_and_profile_name_raise():
         omap.update(depth=np.ones((10, 10), np.float32), pose=Pose(0, 0, 0), camera=CAM)
     with pytest.raises(ConfigError, match="mp3d-like"):
         MapProfile.named("mp3d")
+
+
+def test_egocentric_channels_are_the_label_lookup_of_the_crop():
+    """The map channels (one compiled lookup) equal the table lookup ``take(crop, axis=0)`` on
+    random maps, poses and both crop sizes, every label value included."""
+    from core.occupancy import _CHANNELS_LUT
+
+    prof = MapProfile.avd_like()
+    omap = OccupancyMap(profile=prof)
+    rng = np.random.default_rng(5)
+    omap.grid[:] = rng.integers(0, 3, omap.shape)
+    omap.grid[:40, :40] = rng.integers(0, 256, (40, 40))  # labels the map never holds: still the table's
+    for _ in range(20):
+        pose = Pose(float(rng.uniform(-19, 0)), float(rng.uniform(-19, 0)), float(rng.uniform(-np.pi, np.pi)))
+        for size_m, px in ((prof.s_fine, 84), (prof.s_coarse, 84), (prof.s_fine, 31)):
+            channels = omap.egocentric_channels(pose=pose, size_m=size_m, out_px=px)
+            want = _CHANNELS_LUT.take(omap.egocentric_crop(pose=pose, size_m=size_m, out_px=px), axis=0)
+            assert channels.dtype == np.uint8 and channels.shape == (px, px, 2)
+            np.testing.assert_array_equal(channels, want)
