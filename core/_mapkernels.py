@@ -215,7 +215,6 @@ def fuse_cells(flat, labels, grid, counts):
     return known, out
 
 
-
 @compiled
 def lookup_pairs(crop, lut):
     """``lut[crop]`` for a C-contiguous uint8 ``crop`` and a (256,) uint16 table, flattened: with

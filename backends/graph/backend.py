@@ -304,7 +304,7 @@ class GraphBackend(SceneBackend):
         return self._observe(_ZERO, False)
 
     def step(self, *, action: int) -> Observation:
-        graph = self._loaded().graph
+        self._loaded()
         if isinstance(action, bool) or not isinstance(action, (int, np.integer)) or not 0 <= int(action) <= 2:
             raise InvalidAction(f"backend 'graph': action must be 0 (forward), 1 (left) or 2 (right), got {action!r}")
         key = (self._node, self._k, int(action))
