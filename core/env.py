@@ -45,6 +45,7 @@ if TYPE_CHECKING:
 
 
 AGENT_INFO_KEYS = ("step", "collided", "agent", "reward_terms")
+_NO_MOTION = OdometryDelta()
 
 
 def agent_info(info: dict[str, Any]) -> dict[str, Any]:
@@ -364,11 +365,12 @@ class ExplorationEnv(gymnasium.Env):
     def _process(self, raw: Observation, *, action: int | None):
         true_pose = self.backend.true_pose()
         noisy = raw
-        commanded = OdometryDelta() if action is None or not self.noise else self.motion.commanded(action)
-        for model in self.noise:
-            if model.uses_commanded_motion:
-                model.set_commanded(commanded=commanded)
-            noisy = model.apply(observation=noisy)
+        if self.noise:
+            commanded = _NO_MOTION if action is None else self.motion.commanded(action)
+            for model in self.noise:
+                if model.uses_commanded_motion:
+                    model.set_commanded(commanded=commanded)
+                noisy = model.apply(observation=noisy)
         if action is not None:
             # Without noise the estimate is the true pose (composing the true deltas would only
             # add rounding error); with noise it integrates the noisy odometry.
@@ -463,7 +465,8 @@ class ExplorationEnv(gymnasium.Env):
         if rule == "backend-boxes":
             # The backend annotates objects per view (AVD-style boxes: area > 70 px^2 AND < 1.5 m).
             annotated = self._backend_visited_objects() if self._backend_visited_objects is not None else ()
-            if annotated:
+            # (a view seen before adds nothing: the subset test skips building and joining sets)
+            if annotated and not (isinstance(annotated, frozenset) and annotated <= self._objects_visited):
                 self._objects_visited = self._objects_visited | frozenset(int(i) for i in annotated)
         elif rule == "segmentation-boxes" and self._object_ids and raw.semantic is not None:
             rows = boxes_from_instances(semantic=raw.semantic, depth=raw.depth)

@@ -133,6 +133,7 @@ class FrameCells(NamedTuple):
     flat: np.ndarray
     labels: np.ndarray
     shape: tuple[int, int]
+    box: tuple[int, int, int, int]  # the windows' (row0, col0, row1, col1) in the map
 
 
 class _CameraTables:
@@ -343,7 +344,7 @@ class OccupancyMap:
         free_win, obst_win, r0, c0 = windows
         flat, labels = window_cells(free_win, obst_win, r0, c0, self.shape[1])
         flat.flags.writeable = labels.flags.writeable = False
-        return FrameCells(flat, labels, self.shape)
+        return FrameCells(flat, labels, self.shape, (r0, c0, r0 + free_win.shape[0], c0 + free_win.shape[1]))
 
     def fuse_cells(self, cells: FrameCells | None) -> FrameUpdate:
         """:meth:`fuse_windows` for a frame kept as :class:`FrameCells` (of a map with the same

@@ -37,7 +37,7 @@ from core.types import Action, CameraSpec, MotionSpec, Observation, OdometryDelt
 _ZERO = OdometryDelta()
 # What one built scene is made of (see PyBulletBackend._save_slot).
 _SLOT_FIELDS = ("_client", "_cid", "_finalizer", "_camera", "_scene_id", "_layout", "_built", "_navgrid",
-                "_region", "_objects", "_agent", "_eye_z")  # fmt: skip
+                "_region", "_region_cells", "_objects", "_agent", "_eye_z")  # fmt: skip
 _VALID_ACTIONS = frozenset(int(a) for a in Action)
 
 
@@ -113,6 +113,7 @@ class PyBulletBackend(SceneBackend):
         self._built = BuiltScene()
         self._navgrid: NavGrid | None = None
         self._region: np.ndarray | None = None
+        self._region_cells: np.ndarray | None = None  # flat indices of _region's cells (start poses)
         self._objects: list[SceneObject] = []
         self._agent: KinematicAgent | None = None
         self._pose: Pose | None = None
@@ -221,6 +222,9 @@ class PyBulletBackend(SceneBackend):
             self._objects = [_scene_object(o) for o in layout.objects]
         self._navgrid = navgrid
         self._region = largest_region(navgrid.traversable)
+        # Drawn from at every reset: flattened once per scene (np.flatnonzero of a large grid
+        # took ~1-2 ms of each reset).
+        self._region_cells = np.flatnonzero(self._region)
         if not self._region.any():
             raise SceneLoadError(
                 f"pybullet scene {scene_id!r} has no navigable floor for an agent of radius {self.motion.agent_radius} m"
@@ -261,7 +265,7 @@ class PyBulletBackend(SceneBackend):
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         if pose is None:
-            cells = np.flatnonzero(self._region)
+            cells = self._region_cells
             r, cidx = np.unravel_index(int(cells[int(self._rng.integers(cells.size))]), self._region.shape)
             x, y = self._navgrid.cell_to_world(int(r), int(cidx))
             pose = Pose(x=x, y=y, heading=float(self._rng.uniform(-math.pi, math.pi)))
