@@ -87,6 +87,7 @@ def _env_steps_per_s(backend, scene: str, steps: int, profile: str = "avd-like",
     saved = getattr(backend, "_visited_by_view", None)
     if not cached:
         env._view_frames = None
+        env._view_crops = None
         if saved is not None:
             backend._visited_by_view = _NoStore()
     acts = _actions(steps + 20, 1)
@@ -198,7 +199,7 @@ def main() -> None:
         f"| bare `GraphBackend.step` | {bare_sps:,.0f} steps/s ({bare_wall:,.0f} wall) | views from the lzf HDF5 cache + LRU |",
         f"| ExplorationEnv on `graph` (RGB-D + map + crops + smooth-coverage) | {env_graph_sps:,.0f} steps/s "
         f"({env_graph_wall:,.0f} wall) | target >= 8,000 (median of {args.rounds}) |",
-        f"| the same without the per-view caches (map windows, visited objects, landmark tests) | {env_off_sps:,.0f} "
+        f"| the same without the per-view caches (map windows, map crops, visited objects, landmark tests) | {env_off_sps:,.0f} "
         f"steps/s | cached / uncached {float(np.median(speedups)):.2f}x (per round {', '.join(f'{x:.2f}' for x in speedups)}); "
         f"maps bit-identical: {'yes' if identical else 'NO'} |",
         f"| ExplorationEnv on `pybullet`, same scene and profile | {env_pb_sps:,.0f} steps/s ({env_pb_wall:,.0f} wall) "

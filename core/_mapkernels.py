@@ -196,23 +196,35 @@ def objects_visited_centre(objects, px, py, ch, sh, max_d, cos_max, fx, fy, cx, 
 
 
 @compiled
-def fuse_cells(flat, labels, grid, counts):
+def fuse_cells(flat, labels, grid, counts, ncols):
     """:func:`fuse_window` for a frame kept as its labelled cells: ``flat`` indices (ascending)
-    into the raveled ``grid``/``counts`` and their labels. Same writes in the same order, so the
-    map is bit-identical; only the labelled cells are visited, not the whole window.
+    into the raveled ``grid``/``counts`` (``ncols`` columns) and their labels. Same writes in the
+    same order, so the map is bit-identical; only the labelled cells are visited, not the whole
+    window.
 
-    Returns ``(cells newly known, counts after the increment)``.
+    Returns ``(cells newly known, counts after the increment, r0, c0, r1, c1)``: the last four
+    bound the cells whose label changed (rows r0..r1-1; r1 == 0 when none did).
     """
     out = np.empty(flat.shape[0], np.int32)
     known = 0
+    r0 = c0 = 2147483647
+    r1 = c1 = 0
     for i in range(flat.shape[0]):
         j = flat[i]
-        if grid[j] == 0:
-            known += 1
-        grid[j] = labels[i]
+        g = grid[j]
+        if g != labels[i]:
+            if g == 0:
+                known += 1
+            r = j // ncols
+            c = j - r * ncols
+            r0 = min(r0, r)
+            c0 = min(c0, c)
+            r1 = max(r1, r + 1)
+            c1 = max(c1, c + 1)
+            grid[j] = labels[i]
         counts[j] += 1
         out[i] = counts[j]
-    return known, out
+    return known, out, r0, c0, r1, c1
 
 
 @compiled

@@ -36,7 +36,7 @@ from core.types import (
     Pose,
     Transition,
 )
-from core.viewcache import ViewFrameCache, ViewResultCache
+from core.viewcache import ViewCropCache, ViewFrameCache, ViewResultCache
 from core.visitation import ObjectsInView, box_visited_mask, boxes_from_instances, landmarks_in_view
 from core.yamlio import brief
 
@@ -237,6 +237,8 @@ class ExplorationEnv(gymnasium.Env):
         self._scene_cache: dict[str, tuple] = {}
         # Fixed views and no noise: a view's map contribution and landmark test are cached.
         self._view_frames = ViewFrameCache() if self._current_view is not None and not self.noise else None
+        # ... and so is a view's map crop while the map's labels under it stay the same (per map).
+        self._view_crops = ViewCropCache() if self._view_frames is not None else None
         self._view_landmarks = ViewResultCache()
         self._episode_index = -1
         self.context: EpisodeContext | None = None
@@ -296,6 +298,8 @@ class ExplorationEnv(gymnasium.Env):
         self._step = 0
         self._est = true_pose
         self.map = OccupancyMap(profile=self.map_profile, center=(true_pose.x, true_pose.y))
+        if self._view_crops is not None:
+            self._view_crops.clear()  # crops of the last episode's map
         # Without noise (or with ground-truth occupancy) the agent's map *is* the ground-truth
         # map: share it and skip a second fusion.
         separate = self.noise and self.occupancy == "inferred"
@@ -382,6 +386,8 @@ class ExplorationEnv(gymnasium.Env):
         view = self._current_view() if self._current_view is not None else None
         map_depth = raw.depth if self.occupancy == "ground-truth" else noisy.depth
         frame = self._fuse_frame(map_depth, est, view)
+        if self._view_crops is not None:
+            self._view_crops.invalidate(self.map.changed_box)
         if self._gt_map is not self.map:
             self._gt_map.update(depth=raw.depth, pose=true_pose, camera=self.camera)
         self._update_visits(raw, true_pose, view)
@@ -392,8 +398,8 @@ class ExplorationEnv(gymnasium.Env):
         obs: dict[str, Any] = {
             "rgb": np.asarray(noisy.rgb, np.uint8),
             "depth": depth[..., None],
-            "fine_map": self.map.egocentric_channels(pose=est, size_m=p.s_fine, out_px=self.map_px),
-            "coarse_map": self.map.egocentric_channels(pose=est, size_m=p.s_coarse, out_px=self.map_px),
+            "fine_map": self._crop(est, view, p.s_fine),
+            "coarse_map": self._crop(est, view, p.s_coarse),
             "delta": noisy.delta.as_array(),
             "collision": int(bool(raw.collided)),
         }
@@ -449,6 +455,12 @@ class ExplorationEnv(gymnasium.Env):
         if self._view_frames is None or view is None:
             return self.map.update(depth=depth, pose=est, camera=self.camera)
         return self._view_frames.update(occupancy=self.map, view=view, depth=depth, pose=est, camera=self.camera)
+
+    def _crop(self, est: Pose, view: tuple[int, int] | None, size_m: float) -> np.ndarray:
+        """An egocentric map crop; from the per-view crop cache where views are fixed."""
+        if self._view_crops is None or view is None:
+            return self.map.egocentric_channels(pose=est, size_m=size_m, out_px=self.map_px)
+        return self._view_crops.channels(occupancy=self.map, view=view, pose=est, size_m=size_m, out_px=self.map_px)
 
     def _object_rule(self, raw: Observation) -> str:
         """Which objects-visited rule this episode uses: it follows the profile (core.visitation)."""

@@ -204,6 +204,9 @@ class OccupancyMap:
         self._camera_tables: _CameraTables | None = None
         # Bounding box (row0, col0, row1, col1) of the cells written by fuse_windows; empty at first.
         self._box = (n, n, 0, 0)
+        # (row0, col0, row1, col1) bounding the cells whose label the last fusion changed, None
+        # when it changed none (per-view crop caches keep crops that no change touched).
+        self.changed_box: tuple[int, int, int, int] | None = None
 
     def snapshot(self) -> MapSnapshot:
         """The map's labels now, as plain data for ``env.info`` (:class:`MapSnapshot`): a copy of
@@ -324,6 +327,7 @@ class OccupancyMap:
         """Write a frame's windows (from :meth:`frame_windows`, of this map or one with the same
         origin and shape) into the map; returns the frame's cells and their counts."""
         if windows is None:
+            self.changed_box = None
             return _empty_update()
         free_win, obst_win, r0, c0 = windows
         wh, ww = free_win.shape
@@ -334,6 +338,7 @@ class OccupancyMap:
         self._known_cells += int(known)
         b = self._box
         self._box = (min(b[0], r0), min(b[1], c0), max(b[2], r0 + wh), max(b[3], c0 + ww))
+        self.changed_box = (r0, c0, r0 + wh, c0 + ww)  # conservatively: the whole window
         return FrameUpdate(counts=counts, rows=rows, cols=cols, origin=(r0, c0))
 
     def frame_cells(self, windows: FrameWindows | None) -> FrameCells | None:
@@ -350,20 +355,25 @@ class OccupancyMap:
         """:meth:`fuse_windows` for a frame kept as :class:`FrameCells` (of a map with the same
         origin and shape): the same cells written in the same order, bit-identical."""
         if cells is None:
+            self.changed_box = None
             return _empty_update()
         if not (self.grid.flags.c_contiguous and self.counts.flags.c_contiguous):  # raveling must not copy
             self.grid, self.counts = np.ascontiguousarray(self.grid), np.ascontiguousarray(self.counts)
-        known, counts = fuse_cells(cells.flat, cells.labels, self.grid.reshape(-1), self.counts.reshape(-1))
+        ncols = self.shape[1]
+        known, counts, r0, c0, r1, c1 = fuse_cells(
+            cells.flat, cells.labels, self.grid.reshape(-1), self.counts.reshape(-1), ncols
+        )
         self._known_cells += int(known)
-        return FrameUpdate(counts=counts, flat=cells.flat, ncols=self.shape[1])
+        self.changed_box = (r0, c0, r1, c1) if r1 else None
+        b, w = self._box, cells.box
+        self._box = (min(b[0], w[0]), min(b[1], w[1]), max(b[2], w[2]), max(b[3], w[3]))
+        return FrameUpdate(counts=counts, flat=cells.flat, ncols=ncols)
 
     # ------------------------------------------------------------------ crops
 
-    def egocentric_crop(self, *, pose: Pose, size_m: float, out_px: int) -> np.ndarray:
-        """(out_px, out_px) uint8 crop of ``grid`` centred on ``pose``, heading towards row 0.
-
-        Column index grows to the agent's right. Pixels outside the map are UNKNOWN.
-        """
+    def _crop_matrix(self, pose: Pose, size_m: float, out_px: int) -> list[list[float]]:
+        """The inverse affine map of :meth:`egocentric_crop`: output pixel (row i, col j) samples
+        the map cell (row f*j + g*i + t, col a*j + b*i + e), rounded by OpenCV."""
         k = size_m / out_px  # metres per output pixel
         c = (out_px - 1) / 2.0
         ch, sh = math.cos(pose.heading), math.sin(pose.heading)
@@ -375,7 +385,29 @@ class OccupancyMap:
         f, g = -k * ch / s, -k * sh / s
         e = (pose.x - self.origin[0]) / s - 0.5 - a * c - b * c
         t = (pose.y - self.origin[1]) / s - 0.5 - f * c - g * c
-        m = np.array([[a, b, e], [f, g, t]], dtype=np.float64)
+        return [[a, b, e], [f, g, t]]
+
+    def crop_footprint(self, *, pose: Pose, size_m: float, out_px: int) -> tuple[int, int, int, int]:
+        """(row0, col0, row1, col1) bounding every map cell :meth:`egocentric_crop` can read for
+        this pose and size, with a 2-cell margin for OpenCV's rounding (it may reach past the map)."""
+        (a, b, e), (f, g, t) = self._crop_matrix(pose, size_m, out_px)
+        last = out_px - 1
+        corners = [(0, 0), (0, last), (last, 0), (last, last)]
+        cols = [a * j + b * i + e for i, j in corners]
+        rows = [f * j + g * i + t for i, j in corners]
+        return (
+            math.floor(min(rows)) - 2,
+            math.floor(min(cols)) - 2,
+            math.ceil(max(rows)) + 3,
+            math.ceil(max(cols)) + 3,
+        )
+
+    def egocentric_crop(self, *, pose: Pose, size_m: float, out_px: int) -> np.ndarray:
+        """(out_px, out_px) uint8 crop of ``grid`` centred on ``pose``, heading towards row 0.
+
+        Column index grows to the agent's right. Pixels outside the map are UNKNOWN.
+        """
+        m = np.array(self._crop_matrix(pose, size_m, out_px), dtype=np.float64)
         return cv2.warpAffine(
             self.grid,
             m,

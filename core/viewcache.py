@@ -54,6 +54,60 @@ class ViewFrameCache:
 _MISSING: Any = object()
 
 
+class ViewCropCache:
+    """The egocentric map channels of each (view, crop size), kept while no label change of the
+    map touches the cells the crop reads (its footprint, :meth:`OccupancyMap.crop_footprint`).
+
+    A graph scene's view has one pose, so its crop changes only when the map's labels under it
+    do; most steps of an episode change no label at all (a revisited view rewrites the labels
+    it wrote before). The caller reports every fusion's ``changed_box`` to :meth:`invalidate`
+    and clears the cache with every new map. Returned crops are fresh copies.
+    """
+
+    def __init__(self, *, max_entries: int = 8192) -> None:
+        self.max_entries = max_entries
+        self._slot: dict[tuple, int] = {}
+        self._crops: list[np.ndarray] = []
+        self._footprints = np.zeros((max_entries, 4), np.int64)
+        self._valid = np.zeros(max_entries, bool)
+        self.hits = self.misses = 0
+
+    def channels(self, *, occupancy: OccupancyMap, view: tuple[int, int], pose: Pose, size_m: float,
+                 out_px: int) -> np.ndarray:  # fmt: skip
+        """``occupancy.egocentric_channels(pose=, size_m=, out_px=)``, from the cache while valid."""
+        key = (view, size_m, out_px)
+        i = self._slot.get(key)
+        if i is not None and self._valid[i]:
+            self.hits += 1
+            return self._crops[i].copy()
+        self.misses += 1
+        crop = occupancy.egocentric_channels(pose=pose, size_m=size_m, out_px=out_px)
+        if i is None:
+            if len(self._crops) >= self.max_entries:
+                self.clear()
+            i = self._slot[key] = len(self._crops)
+            self._crops.append(crop.copy())
+            self._footprints[i] = occupancy.crop_footprint(pose=pose, size_m=size_m, out_px=out_px)
+        else:
+            self._crops[i] = crop.copy()
+        self._valid[i] = True
+        return crop
+
+    def invalidate(self, box: tuple[int, int, int, int] | None) -> None:
+        """Forget the crops whose footprint meets ``box`` (row0, col0, row1, col1); None: nothing changed."""
+        if box is None or not self._crops:
+            return
+        n = len(self._crops)
+        fp = self._footprints[:n]
+        r0, c0, r1, c1 = box
+        self._valid[:n] &= (fp[:, 0] >= r1) | (fp[:, 2] <= r0) | (fp[:, 1] >= c1) | (fp[:, 3] <= c0)
+
+    def clear(self) -> None:
+        self._slot.clear()
+        self._crops.clear()
+        self._valid[:] = False
+
+
 class ViewResultCache:
     """Results of a per-view test (e.g. which landmarks a view sees), keyed by view; unbounded:
     a scene has a fixed, finite set of views."""

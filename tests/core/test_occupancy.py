@@ -218,3 +218,23 @@ def test_egocentric_channels_are_the_label_lookup_of_the_crop():
             want = _CHANNELS_LUT.take(omap.egocentric_crop(pose=pose, size_m=size_m, out_px=px), axis=0)
             assert channels.dtype == np.uint8 and channels.shape == (px, px, 2)
             np.testing.assert_array_equal(channels, want)
+
+
+@pytest.mark.parametrize("profile", ["avd-like", "mp3d-like"])
+def test_crop_reads_only_cells_in_its_footprint(profile):
+    """What the per-view crop cache relies on: changing every cell outside a crop's footprint
+    leaves the crop unchanged (random poses, both crop sizes, footprints past the map's edge)."""
+    prof = MapProfile.named(profile)
+    omap = OccupancyMap(profile=prof)
+    rng = np.random.default_rng(9)
+    half = prof.extent_m / 2
+    for _ in range(25):
+        pose = Pose(float(rng.uniform(-half, half)), float(rng.uniform(-half, half)), float(rng.uniform(-np.pi, np.pi)))
+        for size_m in (prof.s_fine, prof.s_coarse):
+            omap.grid[:] = rng.integers(0, 3, omap.shape)
+            before = omap.egocentric_crop(pose=pose, size_m=size_m, out_px=84)
+            r0, c0, r1, c1 = omap.crop_footprint(pose=pose, size_m=size_m, out_px=84)
+            inside = omap.grid[max(r0, 0) : max(r1, 0), max(c0, 0) : max(c1, 0)].copy()
+            omap.grid[:] = rng.integers(0, 3, omap.shape)
+            omap.grid[max(r0, 0) : max(r1, 0), max(c0, 0) : max(c1, 0)] = inside
+            np.testing.assert_array_equal(omap.egocentric_crop(pose=pose, size_m=size_m, out_px=84), before)

@@ -57,28 +57,33 @@ def _episodes(backend, *, cached: bool, seeds=(3, 3, 5), steps=120):
                          reward=SmoothCoverageReward())  # fmt: skip
     if not cached:
         env._view_frames = None  # the uncached path: every frame projected and closed anew
+        env._view_crops = None  # and every crop warped anew
     out = []
     actions = np.random.default_rng(0).choice(3, size=steps, p=[0.5, 0.25, 0.25])
     for seed in seeds:
         env.reset(seed=seed)
-        rewards, visited = [], []
+        rewards, visited, crops = [], [], []
         for a in actions:
             obs, reward, _, _, info = env.step(int(a))
             rewards.append(reward)
             visited.append(sorted(info["objects_visited"]))
-        out.append((env.map.grid.copy(), env.map.counts.copy(), obs["fine_map"].copy(), rewards, visited))
+            crops.append(np.concatenate([obs["fine_map"], obs["coarse_map"]], axis=2))
+            obs["fine_map"][:] = 7  # the agent may write into what it got: no cached crop may change
+        out.append((env.map.grid.copy(), env.map.counts.copy(), np.stack(crops), rewards, visited))
     hits = env._view_frames.hits if env._view_frames is not None else 0
-    return out, hits
+    crop_hits = env._view_crops.hits if env._view_crops is not None else 0
+    return out, hits, crop_hits
 
 
 def test_per_view_frame_cache_gives_bit_identical_maps(backend):
-    cached, hits = _episodes(backend, cached=True)
-    uncached, _ = _episodes(backend, cached=False)
+    cached, hits, crop_hits = _episodes(backend, cached=True)
+    uncached, _, _ = _episodes(backend, cached=False)
     assert hits > 100  # views are revisited: turning in place and the repeated start
-    for (g1, n1, f1, r1, v1), (g2, n2, f2, r2, v2) in zip(cached, uncached):
+    assert crop_hits > 50  # crops reused where no label under them changed
+    for (g1, n1, c1, r1, v1), (g2, n2, c2, r2, v2) in zip(cached, uncached):
         np.testing.assert_array_equal(g1, g2)
         np.testing.assert_array_equal(n1, n2)
-        np.testing.assert_array_equal(f1, f2)
+        np.testing.assert_array_equal(c1, c2)  # every step's fine and coarse crops
         assert r1 == r2 and v1 == v2
     assert (cached[0][0] > 0).sum() > 50  # the episodes did map something
 
