@@ -69,7 +69,16 @@ def _episodes(backend, *, cached: bool, seeds=(3, 3, 5), steps=120):
             visited.append(sorted(info["objects_visited"]))
             crops.append(np.concatenate([obs["fine_map"], obs["coarse_map"]], axis=2))
             obs["fine_map"][:] = 7  # the agent may write into what it got: no cached crop may change
-        out.append((env.map.grid.copy(), env.map.counts.copy(), np.stack(crops), rewards, visited))
+        snap = info["agent"]["map"]  # the info's MapSnapshot: same box and labels on both paths
+        out.append(
+            (
+                env.map.grid.copy(),
+                env.map.counts.copy(),
+                np.stack(crops),
+                rewards,
+                (visited, snap.box, snap.known.tobytes()),
+            )
+        )
     hits = env._view_frames.hits if env._view_frames is not None else 0
     crop_hits = env._view_crops.hits if env._view_crops is not None else 0
     return out, hits, crop_hits
