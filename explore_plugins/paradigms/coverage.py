@@ -57,7 +57,8 @@ class SmoothCoverageReward(_ScaledReward):
         counts = np.asarray(transition.frame_cell_counts)
         if counts.size == 0:
             return 0.0
-        if np.minimum.reduce(counts) <= 0:  # the env's counts are >= 1 (after the increment); a hand-built transition's may not be
+        # The env's counts are >= 1 (after the increment); a hand-built transition's may not be.
+        if np.minimum.reduce(counts) <= 0:
             counts = counts[counts > 0]
             if counts.size == 0:
                 return 0.0
