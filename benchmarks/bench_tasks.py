@@ -6,13 +6,14 @@
    each query placed at its best retrieved views' estimated positions), PSR@{0.5, 1, 2} m; and
    reconstruction with the trained transformer against predicting the scene's most frequent
    concepts, precision@1..5. Mean +- std over episodes.
-2. Speed: wall time of one episode's evaluation of each task (median over the episodes).
+2. Speed: CPU (process) and wall time of one episode's evaluation of each task (median over the
+   episodes; the first episode of a scene includes rendering its query views).
 3. Speed: PPO rollout steps/s (the learner's policy forward and the env steps, one process,
    two envs) with the ``reconstruction`` reward vs ``smooth-coverage``, interleaved repeats;
    the ratio is what the issue asks (>= 0.5).
 
 Usage: ``python benchmarks/bench_tasks.py --vl-checkpoint CKPT --rec-checkpoint CKPT
-[--test-scenes 6] [--episodes 1] [--steps 200]``. Checkpoints come from ``explore train
+[--test-scenes 6] [--split test] [--episodes 1] [--steps 200] [--vl-option threshold=0.9]``. Checkpoints come from ``explore train
 experiments/tasks_graph.yaml`` (RUN_DIR/checkpoints.json). On a shared machine, timings are
 pessimistic; the script prints the load average it saw.
 """
@@ -26,6 +27,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import torch
+import yaml
 
 from core.config import ComponentSpec, EnvSpec
 from core.episode import EnvFactory
@@ -62,19 +64,22 @@ def explore_episode(env, policy, *, scene: str, seed: int, steps: int):
 
 def quality(args) -> None:
     registry = get_registry()
-    scenes = [f"graph:procedural-small/test-{i:03d}" for i in range(args.test_scenes)]
+    scenes = [f"graph:procedural-small/{args.split}-{i:03d}" for i in range(args.test_scenes)]
     env = factory(scenes=scenes, steps=args.steps, landmarks=True).build()
     policy = registry.instantiate("policy", args.policy, {}, "bench policy")
     tasks = {}
     if args.vl_checkpoint:
-        tasks["R + P"] = ViewLocalizationTask(checkpoint=args.vl_checkpoint)
-        tasks["retrieval only"] = ViewLocalizationTask(checkpoint=args.vl_checkpoint, retrieval_only=True)
+        vl_options = dict(parse_option(item) for item in args.vl_option)
+        tasks["R + P"] = ViewLocalizationTask(checkpoint=args.vl_checkpoint, **vl_options)
+        tasks["retrieval only"] = ViewLocalizationTask(checkpoint=args.vl_checkpoint, **vl_options,
+                                                       retrieval_only=True)  # fmt: skip
     if args.rec_checkpoint:
         tasks["transformer"] = ReconstructionTask(checkpoint=args.rec_checkpoint)
         tasks["most frequent concepts"] = ReconstructionTask(checkpoint=args.rec_checkpoint,
                                                              predictor="frequent-concepts")  # fmt: skip
     values: dict[str, list[dict[str, float]]] = {k: [] for k in tasks}
     times: dict[str, list[float]] = {k: [] for k in tasks}
+    cpu: dict[str, list[float]] = {k: [] for k in tasks}
     for scene in scenes:
         for e in range(args.episodes):
             record, scene_ns, truth = explore_episode(env, policy, scene=scene, seed=1000 + e, steps=args.steps)
@@ -83,22 +88,34 @@ def quality(args) -> None:
             for name, task in tasks.items():
                 if "psr" in next(iter(task.value_range)) and not len(truth.landmark_views):
                     continue
-                started = time.perf_counter()
+                started, cpu_started = time.perf_counter(), time.process_time()
                 values[name].append(task.evaluate(record=record, scene=scene_ns, truth=truth))
                 times[name].append(time.perf_counter() - started)
+                cpu[name].append(time.process_time() - cpu_started)
     env.close()
-    print(f"\n{args.policy}, T = {args.steps}, {len(scenes)} test scenes x {args.episodes} episode(s)\n")
+    print(f"\n{args.policy}, T = {args.steps}, {len(scenes)} {args.split} scenes x {args.episodes} episode(s)\n")
     for group, names in (("view localization", ("R + P", "retrieval only")),
                          ("reconstruction", ("transformer", "most frequent concepts"))):  # fmt: skip
         if names[0] not in tasks or not values[names[0]]:
             continue
         keys = list(values[names[0]][0])
-        print(f"| {group} | " + " | ".join(keys) + " | eval s/episode (median) |")
-        print("|---|" + "---:|" * (len(keys) + 1))
+        print(f"| {group} | " + " | ".join(keys) + " | eval CPU s/episode (median, max) | wall s (median) |")
+        print("|---|" + "---:|" * (len(keys) + 2))
         for name in names:
             rows = values[name]
             cells = [f"{np.mean([r[k] for r in rows]):.3f} ± {np.std([r[k] for r in rows]):.3f}" for k in keys]
-            print(f"| {name} | " + " | ".join(cells) + f" | {np.median(times[name]):.2f} |")
+            print(
+                f"| {name} | " + " | ".join(cells) + f" | {np.median(cpu[name]):.2f}, {np.max(cpu[name]):.2f} "
+                f"| {np.median(times[name]):.2f} |"
+            )
+        first = values[names[0]]
+        key = keys[1] if len(keys) > 1 else keys[0]  # PSR@1m / precision@2
+        diff = [a[key] - b[key] for a, b in zip(first, values[names[1]])]
+        print(
+            f"\n{key}: {names[0]} - {names[1]} per episode: mean {np.mean(diff):+.3f}, std {np.std(diff):.3f}, "
+            f"standard error {np.std(diff, ddof=1) / np.sqrt(len(diff)) if len(diff) > 1 else float('nan'):.3f}, "
+            f"{sum(d > 0 for d in diff)} ahead / {sum(d < 0 for d in diff)} behind of n = {len(diff)}"
+        )
         print()
 
 
@@ -141,11 +158,18 @@ def reward_throughput(args) -> None:
     print(f"\nratio reconstruction / smooth-coverage: {recon / smooth:.2f} (rates {rates})")
 
 
+def parse_option(item: str) -> tuple[str, object]:
+    key, _, value = item.partition("=")
+    return key, yaml.safe_load(value)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--vl-checkpoint", default=None, help="view-localization checkpoint (file or folder)")
     parser.add_argument("--rec-checkpoint", default=None, help="reconstruction checkpoint (file or folder)")
-    parser.add_argument("--test-scenes", type=int, default=6)
+    parser.add_argument("--test-scenes", type=int, default=6, help="scenes of --split (the first N)")
+    parser.add_argument("--split", default="test", choices=["train", "val", "test"], help="tune on val, report test")
+    parser.add_argument("--vl-option", action="append", default=[], help="view-localization task option key=value")
     parser.add_argument("--episodes", type=int, default=1)
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--policy", default="frontier")

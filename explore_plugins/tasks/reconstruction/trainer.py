@@ -8,6 +8,8 @@
 3. Training: each step takes ``episodes_per_batch`` episodes, cuts each at a random multiple of
    ``cut_every`` steps (the paper trains on intermediate steps: every 20 avd / 100 mp3d) and
    minimises the mean KL over all the scene's queries with Adam (lr 1e-4 avd / 3e-5 mp3d).
+   ``seen_prior`` (default true) adds the memory's concept histogram to the decoder's logits
+   (docs/method.md, "Reconstruction: the seen-concepts prior"); false is the paper's model.
 """
 
 from __future__ import annotations
@@ -47,6 +49,9 @@ class ReconstructionTrainerConfig(SupervisedBudget):
         Opt("episodes are cut at random multiples of this many steps", ge=1, profile="tasks.reconstruction_cut_every"),
     ] = None
     width: Annotated[int, Opt("transformer width (even: 2 attention heads)", ge=2)] = 64
+    seen_prior: Annotated[
+        bool, Opt("add the gathered views' concept histograms to the decoder logits (false: the paper's model)")
+    ] = True
 
     def __post_init__(self) -> None:
         if self.width % 2:
@@ -68,7 +73,7 @@ class ReconstructionTrainer(Trainer):
         self.config = self.budget = c
         self.scenes, self.views_per_scene, self.episodes_per_scene = c.scenes, c.views_per_scene, c.episodes_per_scene
         self.expert, self.episodes_per_batch, self.width = c.expert, c.episodes_per_batch, c.width
-        self.lr, self.cut_every = c.lr, c.cut_every
+        self.lr, self.cut_every, self.seen_prior = c.lr, c.cut_every, c.seen_prior
 
     def _collect(self, env: Any, seed: int, registry: Any = None) -> tuple[ConceptSpace, list[dict[str, np.ndarray]]]:
         from core.interfaces import Policy
@@ -123,7 +128,7 @@ class ReconstructionTrainer(Trainer):
             concepts, episodes = self._collect(env, seed, registry=getattr(make_env, "registry", None))
         finally:
             env.close()
-        config = ReconstructionConfig(concepts=concepts.k, width=self.width)
+        config = ReconstructionConfig(concepts=concepts.k, width=self.width, seen_prior=self.seen_prior)
         model = ReconstructionModel(config)
         lr = self.lr if self.lr is not None else get_profile(profile).tasks.reconstruction_lr
         opt = torch.optim.Adam(model.parameters(), lr=lr)

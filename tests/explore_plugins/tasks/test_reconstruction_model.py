@@ -11,9 +11,12 @@ from explore_plugins.tasks.reconstruction.concepts import ConceptSpace, precisio
 from explore_plugins.tasks.reconstruction.model import (
     ReconstructionConfig,
     ReconstructionModel,
+    concept_votes,
     kl_loss,
+    local_histogram,
     model_inputs,
     pose_encoding,
+    seen_histogram,
 )
 
 
@@ -102,3 +105,53 @@ def test_a_query_prediction_does_not_depend_on_the_other_queries():
     together = model(sims, mem, query)
     for i in range(5):
         torch.testing.assert_close(model(sims, mem, query[:, i : i + 1])[0, 0], together[0, i], atol=1e-5, rtol=1e-5)
+
+
+def _codes(poses):
+    poses = np.asarray(poses, float)
+    return torch.from_numpy(np.column_stack([poses[:, :2], np.cos(poses[:, 2]), np.sin(poses[:, 2])])).float()[None]
+
+
+def test_the_seen_concept_histograms_count_the_memory_votes():
+    # memory view 0 is most similar to concepts {0, 1}, views 1-2 to {2, 3}; view 3 is padding
+    sims = torch.full((1, 4, 5), -1.0)
+    sims[0, 0, [0, 1]] = 1.0
+    sims[0, 1:3, [2, 3]] = 1.0
+    sims[0, 3, 4] = 5.0
+    padding = torch.tensor([[False, False, False, True]])
+    votes = concept_votes(sims, padding, j=2)
+    np.testing.assert_allclose(seen_histogram(votes)[0].numpy(), [1 / 6, 1 / 6, 1 / 3, 1 / 3, 0.0], atol=1e-6)
+    # a query at view 0's pose sees view 0's concepts; one at views 1-2 (5 m away) theirs
+    memory = _codes([[0, 0, 0], [5, 0, 0], [5, 0, 0.1], [0, 0, 0]])
+    queries = _codes([[0, 0, 0], [5, 0, 0.05]])
+    local = local_histogram(votes, padding, memory, queries, bandwidth=torch.tensor(0.1))[0].numpy()
+    np.testing.assert_allclose(local[0], [0.5, 0.5, 0, 0, 0], atol=1e-4)
+    np.testing.assert_allclose(local[1], [0, 0, 0.5, 0.5, 0], atol=1e-4)
+    # an empty memory predicts uniformly
+    empty = torch.ones(1, 4, dtype=torch.bool)
+    np.testing.assert_allclose(local_histogram(concept_votes(sims, empty, j=2), empty, memory, queries,
+                                               bandwidth=torch.tensor(0.1))[0].numpy(), 0.2)  # fmt: skip
+    np.testing.assert_allclose(seen_histogram(concept_votes(sims, empty, j=2))[0].numpy(), 0.2)
+
+
+def test_the_seen_prior_is_optional_and_the_paper_model_has_none():
+    paper = ReconstructionModel(ReconstructionConfig(concepts=7, width=16, feedforward=32, seen_prior=False))
+    assert not any("scale" in name or "bandwidth" in name for name, _ in paper.named_parameters())
+    with_prior = ReconstructionModel(ReconstructionConfig(concepts=7, width=16, feedforward=32))
+    names = {name for name, _ in with_prior.named_parameters()}
+    assert {"local_scale", "global_scale", "log_bandwidth"} <= names
+
+
+def test_with_the_prior_a_query_at_a_seen_pose_predicts_what_was_seen_there():
+    # an untrained model plus the prior: the concepts of the memory view at the query's pose rank first
+    torch.manual_seed(0)
+    model = ReconstructionModel(ReconstructionConfig(concepts=7, width=16, feedforward=32)).eval()
+    with torch.no_grad():
+        model.out.weight.zero_()
+        model.out.bias.zero_()
+    sims = torch.full((1, 2, 7), -1.0)
+    sims[0, 0, [1, 4, 6]] = 1.0
+    sims[0, 1, [0, 2, 3]] = 1.0
+    out = model(sims, _codes([[0, 0, 0], [4, 4, 2.0]]), _codes([[0.1, 0, 0], [4, 4, 2.0]]))[0]
+    assert set(out[0].topk(3).indices.tolist()) == {1, 4, 6}
+    assert set(out[1].topk(3).indices.tolist()) == {0, 2, 3}
