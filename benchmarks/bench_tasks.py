@@ -75,6 +75,8 @@ def quality(args) -> None:
                                                        retrieval_only=True)  # fmt: skip
     if args.rec_checkpoint:
         tasks["transformer"] = ReconstructionTask(checkpoint=args.rec_checkpoint)
+        if args.rec_paper_checkpoint:  # the same trainer with seen_prior: false
+            tasks["transformer, no seen-concepts prior"] = ReconstructionTask(checkpoint=args.rec_paper_checkpoint)
         tasks["most frequent concepts"] = ReconstructionTask(checkpoint=args.rec_checkpoint,
                                                              predictor="frequent-concepts")  # fmt: skip
     values: dict[str, list[dict[str, float]]] = {k: [] for k in tasks}
@@ -95,13 +97,16 @@ def quality(args) -> None:
     env.close()
     print(f"\n{args.policy}, T = {args.steps}, {len(scenes)} {args.split} scenes x {args.episodes} episode(s)\n")
     for group, names in (("view localization", ("R + P", "retrieval only")),
-                         ("reconstruction", ("transformer", "most frequent concepts"))):  # fmt: skip
+                         ("reconstruction", ("transformer", "most frequent concepts",
+                                             "transformer, no seen-concepts prior"))):  # fmt: skip
         if names[0] not in tasks or not values[names[0]]:
             continue
         keys = list(values[names[0]][0])
         print(f"| {group} | " + " | ".join(keys) + " | eval CPU s/episode (median, max) | wall s (median) |")
         print("|---|" + "---:|" * (len(keys) + 2))
         for name in names:
+            if name not in tasks:
+                continue
             rows = values[name]
             cells = [f"{np.mean([r[k] for r in rows]):.3f} ± {np.std([r[k] for r in rows]):.3f}" for k in keys]
             print(
@@ -167,6 +172,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--vl-checkpoint", default=None, help="view-localization checkpoint (file or folder)")
     parser.add_argument("--rec-checkpoint", default=None, help="reconstruction checkpoint (file or folder)")
+    parser.add_argument("--rec-paper-checkpoint", default=None, help="an extra row: one trained with seen_prior: false")
     parser.add_argument("--test-scenes", type=int, default=6, help="scenes of --split (the first N)")
     parser.add_argument("--split", default="test", choices=["train", "val", "test"], help="tune on val, report test")
     parser.add_argument("--vl-option", action="append", default=[], help="view-localization task option key=value")

@@ -81,8 +81,7 @@ class ViewLocalizer:
         if s.retrieval_only:
             candidates = memory_poses[mj, :2]
         else:
-            mem_p, query_p = self.pose.encoder(mem_x[mj]), self.pose.encoder(query_x[qi])
-            focus = self.pose.decode(self.pose.heads(mem_p, query_p)).numpy().astype(np.float64)
+            focus = self.pose.decode(self.pose(mem_x[mj], query_x[qi])).numpy().astype(np.float64)
             relative = relative_pose_from_focus(focus[:, 0], focus[:, 1], focus[:, 2])
             candidates = compose(memory_poses[mj], relative)[:, :2]
         for i in range(q):

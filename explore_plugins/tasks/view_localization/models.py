@@ -8,6 +8,9 @@ the ImageNet ResNet-18 (nothing is downloaded; docs/method.md): a siamese image 
 * P: a shared distance MLP applied to ``[f_i, f_j]`` and ``[f_j, f_i]`` (so d_i and d_j share
   parameters, as in the paper's figure), a baseline-magnitude head (regression in radians for
   avd-like, ``magnitude_bins`` classes over [0, 90] deg for mp3d-like) and a sign head (binary).
+  With ``pose_fusion: early`` (docs/method.md) P's encoder instead sees the two views stacked
+  (6 channels), ``f_ij = enc([x_i, x_j])`` and ``f_ji = enc([x_j, x_i])``, and the same heads read
+  ``f_ij`` (d_i, |beta|, sign) and ``f_ji`` (d_j).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from torch import nn
 from torch.nn import functional as F
 
 MAX_BASELINE = math.pi / 2  # |beta| <= 90 deg by the pair sampling
+POSE_FUSIONS = ("siamese", "early")
 
 
 @dataclass(frozen=True)
@@ -31,6 +35,7 @@ class ViewLocalizationConfig:
     feature_dim: int = 128  # the encoder's output size
     hidden_dim: int = 128  # the MLP heads' hidden size
     magnitude_bins: int = 0  # 0: regress |beta| (avd-like); > 0: that many classes (mp3d-like: 15)
+    pose_fusion: str = "siamese"  # P's encoder: "siamese" (the paper's) or "early" (views stacked)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -39,10 +44,10 @@ class ViewLocalizationConfig:
 class ImageEncoder(nn.Module):
     """A small CNN: (B, 3, S, S) float images in [0, 1] -> (B, feature_dim)."""
 
-    def __init__(self, *, image_px: int, feature_dim: int) -> None:
+    def __init__(self, *, image_px: int, feature_dim: int, channels: int = 3) -> None:
         super().__init__()
         self.conv = nn.Sequential(
-            nn.Conv2d(3, 16, 5, stride=2, padding=2), nn.ReLU(),
+            nn.Conv2d(channels, 16, 5, stride=2, padding=2), nn.ReLU(),
             nn.Conv2d(16, 32, 3, stride=2, padding=1), nn.ReLU(),
             nn.Conv2d(32, 32, 3, stride=2, padding=1), nn.ReLU(),
             nn.Conv2d(32, 64, 3, stride=2, padding=1), nn.ReLU(),
@@ -85,16 +90,23 @@ class PosePredictor(nn.Module):
 
     def __init__(self, config: ViewLocalizationConfig) -> None:
         super().__init__()
+        if config.pose_fusion not in POSE_FUSIONS:
+            raise ValueError(f"pose_fusion: expected one of {POSE_FUSIONS}, got {config.pose_fusion!r}")
         self.config = config
+        self.early = config.pose_fusion == "early"
         f, h = config.feature_dim, config.hidden_dim
-        self.encoder = ImageEncoder(image_px=config.image_px, feature_dim=f)
-        self.distance = nn.Sequential(nn.Linear(2 * f, h), nn.ReLU(), nn.Linear(h, 1))
+        self.encoder = ImageEncoder(image_px=config.image_px, feature_dim=f, channels=6 if self.early else 3)
+        code = f if self.early else 2 * f
+        self.distance = nn.Sequential(nn.Linear(code, h), nn.ReLU(), nn.Linear(h, 1))
         out = config.magnitude_bins if config.magnitude_bins > 0 else 1
-        self.magnitude = nn.Sequential(nn.Linear(2 * f, h), nn.ReLU(), nn.Linear(h, out))
-        self.sign = nn.Sequential(nn.Linear(2 * f, h), nn.ReLU(), nn.Linear(h, 1))
+        self.magnitude = nn.Sequential(nn.Linear(code, h), nn.ReLU(), nn.Linear(h, out))
+        self.sign = nn.Sequential(nn.Linear(code, h), nn.ReLU(), nn.Linear(h, 1))
 
     def heads(self, a: torch.Tensor, b: torch.Tensor) -> dict[str, torch.Tensor]:
-        ab, ba = torch.cat([a, b], dim=-1), torch.cat([b, a], dim=-1)
+        """The heads on the siamese codes ``a``, ``b`` (B, F) of the two views."""
+        return self._heads(torch.cat([a, b], dim=-1), torch.cat([b, a], dim=-1))
+
+    def _heads(self, ab: torch.Tensor, ba: torch.Tensor) -> dict[str, torch.Tensor]:
         return {
             "d_i": self.distance(ab).squeeze(-1),
             "d_j": self.distance(ba).squeeze(-1),
@@ -103,6 +115,9 @@ class PosePredictor(nn.Module):
         }
 
     def forward(self, x_i: torch.Tensor, x_j: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The heads' outputs for view pairs ``x_i``, ``x_j`` (B, 3, S, S): j relative to i."""
+        if self.early:
+            return self._heads(self.encoder(torch.cat([x_i, x_j], dim=1)), self.encoder(torch.cat([x_j, x_i], dim=1)))
         return self.heads(self.encoder(x_i), self.encoder(x_j))
 
     def bin_centres(self) -> torch.Tensor:

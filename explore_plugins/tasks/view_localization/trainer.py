@@ -23,6 +23,7 @@ from core.options import Opt, build_options
 from core.profiles import get_profile
 from explore_plugins.tasks.model_training import SupervisedBudget, enter_scene, run_supervised, training_scenes
 from explore_plugins.tasks.view_localization.models import (
+    POSE_FUSIONS,
     PosePredictor,
     RetrievalNet,
     ViewLocalizationConfig,
@@ -46,6 +47,9 @@ class ViewLocalizationTrainerConfig(SupervisedBudget):
     weight_decay: Annotated[float, Opt("Adam weight decay", ge=0)] = 1e-5
     image_px: Annotated[int, Opt("side of the square images the networks see, pixels", ge=1)] = 48
     feature_dim: Annotated[int, Opt("width of the image embedding", ge=1)] = 128
+    pose_fusion: Annotated[
+        str, Opt("P's encoder: siamese (the paper's) or early (the two views stacked)", choices=POSE_FUSIONS)
+    ] = "siamese"
 
 
 class ViewLocalizationTrainer(Trainer):
@@ -61,7 +65,7 @@ class ViewLocalizationTrainer(Trainer):
         self.config = self.budget = c
         self.scenes, self.anchors, self.batch_size = c.scenes, c.anchors_per_scene, c.batch_size
         self.lr, self.weight_decay = float(c.lr), float(c.weight_decay)
-        self.image_px, self.feature_dim = c.image_px, c.feature_dim
+        self.image_px, self.feature_dim, self.pose_fusion = c.image_px, c.feature_dim, c.pose_fusion
 
     def _data(self, env: Any, seed: int) -> dict[str, np.ndarray]:
         rng = np.random.default_rng([seed, 7001])
@@ -93,7 +97,8 @@ class ViewLocalizationTrainer(Trainer):
         env = make_env(rank=0)
         try:
             config = ViewLocalizationConfig(image_px=self.image_px, feature_dim=self.feature_dim,
-                                            magnitude_bins=get_profile(env.profile).tasks.magnitude_bins)  # fmt: skip
+                                            magnitude_bins=get_profile(env.profile).tasks.magnitude_bins,
+                                            pose_fusion=self.pose_fusion)  # fmt: skip
             data = self._data(env, seed)
             profile = env.profile
         finally:

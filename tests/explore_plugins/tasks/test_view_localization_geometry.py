@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+import torch
 
 from core.types import Pose
 from explore_plugins.tasks.view_localization.geometry import (
@@ -92,3 +93,26 @@ def test_ransac_ignores_outliers():
     points = np.vstack([[[8.0, -3.0]], inliers, [[-5.0, 6.0]]])
     np.testing.assert_allclose(ransac_position(points, inlier_radius=0.5), inliers.mean(axis=0))
     assert ransac_position(np.zeros((0, 2)), inlier_radius=0.5) is None
+
+
+@pytest.mark.parametrize("fusion", ["siamese", "early"])
+def test_pose_predictor_fusions_give_one_pose_per_pair(fusion):
+    from explore_plugins.tasks.view_localization.models import PosePredictor, ViewLocalizationConfig
+
+    torch.manual_seed(0)
+    pose = PosePredictor(ViewLocalizationConfig(image_px=16, feature_dim=8, hidden_dim=8, pose_fusion=fusion))
+    x_i, x_j = torch.rand(5, 3, 16, 16), torch.rand(5, 3, 16, 16)
+    out = pose(x_i, x_j)
+    assert pose.decode(out).shape == (5, 3)
+    # d_j of (i, j) is d_i of (j, i): one distance head read both ways
+    torch.testing.assert_close(pose(x_j, x_i)["d_i"], out["d_j"])
+    loss, logs = pose.loss(out, torch.tensor([[2.0, 2.5, 0.3]] * 5))
+    assert torch.isfinite(loss) and set(logs) == {"loss_distance", "loss_magnitude", "loss_sign"}
+
+
+def test_an_unknown_pose_fusion_is_refused():
+    from core.errors import ConfigError
+    from explore_plugins.tasks.view_localization.trainer import ViewLocalizationTrainer
+
+    with pytest.raises(ConfigError, match="pose_fusion: expected one of"):
+        ViewLocalizationTrainer(pose_fusion="late")

@@ -45,7 +45,8 @@ class _PerfectPose(torch.nn.Module):
         super().__init__()
         self.encoder, self.memory, self.queries = _Encoder(), memory, queries
 
-    def heads(self, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    def forward(self, x_i: torch.Tensor, x_j: torch.Tensor) -> torch.Tensor:  # P(memory view, query view)
+        a, b = self.encoder(x_i), self.encoder(x_j)
         m, q = a[:, 0].long().numpy(), b[:, 0].long().numpy() - QUERY_OFFSET
         x, y, beta = relative_pose(self.memory[m], self.queries[q]).T
         d_j = -y / np.sin(beta)  # (x, y) = (d_i - d_j cos beta, -d_j sin beta)
