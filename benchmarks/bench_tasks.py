@@ -70,9 +70,12 @@ def quality(args) -> None:
     tasks = {}
     if args.vl_checkpoint:
         vl_options = dict(parse_option(item) for item in args.vl_option)
-        tasks["R + P"] = ViewLocalizationTask(checkpoint=args.vl_checkpoint, **vl_options)
-        tasks["retrieval only"] = ViewLocalizationTask(checkpoint=args.vl_checkpoint, **vl_options,
-                                                       retrieval_only=True)  # fmt: skip
+        for threshold in args.vl_thresholds:
+            options = {**vl_options, "threshold": threshold}
+            tasks[f"R + P, threshold {threshold:g}"] = ViewLocalizationTask(checkpoint=args.vl_checkpoint, **options)
+            tasks[f"retrieval only, threshold {threshold:g}"] = ViewLocalizationTask(
+                checkpoint=args.vl_checkpoint, **options, retrieval_only=True
+            )
     if args.rec_checkpoint:
         tasks["transformer"] = ReconstructionTask(checkpoint=args.rec_checkpoint)
         if args.rec_paper_checkpoint:  # the same trainer with seen_prior: false
@@ -96,7 +99,9 @@ def quality(args) -> None:
                 cpu[name].append(time.process_time() - cpu_started)
     env.close()
     print(f"\n{args.policy}, T = {args.steps}, {len(scenes)} {args.split} scenes x {args.episodes} episode(s)\n")
-    for group, names in (("view localization", ("R + P", "retrieval only")),
+    groups = [(f"view localization, threshold {t:g}", (f"R + P, threshold {t:g}", f"retrieval only, threshold {t:g}"))
+              for t in args.vl_thresholds]  # fmt: skip
+    for group, names in (*groups,
                          ("reconstruction", ("transformer", "most frequent concepts",
                                              "transformer, no seen-concepts prior"))):  # fmt: skip
         if names[0] not in tasks or not values[names[0]]:
@@ -175,6 +180,8 @@ def main() -> None:
     parser.add_argument("--rec-paper-checkpoint", default=None, help="an extra row: one trained with seen_prior: false")
     parser.add_argument("--test-scenes", type=int, default=6, help="scenes of --split (the first N)")
     parser.add_argument("--split", default="test", choices=["train", "val", "test"], help="tune on val, report test")
+    parser.add_argument("--vl-thresholds", type=float, nargs="+", default=[0.95],
+                        help="retrieval score thresholds to evaluate (paper: 0.95; tune on --split val)")  # fmt: skip
     parser.add_argument("--vl-option", action="append", default=[], help="view-localization task option key=value")
     parser.add_argument("--episodes", type=int, default=1)
     parser.add_argument("--steps", type=int, default=200)

@@ -24,6 +24,7 @@ metrics:
   - area-visited
 tasks:
   - id: view-localization
+    options: {threshold: 0.5}   # the retrieval threshold tuned on the val split (paper: 0.95; docs/benchmarks.md)
     trainer: {id: view-localization, options: {scenes: 8, anchors_per_scene: 600, iterations: 600}}
   - id: reconstruction
     trainer: {id: reconstruction, options: {scenes: 8, episodes_per_scene: 2, iterations: 600}}
