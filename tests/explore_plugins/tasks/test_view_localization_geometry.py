@@ -114,5 +114,14 @@ def test_an_unknown_pose_fusion_is_refused():
     from core.errors import ConfigError
     from explore_plugins.tasks.view_localization.trainer import ViewLocalizationTrainer
 
-    with pytest.raises(ConfigError, match="pose_fusion: expected one of"):
+    with pytest.raises(ConfigError, match="pose_fusion.*must be one of"):
         ViewLocalizationTrainer(pose_fusion="late")
+
+
+def test_a_non_boolean_seen_prior_is_refused():
+    from core.errors import ConfigError
+    from explore_plugins.tasks.reconstruction.trainer import ReconstructionTrainer
+
+    assert ReconstructionTrainer().seen_prior is True and ReconstructionTrainer(seen_prior=False).seen_prior is False
+    with pytest.raises(ConfigError, match="seen_prior"):
+        ReconstructionTrainer(seen_prior="yes")
