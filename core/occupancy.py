@@ -64,6 +64,8 @@ class FrameUpdate:
                 flat = self._flat.astype(np.intp)
                 self._cells = np.stack([flat // self._ncols, flat % self._ncols], axis=1)
             else:
+                if self._rows is None or self._cols is None:
+                    raise ValueError("FrameUpdate needs rows and cols, or flat indices")
                 self._cells = np.stack([self._rows + self._origin[0], self._cols + self._origin[1]], axis=1)
         return self._cells
 
