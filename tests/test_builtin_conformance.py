@@ -51,6 +51,9 @@ BUILTIN_IDS: dict[str, tuple[str, ...]] = {
 PARAMS = [
     (kind, pid, check) for kind, ids in BUILTIN_IDS.items() for pid in ids for check in (*COMMON_CHECKS, *CHECKS[kind])
 ]
+# The graph backend's first check builds a graph cache from a PyBullet house (34 s in the full
+# suite, -n 2 on 2 busy cores): its checks run in the slow lane.
+SLOW = {("backend", "graph")}
 
 
 def _untrained_checkpoint(*, root: Path, policy_id: str) -> str:
@@ -113,7 +116,13 @@ def test_the_table_lists_every_built_in_plugin(builtin_entries):
     assert listed - found == set(), "BUILTIN_IDS names plugins the registry does not find"
 
 
-@pytest.mark.parametrize(("kind", "plugin_id", "check"), PARAMS, ids=[f"{p}-{c.__name__}" for _, p, c in PARAMS])
+@pytest.mark.parametrize(
+    ("kind", "plugin_id", "check"),
+    [
+        pytest.param(k, p, c, id=f"{p}-{c.__name__}", marks=[pytest.mark.slow] if (k, p) in SLOW else [])
+        for k, p, c in PARAMS
+    ],
+)
 def test_builtin_conformance(kind, plugin_id, check, builtin_entries, conformance_root, request):
     entry = next((e for e in builtin_entries if (e.kind, e.id) == (kind, plugin_id)), None)
     assert entry is not None and entry.status == "ok", f"built-in {kind} '{plugin_id}' is missing or broken"

@@ -74,6 +74,7 @@ def installed(tmp_path_factory) -> tuple[Path, dict[str, str]]:
     return copy, env
 
 
+@pytest.mark.slow  # 37 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_installed_template_is_listed_and_usable(installed, tmp_path):
     _, env = installed
     listing = subprocess.run([sys.executable, "-m", "core", "plugins", "--format", "json"],
@@ -94,6 +95,7 @@ def test_installed_template_is_listed_and_usable(installed, tmp_path):
     assert "OK — experiment 'template-check'" in validate.stdout
 
 
+@pytest.mark.slow  # 51 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_template_own_tests_pass(installed):
     copy, env = installed
     # Run from the copy but import the *installed* package (the src/ folder is not on sys.path).

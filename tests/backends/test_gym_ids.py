@@ -6,8 +6,10 @@ import subprocess
 import sys
 
 import gymnasium
+import pytest
 
 
+@pytest.mark.slow  # 12 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_core_registers_no_gymnasium_id():
     code = "import gymnasium, core.env; print(sorted(i for i in gymnasium.registry if i.startswith('explore/')))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

@@ -47,6 +47,7 @@ def _stdout_of(code: str) -> str:
     return out.stdout
 
 
+@pytest.mark.slow  # 12 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_pybullet_banner_does_not_reach_stdout():
     code = (
         "from backends.pybullet.backend import PyBulletBackend\n"
@@ -56,6 +57,7 @@ def test_pybullet_banner_does_not_reach_stdout():
     assert json.loads(_stdout_of(code)) == {"ok": True}
 
 
+@pytest.mark.slow  # 54 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_plugins_json_on_stdout_parses():
     rows = json.loads(
         _stdout_of("import sys; from core.cli import main; sys.exit(main(['plugins', '--format', 'json']))")

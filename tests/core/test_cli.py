@@ -101,6 +101,7 @@ def test_version_and_usage_errors():
     assert out.returncode == 2 and "invalid choice: 'frobnicate'" in out.stderr
 
 
+@pytest.mark.slow  # 37 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_plugins_lists_third_party_and_broken(site):
     out = explore("plugins", "--format", "json", site=site)
     assert out.returncode == 0, out.stderr

@@ -79,6 +79,7 @@ def test_killed_worker_is_retried_once_then_recorded_failed(tmp_path, fault_plug
     assert [r["error"] for r in by_method["random"]] == [None, None]
 
 
+@pytest.mark.slow  # 15 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_no_retry_when_retries_is_zero(tmp_path, fault_plugins):
     methods = [{"name": "dies-once", "policy": {"id": "killer-policy",
                                                 "options": {"marker": str(tmp_path / "m"), "kill_times": 1}}}]  # fmt: skip

@@ -335,6 +335,7 @@ def test_lazy_id_clash_is_caught_at_registration(make_dist, tmp_path):
     )
 
 
+@pytest.mark.slow  # 10 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_building_the_builtin_registry_does_not_import_torch():
     import subprocess
 

@@ -197,6 +197,7 @@ def test_serial_run_writes_rows_summary_config_and_figures(tmp_path, registry):
     assert len(figures) == 4 and all(p.startswith(("trajectory-random", "trajectory-forward")) for p in figures)
 
 
+@pytest.mark.slow  # 20 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_runs_are_deterministic(tmp_path, registry):
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
@@ -259,6 +260,7 @@ def test_interrupted_run_resumes_where_it_stopped(tmp_path, registry):
     assert sorted((r["seed"], r["step"]) for r in rows) == [(s, t) for s in (0, 1, 2) for t in (6, 12)]
 
 
+@pytest.mark.slow  # 11 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_resume_refuses_a_changed_configuration(tmp_path, registry):
     run_experiment(load_experiment(write_experiment(tmp_path)), registry=registry, progress=False)
     changed = write_experiment(tmp_path, env={"profile": "mp3d-like", "max_steps": 14, "resolution": 32})
@@ -331,6 +333,7 @@ def _values(run_dir):
     )
 
 
+@pytest.mark.slow  # 43 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_process_pool_runs_episodes_in_spawned_workers(tmp_path, monkeypatch, registry):
     monkeypatch.syspath_prepend(str(tmp_path / "site"))
     monkeypatch.syspath_prepend(str(TESTS_CORE))

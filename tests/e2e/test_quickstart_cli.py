@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 REPO = Path(__file__).resolve().parents[2]
@@ -19,6 +20,7 @@ def explore(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     return subprocess.run(command + list(args), cwd=cwd, capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow  # 58 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_run_resume_and_report(tmp_path: Path) -> None:
     experiment = {
         "name": "tiny-cli",

@@ -9,6 +9,8 @@ import textwrap
 import time
 from pathlib import Path
 
+import pytest
+
 from backends.graph.avd_synthetic import write_synthetic_avd_scene
 from backends.graph.backend import GraphBackend
 from core.types import CameraSpec
@@ -57,6 +59,7 @@ print(backend.view_graph.num_nodes)
 """
 
 
+@pytest.mark.slow  # 13 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_two_workers_never_build_the_same_cache(tmp_path):
     log, go = tmp_path / "builds.log", tmp_path / "go"
     code = textwrap.dedent(WORKER).format(tests=str(HERE), log=str(log), go=str(go), cache=str(tmp_path / "cache"))

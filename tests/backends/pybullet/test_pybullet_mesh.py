@@ -98,6 +98,7 @@ def test_up_axis_and_scale_options(procedural, tmp_path):
     wrong.close()
 
 
+@pytest.mark.slow  # 11 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_large_mesh_goes_through_a_written_obj(tmp_path):
     floor = trimesh.creation.box(extents=[8, 8, 0.1])
     floor.apply_translation([4, 4, -0.05])

@@ -42,7 +42,13 @@ def test_same_id_same_house_different_ids_differ():
     assert c.walls != a.walls
 
 
-@pytest.mark.parametrize("scene_set, lo, hi", [("procedural-small", 20, 60), ("procedural-large", 100, 300)])
+@pytest.mark.parametrize(
+    "scene_set, lo, hi",
+    [
+        ("procedural-small", 20, 60),
+        pytest.param("procedural-large", 100, 300, marks=pytest.mark.slow),  # 18 s, -n 2 on 2 busy cores
+    ],
+)
 def test_houses_sized_varied_connected_and_furnished(scene_set, lo, hi):
     categories, l_shaped, kinds = set(), 0, set()
     ids = scene_ids(scene_set=scene_set, split="test") + scene_ids(scene_set=scene_set, split="val")[:2]

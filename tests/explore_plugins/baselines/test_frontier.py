@@ -229,6 +229,7 @@ def _episode_area(env, policy, *, seed: int, steps: int) -> float:
     return float(info["gt_seen_area"])
 
 
+@pytest.mark.slow  # 25 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_frontier_beats_random_actions_on_procedural_small_with_clean_depth():
     from core.env import ExplorationEnv
     from explore_plugins.baselines.heuristic import RandomActionsPolicy
@@ -242,6 +243,7 @@ def test_frontier_beats_random_actions_on_procedural_small_with_clean_depth():
     assert np.mean(frontier) > 1.3 * np.mean(random), (frontier, random)
 
 
+@pytest.mark.slow  # 19 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_frontier_on_the_graph_backend_explores_and_is_deterministic(tmp_path):
     """Forward hops and 30 deg turns (avd-like) on a graph built from the analytic box room."""
     import warnings
@@ -328,6 +330,7 @@ def test_a_refused_move_counts_as_a_failure_and_is_never_repeated():
     assert first is not None
 
 
+@pytest.mark.slow  # 21 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_paper_frontier_on_a_graph_never_gets_stuck_at_a_node_without_an_edge(tmp_path):
     import warnings
 

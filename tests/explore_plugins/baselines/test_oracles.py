@@ -191,6 +191,7 @@ def _run(env, policy, *, seed: int, steps: int):
     return info
 
 
+@pytest.mark.slow  # 13 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_object_viewpoints_see_their_object_and_the_oracle_visits_all_objects():
     env = _box_env(250)
     oracle = ObjectsOracle()
@@ -220,6 +221,7 @@ def test_objects_oracle_without_a_renderer_still_picks_line_of_sight_viewpoints(
     assert 0.5 < d <= 2.5 and goal.face == (2.05, 2.05)
 
 
+@pytest.mark.slow  # 70 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_oracle_random_area_at_least_every_heuristic_baseline_on_a_test_scene():
     from core.env import ExplorationEnv
     from explore_plugins.baselines.heuristic import ForwardActionPlusPolicy, ForwardActionPolicy, RandomActionsPolicy

@@ -73,6 +73,7 @@ def test_a_failing_worker_raises_a_training_error_with_its_traceback():
     envs.close()
 
 
+@pytest.mark.slow  # 18 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_ppo_with_batched_workers_is_seeded_and_resumes(tmp_path):
     def train(folder, total_steps):
         trainer = PPOTrainer(

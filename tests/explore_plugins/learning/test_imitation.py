@@ -26,6 +26,7 @@ def test_inflection_weights_mark_expert_action_changes_and_episode_starts():
     assert weights[:, 0].tolist() == [3.0, 1.0, 3.0, 1.0, 3.0, 3.0]
 
 
+@pytest.mark.slow  # 43 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_imitation_clones_the_expert_and_records_it(tmp_path):
     trainer = ImitationTrainer(
         expert=ToyForwardExpert,

@@ -1,6 +1,7 @@
 """PPO and the learned policy on the real ExplorationEnv over a graph scene (two processes)."""
 
 import numpy as np
+import pytest
 
 from core.config import ComponentSpec, EnvSpec
 from core.episode import EnvFactory
@@ -22,6 +23,7 @@ def _factory():
     )
 
 
+@pytest.mark.slow  # 13 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_ppo_on_graph_env_with_smooth_coverage_then_evaluate(tmp_path):
     trainer = PPOTrainer(
         total_steps=200, num_envs=2, vectorization="async", rollout_length=25, ppo_epochs=1, checkpoint_every=2

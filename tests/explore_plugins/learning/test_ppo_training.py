@@ -30,6 +30,7 @@ def _trainer(**overrides):
     return PPOTrainer(**options)
 
 
+@pytest.mark.slow  # 72 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_two_thousand_step_run_writes_a_checkpoint_a_learned_policy_loads(tmp_path):
     trainer = _trainer()
     path = trainer.train(make_env=ToyExplorationEnv, policy_options=TINY, reward=None, output_dir=tmp_path, seed=3)
@@ -73,6 +74,7 @@ class _CrashingEnv(ToyExplorationEnv):
         return super().step(action)
 
 
+@pytest.mark.slow  # 34 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_interrupted_run_resumes_update_counter_and_optimiser_state(tmp_path):
     trainer = _trainer(total_steps=1200, checkpoint_every=5)
     with pytest.raises(KeyboardInterrupt):
@@ -133,6 +135,7 @@ def test_corrupt_or_foreign_checkpoint_is_a_checkpoint_error(tmp_path):
         LearnedPolicy(checkpoint=tmp_path / "missing.pt")
 
 
+@pytest.mark.slow  # 10 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_nan_loss_stops_training_naming_step_and_tensor_and_keeps_last_checkpoint(tmp_path):
     trainer = _trainer(total_steps=2000, checkpoint_every=2)
     # the NaN reward arrives at env step 130 of one env, i.e. during update 6 (steps 120..139)
@@ -169,6 +172,7 @@ def test_nan_in_a_loss_term_is_named(tmp_path):
     assert latest_checkpoint(output_dir=tmp_path) is None
 
 
+@pytest.mark.slow  # 44 s in the full suite, -n 2 on 2 busy cores (2026-12-16)
 def test_async_processes_train_and_are_deterministic_in_the_seed(tmp_path):
     paths = []
     for run in range(2):
