@@ -240,6 +240,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     # (a task model that `explore train` has not trained yet included).
     check_tasks(specs=with_task_checkpoints(experiment).tasks, registry=registry, where=f"{args.file}: ")
     check_experiment(experiment, registry=registry)  # what `explore run` checks before it writes
+    _note_untrained_methods(experiment)
     from core.config import iter_components
 
     for kind, key, spec in iter_components(experiment):
@@ -254,6 +255,19 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         f"{len(built)} component(s) built"
     )
     return EXIT_OK
+
+
+def _note_untrained_methods(experiment: Any) -> None:
+    """A method whose trainer has not run yet is valid (``explore train`` comes next), but
+    ``explore run`` would refuse it (exit 2): say so now, on stderr, without failing."""
+    from core.errors import MissingCheckpoint
+    from core.preflight import check_trained
+    from core.runner import CHECKPOINTS_FILE
+
+    try:
+        check_trained(experiment, checkpoints_file=Path(experiment.output) / CHECKPOINTS_FILE)
+    except MissingCheckpoint as exc:
+        print(f"explore validate: note: {exc} (`explore run` exits 2 until then)", file=sys.stderr)
 
 
 def _optional(module: str, attribute: str, purpose: str) -> Callable[..., Any]:

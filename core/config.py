@@ -617,13 +617,21 @@ def resolve(experiment: Experiment, registry: Registry) -> Experiment:
     from core.errors import PluginValidationError
 
     prefix = f"{experiment.source}: " if experiment.source else ""
+    from core.errors import MissingCheckpoint
+
     for i, m in enumerate(experiment.methods):
         if m.checkpoint is not None and not Path(m.checkpoint).exists():
-            from core.errors import CheckpointError
-
-            raise CheckpointError(
+            raise MissingCheckpoint(
                 f"{prefix}methods[{i}].checkpoint: method '{m.name}' names checkpoint {m.checkpoint}, which does not "
                 "exist; train it first (`explore train` on the file that trains it) or fix the path"
+            )
+    for kind, key, spec in iter_components(experiment):  # a task's or a reward's model, by option
+        given = spec.options.get("checkpoint")
+        if isinstance(given, str) and given and not Path(given).expanduser().exists():
+            raise MissingCheckpoint(
+                f"{prefix}{key}.options.checkpoint: {kind} '{spec.id}' names checkpoint "
+                f"{Path(given).expanduser().absolute()}, which does not exist; train it first (`explore train` on "
+                "the file that trains it) or fix the path"
             )
     with_checkpoint = {f"methods[{i}].policy" for i, m in enumerate(experiment.methods) if m.checkpoint}
     # A task with a trainer gets its checkpoint from `explore train` (core.task_models).

@@ -40,6 +40,14 @@ class CheckpointError(ExploreError):
     """A checkpoint is corrupt or was made for another architecture."""
 
 
+class MissingCheckpoint(CheckpointError, ConfigError):
+    """A checkpoint the experiment names or needs is not there (a wrong path, or not trained yet):
+    nothing ran, so like any configuration error it exits 2, whether a method's network, a task's
+    model or a reward's model is missing, and from ``explore validate``, ``run`` or ``train``."""
+
+    exit_code = 2
+
+
 class TrainingError(ExploreError):
     """Training cannot go on (e.g. a NaN loss); names the step and the offending tensor."""
 

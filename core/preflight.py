@@ -16,7 +16,7 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from core.errors import CheckpointError, ConfigError, ExploreError, SceneLoadError, UnknownComponent
+from core.errors import CheckpointError, ConfigError, ExploreError, MissingCheckpoint, SceneLoadError, UnknownComponent
 
 if TYPE_CHECKING:
     from core.config import Experiment
@@ -94,12 +94,12 @@ def check_trained(experiment: Experiment, *, checkpoints_file: Path) -> None:
             path = (record.get(method.name) or {}).get(str(seed))
             where = f"{_prefix(experiment)}methods[{i}]"
             if path is None:
-                raise CheckpointError(
+                raise MissingCheckpoint(
                     f"{where}: method '{method.name}' names trainer '{method.trainer.id}' but has no checkpoint "
                     f"for seed {seed}: run `explore train` on the experiment first, or give methods[{i}].checkpoint"
                 )
             if not Path(path).is_file():
-                raise CheckpointError(
+                raise MissingCheckpoint(
                     f"{where}: the checkpoint {checkpoints_file} records for seed {seed}, {path}, does not exist; "
                     "rerun `explore train`"
                 )

@@ -36,7 +36,7 @@ from core.episode import (
     EpisodeJob,
     provenance_of,
 )
-from core.errors import CheckpointError, ConfigError, TrainingError, UnknownComponent
+from core.errors import CheckpointError, ConfigError, MissingCheckpoint, TrainingError, UnknownComponent
 from core.executors import check_capacity, connect_ray, run_processes, run_ray, run_serial
 from core.interfaces import Reward, Trainer
 from core.paths import inside, safe_component
@@ -180,7 +180,7 @@ def _checkpoint_for(*, method: MethodSpec, seed: int, checkpoints: dict[str, dic
         return None
     trained = checkpoints.get(method.name, {}).get(str(seed))
     if trained is None:
-        raise CheckpointError(
+        raise MissingCheckpoint(
             f"method '{method.name}' names trainer '{method.trainer.id}' but has no checkpoint for seed "
             f"{seed}: run `explore train` on the experiment first, or give methods[].checkpoint"
         )

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from core.config import Experiment, TaskSpec
-from core.errors import CheckpointError, ConfigError
+from core.errors import CheckpointError, MissingCheckpoint
 from core.interfaces import Trainer
 
 if TYPE_CHECKING:
@@ -74,7 +74,7 @@ def with_task_checkpoints(experiment: Experiment, *, run_dir: Path | None = None
             path = recorded.get(task.id)
             if path is None:
                 source = experiment.source or "the experiment file"
-                raise ConfigError(
+                raise MissingCheckpoint(
                     f"{prefix}tasks[{i}] ('{task.id}'): its model is not trained yet: run `explore train {source}` "
                     f"first (it records the checkpoint in {run_dir / TASK_CHECKPOINTS_FILE}), or name one in "
                     f"tasks[{i}].options.checkpoint"

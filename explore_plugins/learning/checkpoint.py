@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from core.errors import CheckpointError
+from core.errors import CheckpointError, MissingCheckpoint
 from explore_plugins.learning.policy_net import (
     ExplorationPolicyNet,
     PolicyNetConfig,
@@ -93,7 +93,7 @@ def read_checkpoint(*, path: Path) -> dict[str, Any]:
     """Read a checkpoint file; a missing, truncated or foreign file is a CheckpointError."""
     path = Path(path)
     if not path.is_file():
-        raise CheckpointError(f"checkpoint {path}: no such file")
+        raise MissingCheckpoint(f"checkpoint {path}: no such file")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as error:  # torch raises pickle, zip and runtime errors for bad files

@@ -18,7 +18,7 @@ from typing import Annotated, Any
 
 import torch
 
-from core.errors import CheckpointError, ConfigError
+from core.errors import CheckpointError, ConfigError, MissingCheckpoint
 from core.options import Opt
 from explore_plugins.learning.checkpoint import (
     checkpoint_path,
@@ -61,10 +61,14 @@ def load_task_checkpoint(path: Path, *, kind: str) -> dict[str, Any]:
     if path.is_dir():
         newest = latest_checkpoint(output_dir=path)
         if newest is None:
-            raise CheckpointError(f"{kind} checkpoint folder {path} holds no ckpt-*.pt; train it with `explore train`")
+            raise MissingCheckpoint(
+                f"{kind} checkpoint folder {path} holds no ckpt-*.pt; train it with `explore train`"
+            )
         path = newest
     if not path.is_file():
-        raise CheckpointError(f"{kind} checkpoint {path} does not exist; train it with `explore train`")
+        raise MissingCheckpoint(
+            f"{kind} checkpoint {path.absolute()} does not exist; train it with `explore train` or fix the path"
+        )
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for a damaged file

@@ -22,14 +22,15 @@ executor: {type: serial}
 """
 
 
-def check(capsys, tmp_path, text, *, expected, key):
-    """Both validate and run fail with ``expected`` after ``file: key:``, and run writes nothing."""
+def check(capsys, tmp_path, text, *, expected, key, exit_code=2):
+    """Both validate and run fail with ``expected`` after ``file: key:`` and ``exit_code`` (2, a
+    configuration error; 1 for a scene that will not load), and run writes nothing."""
     path = tmp_path / "exp.yaml"
     path.write_text(textwrap.dedent(text))
     for command in ("validate", "run"):
         code = main([command, str(path), *(["--no-progress"] if command == "run" else [])])
         err = capsys.readouterr().err
-        assert code in (1, 2), err
+        assert code == exit_code, err  # the same from both commands (docs/errors.md, "Exit codes")
         assert err.startswith(f"explore {command}: error: {path}: {key}: "), err
         assert expected in err, err
         assert "Traceback" not in err and "internal error" not in err
@@ -78,14 +79,14 @@ def test_output_that_is_a_file(capsys, tmp_path):
 
 def test_mesh_scene_file_that_does_not_exist(capsys, tmp_path):
     text = BASE.replace("procedural-small/test-000", "'mesh:scans/flat.glb'")
-    check(capsys, tmp_path, text, key="scenes.ids[0]",
+    check(capsys, tmp_path, text, key="scenes.ids[0]", exit_code=1,  # a SceneLoadError (docs/errors.md)
           expected=f"mesh scan {tmp_path / 'scans' / 'flat.glb'}: file not found")  # fmt: skip
 
 
 def test_avd_scene_folder_that_does_not_exist(capsys, tmp_path):
     text = BASE.replace("{id: pybullet, options: {scene_set: procedural-small}}", "graph")
     text = text.replace("procedural-small/test-000", "'avd:data/Home_001_1'")
-    check(capsys, tmp_path, text, key="scenes.ids[0]",
+    check(capsys, tmp_path, text, key="scenes.ids[0]", exit_code=1,  # a SceneLoadError (docs/errors.md)
           expected=f"AVD scene folder {tmp_path / 'data' / 'Home_001_1'} does not exist")  # fmt: skip
 
 
@@ -100,7 +101,7 @@ def test_run_of_an_untrained_method_refused_before_writing(capsys, tmp_path):
     path.write_text(BASE.replace("policy: random-actions}", "policy: learned, trainer: ppo}"))
     assert main(["validate", str(path)]) == 0  # training comes later: valid
     capsys.readouterr()
-    assert main(["run", str(path), "--no-progress"]) == 1
+    assert main(["run", str(path), "--no-progress"]) == 2  # a missing checkpoint: a configuration error
     err = capsys.readouterr().err
     assert f"{path}: methods[0]: method 'random' names trainer 'ppo' but has no checkpoint for seed 0" in err
     assert not (tmp_path / "out").exists()
