@@ -195,7 +195,8 @@ def test_a_task_returning_a_non_number_fails_the_episode(tmp_path, registry):
 
 def test_a_task_that_cannot_be_built_fails_before_any_episode(tmp_path, registry):
     path = write_experiment(tmp_path, tasks=[{"id": "needs-file-task", "options": {"checkpoint": "nope.pt"}}])
-    with pytest.raises(ConfigError, match="no file nope.pt"):
+    # The checkpoint option is checked with file and key path before the task is built.
+    with pytest.raises(ConfigError, match=r"tasks\[0\]\.options\.checkpoint: .*nope\.pt, which does not exist"):
         run_experiment(load_experiment(path), registry=registry, progress=False)
     assert not (tmp_path / "run" / "episodes.jsonl").exists()
 
