@@ -57,6 +57,44 @@ class Goal:
     key: int | None = None  # the object instance id / landmark index this goal is for
 
 
+# The options the oracles share, declared once (both constructors' signatures use them).
+_ReachM = Annotated[
+    float | None,
+    Opt(
+        "a goal within this distance is reached (default: PointNav's success radius)",
+        gt=0,
+        profile="success_radius_m",
+    ),
+]
+_NumRandom = Annotated[int, Opt("random goals drawn per episode (goal_choice nearest)", ge=1)]
+_MinSeparationM = Annotated[
+    float | None, Opt("least distance between random goals", gt=0, profile="oracle_min_separation_m")
+]
+_MaxCollisionsPerGoal = Annotated[int, Opt("a goal is given up after this many collisions", ge=0)]
+_Order = Annotated[
+    str, Opt("nearest goal by steps (turns counted) or by geodesic distance", choices=("steps", "geodesic"))
+]
+_GoalChoice = Annotated[
+    str, Opt("coverage: most unseen floor per step; nearest: the nearest goal", choices=("coverage", "nearest"))
+]
+_NumCandidates = Annotated[int, Opt("candidate goals scored per choice (goal_choice coverage)", ge=1)]
+_GainRadiusM = Annotated[
+    float | None, Opt("radius of the unseen floor a goal is scored by", gt=0, profile="oracle_gain_radius_m")
+]
+_ClearanceM = Annotated[float, Opt("distance kept from obstacles when planning", ge=0)]
+_GainRegion = Annotated[
+    str,
+    Opt(
+        "floor: the reachable floor; house: also what it encloses (furniture, inner walls)",
+        choices=("floor", "house"),
+    ),
+]
+_GainVisibility = Annotated[
+    bool | None,
+    Opt("re-score the best candidates by the unseen floor in line of sight", profile="oracle_gain_visibility"),
+]
+
+
 class _NavGridOracle(Policy):
     """Shared machinery: greedy nearest-first goal order, true shortest paths, path following."""
 
@@ -65,41 +103,17 @@ class _NavGridOracle(Policy):
     def __init__(
         self,
         *,
-        reach_m: Annotated[
-            float | None,
-            Opt(
-                "a goal within this distance is reached (default: PointNav's success radius)",
-                gt=0,
-                profile="success_radius_m",
-            ),
-        ] = None,
-        num_random: Annotated[int, Opt("random goals drawn per episode (goal_choice nearest)", ge=1)] = 40,
-        min_separation_m: Annotated[
-            float | None, Opt("least distance between random goals", gt=0, profile="oracle_min_separation_m")
-        ] = None,
-        max_collisions_per_goal: Annotated[int, Opt("a goal is given up after this many collisions", ge=0)] = 6,
-        order: Annotated[
-            str, Opt("nearest goal by steps (turns counted) or by geodesic distance", choices=("steps", "geodesic"))
-        ] = "steps",
-        goal_choice: Annotated[
-            str, Opt("coverage: most unseen floor per step; nearest: the nearest goal", choices=("coverage", "nearest"))
-        ] = "coverage",
-        num_candidates: Annotated[int, Opt("candidate goals scored per choice (goal_choice coverage)", ge=1)] = 300,
-        gain_radius_m: Annotated[
-            float | None, Opt("radius of the unseen floor a goal is scored by", gt=0, profile="oracle_gain_radius_m")
-        ] = None,
-        clearance_m: Annotated[float, Opt("distance kept from obstacles when planning", ge=0)] = 0.1,
-        gain_region: Annotated[
-            str,
-            Opt(
-                "floor: the reachable floor; house: also what it encloses (furniture, inner walls)",
-                choices=("floor", "house"),
-            ),
-        ] = "floor",
-        gain_visibility: Annotated[
-            bool | None,
-            Opt("re-score the best candidates by the unseen floor in line of sight", profile="oracle_gain_visibility"),
-        ] = None,
+        reach_m: _ReachM = None,
+        num_random: _NumRandom = 40,
+        min_separation_m: _MinSeparationM = None,
+        max_collisions_per_goal: _MaxCollisionsPerGoal = 6,
+        order: _Order = "steps",
+        goal_choice: _GoalChoice = "coverage",
+        num_candidates: _NumCandidates = 300,
+        gain_radius_m: _GainRadiusM = None,
+        clearance_m: _ClearanceM = 0.1,
+        gain_region: _GainRegion = "floor",
+        gain_visibility: _GainVisibility = None,
     ) -> None:
         """``reach_m`` (goal reached) defaults to PointNav's success radius (avd-like 0.5 m,
         mp3d-like 0.25 m); a goal is given up after ``max_collisions_per_goal`` collisions;
@@ -632,41 +646,17 @@ class ObjectsOracle(_NavGridOracle):
     def __init__(
         self,
         *,
-        reach_m: Annotated[
-            float | None,
-            Opt(
-                "a goal within this distance is reached (default: PointNav's success radius)",
-                gt=0,
-                profile="success_radius_m",
-            ),
-        ] = None,
-        num_random: Annotated[int, Opt("random goals drawn per episode (goal_choice nearest)", ge=1)] = 40,
-        min_separation_m: Annotated[
-            float | None, Opt("least distance between random goals", gt=0, profile="oracle_min_separation_m")
-        ] = None,
-        max_collisions_per_goal: Annotated[int, Opt("a goal is given up after this many collisions", ge=0)] = 6,
-        order: Annotated[
-            str, Opt("nearest goal by steps (turns counted) or by geodesic distance", choices=("steps", "geodesic"))
-        ] = "steps",
-        goal_choice: Annotated[
-            str, Opt("coverage: most unseen floor per step; nearest: the nearest goal", choices=("coverage", "nearest"))
-        ] = "coverage",
-        num_candidates: Annotated[int, Opt("candidate goals scored per choice (goal_choice coverage)", ge=1)] = 300,
-        gain_radius_m: Annotated[
-            float | None, Opt("radius of the unseen floor a goal is scored by", gt=0, profile="oracle_gain_radius_m")
-        ] = None,
-        clearance_m: Annotated[float, Opt("distance kept from obstacles when planning", ge=0)] = 0.1,
-        gain_region: Annotated[
-            str,
-            Opt(
-                "floor: the reachable floor; house: also what it encloses (furniture, inner walls)",
-                choices=("floor", "house"),
-            ),
-        ] = "floor",
-        gain_visibility: Annotated[
-            bool | None,
-            Opt("re-score the best candidates by the unseen floor in line of sight", profile="oracle_gain_visibility"),
-        ] = None,
+        reach_m: _ReachM = None,
+        num_random: _NumRandom = 40,
+        min_separation_m: _MinSeparationM = None,
+        max_collisions_per_goal: _MaxCollisionsPerGoal = 6,
+        order: _Order = "steps",
+        goal_choice: _GoalChoice = "coverage",
+        num_candidates: _NumCandidates = 300,
+        gain_radius_m: _GainRadiusM = None,
+        clearance_m: _ClearanceM = 0.1,
+        gain_region: _GainRegion = "floor",
+        gain_visibility: _GainVisibility = None,
         max_view_distance_m: Annotated[
             float | None, Opt("farthest the object oracle stands from an object", gt=0, profile="oracle_max_view_m")
         ] = None,
