@@ -10,6 +10,8 @@ import textwrap
 from contextlib import contextmanager
 from pathlib import Path
 
+from core.testing.distributions import write_distribution
+
 MODULE = '''
 from core import hookimpl
 from core.interfaces import Policy
@@ -70,11 +72,7 @@ executor: {type: serial}
 
 
 def make_site(root: Path) -> Path:
-    (root / "fake_reliab_plugin.py").write_text(textwrap.dedent(MODULE))
-    info = root / "fake_reliab-0.1.dist-info"
-    info.mkdir(exist_ok=True)
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: fake-reliab\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[explore]\nfake-reliab = fake_reliab_plugin\n")
+    write_distribution(root, dist="fake-reliab", module="fake_reliab_plugin", source=MODULE)
     return root
 
 
