@@ -21,6 +21,7 @@ pessimistic; the script prints the load average it saw.
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import time
 from types import SimpleNamespace
@@ -48,14 +49,16 @@ def explore_episode(env, policy, *, scene: str, seed: int, steps: int):
     obs, info = env.reset(seed=seed, options={"scene_id": scene})
     policy.reset(context=env.context, seed=seed)
     rgb, est, true = [obs["rgb"]], [info["estimated_pose"].as_array()], [info["true_pose"].as_array()]
+    depth = [obs["depth"][..., 0]]
     for _ in range(steps):
         obs, _, term, trunc, info = env.step(int(policy.act(observation=obs, info=info)))
         rgb.append(obs["rgb"])
+        depth.append(obs["depth"][..., 0])
         est.append(info["estimated_pose"].as_array())
         true.append(info["true_pose"].as_array())
         if term or trunc:
             break
-    record = SimpleNamespace(views=SimpleNamespace(rgb=rgb), estimated_poses=np.stack(est))
+    record = SimpleNamespace(views=SimpleNamespace(rgb=rgb, depth=depth), estimated_poses=np.stack(est))
     scene_ns = SimpleNamespace(scene_id=scene, profile=env.profile)
     truth = SimpleNamespace(true_poses=np.stack(true), navgrid=env.context.navgrid,
                             landmark_views=env.context.extras["landmark_views"], render=env.backend.render)  # fmt: skip
@@ -68,14 +71,20 @@ def quality(args) -> None:
     env = factory(scenes=scenes, steps=args.steps, landmarks=True).build()
     policy = registry.instantiate("policy", args.policy, {}, "bench policy")
     tasks = {}
+    vl_groups: list[tuple[str, list[str]]] = []  # (group title, row names: R + P rows, then retrieval only)
     if args.vl_checkpoint:
         vl_options = dict(parse_option(item) for item in args.vl_option)
-        for threshold in args.vl_thresholds:
-            options = {**vl_options, "threshold": threshold}
-            tasks[f"R + P, threshold {threshold:g}"] = ViewLocalizationTask(checkpoint=args.vl_checkpoint, **options)
-            tasks[f"retrieval only, threshold {threshold:g}"] = ViewLocalizationTask(
-                checkpoint=args.vl_checkpoint, **options, retrieval_only=True
-            )
+        for threshold, top_k, radius in itertools.product(args.vl_thresholds, args.vl_top_k, args.vl_inlier_radius):
+            options = {**vl_options, "threshold": threshold, "top_k": top_k, "inlier_radius_m": radius}
+            title = f"threshold {threshold:g}, top_k {top_k}, inlier radius {radius:g} m"
+            names = []
+            for decoding in args.vl_beta_decodings:
+                names.append(f"R + P (beta {decoding}), {title}")
+                tasks[names[-1]] = ViewLocalizationTask(checkpoint=args.vl_checkpoint, **options,
+                                                        beta_decoding=decoding)  # fmt: skip
+            names.append(f"retrieval only, {title}")
+            tasks[names[-1]] = ViewLocalizationTask(checkpoint=args.vl_checkpoint, **options, retrieval_only=True)
+            vl_groups.append((f"view localization, {title}", names))
     if args.rec_checkpoint:
         tasks["transformer"] = ReconstructionTask(checkpoint=args.rec_checkpoint)
         if args.rec_paper_checkpoint:  # the same trainer with seen_prior: false
@@ -99,33 +108,35 @@ def quality(args) -> None:
                 cpu[name].append(time.process_time() - cpu_started)
     env.close()
     print(f"\n{args.policy}, T = {args.steps}, {len(scenes)} {args.split} scenes x {args.episodes} episode(s)\n")
-    groups = [(f"view localization, threshold {t:g}", (f"R + P, threshold {t:g}", f"retrieval only, threshold {t:g}"))
-              for t in args.vl_thresholds]  # fmt: skip
-    for group, names in (*groups,
-                         ("reconstruction", ("transformer", "most frequent concepts",
-                                             "transformer, no seen-concepts prior"))):  # fmt: skip
-        if names[0] not in tasks or not values[names[0]]:
+    rec_group = ("reconstruction", ["transformer", "most frequent concepts", "transformer, no seen-concepts prior"])
+    for group, names in (*vl_groups, rec_group):
+        names = [name for name in names if name in tasks and values[name]]
+        if not names:
             continue
         keys = list(values[names[0]][0])
         print(f"| {group} | " + " | ".join(keys) + " | eval CPU s/episode (median, max) | wall s (median) |")
         print("|---|" + "---:|" * (len(keys) + 2))
         for name in names:
-            if name not in tasks:
-                continue
             rows = values[name]
             cells = [f"{np.mean([r[k] for r in rows]):.3f} ± {np.std([r[k] for r in rows]):.3f}" for k in keys]
             print(
                 f"| {name} | " + " | ".join(cells) + f" | {np.median(cpu[name]):.2f}, {np.max(cpu[name]):.2f} "
                 f"| {np.median(times[name]):.2f} |"
             )
-        first = values[names[0]]
         key = keys[1] if len(keys) > 1 else keys[0]  # PSR@1m / precision@2
-        diff = [a[key] - b[key] for a, b in zip(first, values[names[1]])]
-        print(
-            f"\n{key}: {names[0]} - {names[1]} per episode: mean {np.mean(diff):+.3f}, std {np.std(diff):.3f}, "
-            f"standard error {np.std(diff, ddof=1) / np.sqrt(len(diff)) if len(diff) > 1 else float('nan'):.3f}, "
-            f"{sum(d > 0 for d in diff)} ahead / {sum(d < 0 for d in diff)} behind of n = {len(diff)}"
-        )
+        # view localization: every R + P row against retrieval only (the last row); reconstruction:
+        # the transformer against the most frequent concepts
+        baseline = names[-1] if group != "reconstruction" else names[1] if len(names) > 1 else None
+        for name in names:
+            if baseline is None or name == baseline or (group == "reconstruction" and name != names[0]):
+                continue
+            diff = [a[key] - b[key] for a, b in zip(values[name], values[baseline])]
+            se = np.std(diff, ddof=1) / np.sqrt(len(diff)) if len(diff) > 1 else float("nan")
+            print(
+                f"\n{key}: {name.split(', ')[0]} - {baseline.split(', ')[0]} per episode: mean {np.mean(diff):+.3f}, std {np.std(diff):.3f}, "
+                f"standard error {se:.3f}, {sum(d > 0 for d in diff)} ahead / {sum(d < 0 for d in diff)} behind "
+                f"of n = {len(diff)}"
+            )
         print()
 
 
@@ -182,6 +193,10 @@ def main() -> None:
     parser.add_argument("--split", default="test", choices=["train", "val", "test"], help="tune on val, report test")
     parser.add_argument("--vl-thresholds", type=float, nargs="+", default=[0.95],
                         help="retrieval score thresholds to evaluate (paper: 0.95; tune on --split val)")  # fmt: skip
+    parser.add_argument("--vl-top-k", type=int, nargs="+", default=[10], help="retrievals per query to evaluate")
+    parser.add_argument("--vl-inlier-radius", type=float, nargs="+", default=[0.5], help="RANSAC inlier radii, m")
+    parser.add_argument("--vl-beta-decodings", nargs="+", default=["sign"], choices=["sign", "expected"],
+                        help="R + P rows: how P's sign head sets beta's sign (docs/method.md)")  # fmt: skip
     parser.add_argument("--vl-option", action="append", default=[], help="view-localization task option key=value")
     parser.add_argument("--episodes", type=int, default=1)
     parser.add_argument("--steps", type=int, default=200)

@@ -29,3 +29,10 @@ def gathered_views(record: ExplorationRecord, truth: GroundTruth) -> tuple[np.nd
             f"the exploration record holds {len(rgb)} views but {len(poses)} estimated poses; expected one pose per view"
         )
     return rgb, poses, np.asarray(truth.true_poses, np.float64).reshape(-1, 3)[0]
+
+
+def gathered_depth(record: ExplorationRecord) -> np.ndarray:
+    """``(T+1, H, W)`` float32 metres: the depth of every gathered view (as the agent measured it)."""
+    if record.views is None:
+        raise TaskUnavailable(missing="the gathered views in the exploration record (declare needs_views = True)")
+    return np.stack([np.asarray(d, np.float32) for d in record.views.depth])

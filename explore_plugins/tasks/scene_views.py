@@ -30,11 +30,13 @@ def pose_snapper(backend: SceneBackend) -> Callable[[Pose], Pose]:
 
 @dataclass(frozen=True)
 class ViewSet:
-    """Rendered views: poses (N, 3) world x, y, heading; rgb (N, H, W, 3) uint8; centre depth (N,)."""
+    """Rendered views: poses (N, 3) world x, y, heading; rgb (N, H, W, 3) uint8; centre depth (N,);
+    depth (N, H, W) float32 metres."""
 
     poses: np.ndarray
     rgb: np.ndarray
     centre_depth: np.ndarray
+    depth: np.ndarray
 
     def __len__(self) -> int:
         return len(self.poses)
@@ -50,12 +52,14 @@ def render_views(render: Render, poses: list[Pose]) -> ViewSet:
     for pose in poses:
         obs = render(pose=pose)
         rgb.append(np.asarray(obs.rgb, np.uint8))
-        d = np.asarray(obs.depth)
-        depth.append(float(d[d.shape[0] // 2, d.shape[1] // 2]))
+        depth.append(np.asarray(obs.depth, np.float32))
     rows = np.array([[p.x, p.y, p.heading] for p in poses], np.float64).reshape(-1, 3)
-    shape = (0, 1, 1, 3) if not rgb else None
-    return ViewSet(poses=rows, rgb=np.stack(rgb) if rgb else np.zeros(shape, np.uint8),
-                   centre_depth=np.array(depth, np.float64))  # fmt: skip
+    if not rgb:
+        return ViewSet(poses=rows, rgb=np.zeros((0, 1, 1, 3), np.uint8), centre_depth=np.zeros(0),
+                       depth=np.zeros((0, 1, 1), np.float32))  # fmt: skip
+    full = np.stack(depth)
+    centre = full[:, full.shape[1] // 2, full.shape[2] // 2].astype(np.float64)
+    return ViewSet(poses=rows, rgb=np.stack(rgb), centre_depth=centre, depth=full)
 
 
 def sample_views(*, backend: SceneBackend, navgrid: NavGrid, count: int, rng: np.random.Generator) -> ViewSet:

@@ -6,7 +6,8 @@ threshold (0.95) are kept and the ``top_k`` best retrieved; P predicts the query
 retrieved view's frame, which is composed with that view's stored (estimated) pose; RANSAC over
 the candidates gives the position. A query with nothing above the threshold has no prediction
 (it fails PSR at every radius). ``retrieval_only`` skips P: the candidates are the retrieved
-views' own positions (the nearest-retrieval baseline of docs/benchmarks.md).
+views' own positions (the nearest-retrieval baseline of docs/benchmarks.md). A P trained with
+``pose_depth`` also reads the views' depth images (memory and query).
 """
 
 from __future__ import annotations
@@ -26,22 +27,30 @@ from explore_plugins.tasks.view_localization.geometry import (
     smoothed_scores,
 )
 from explore_plugins.tasks.view_localization.models import (
+    BETA_DECODINGS,
     PosePredictor,
     RetrievalNet,
     ViewLocalizationConfig,
     images_to_tensor,
+    views_to_tensor,
 )
 
 
 @dataclass(frozen=True)
 class LocalizerSettings:
-    """The localizer's knobs (paper: median filter 3, threshold 0.95)."""
+    """The localizer's knobs (paper: median filter 3, threshold 0.95; ``beta_decoding`` see
+    :meth:`PosePredictor.decode`)."""
 
     threshold: float = 0.95
     top_k: int = 10
     median_size: int = 3
     inlier_radius_m: float = 0.5
     retrieval_only: bool = False
+    beta_decoding: str = "sign"
+
+    def __post_init__(self) -> None:
+        if self.beta_decoding not in BETA_DECODINGS:
+            raise ValueError(f"beta_decoding: expected one of {BETA_DECODINGS}, got {self.beta_decoding!r}")
 
 
 class ViewLocalizer:
@@ -57,10 +66,24 @@ class ViewLocalizer:
         self.pose.eval()
         self.settings = settings
 
+    @property
+    def needs_depth(self) -> bool:
+        """Whether :meth:`localize` needs the views' depth (a P trained with ``pose_depth``)."""
+        return self.config.pose_depth and not self.settings.retrieval_only
+
     @torch.no_grad()
-    def localize(self, *, memory_rgb: np.ndarray, memory_poses: np.ndarray, query_rgb: np.ndarray) -> np.ndarray:
+    def localize(
+        self,
+        *,
+        memory_rgb: np.ndarray,
+        memory_poses: np.ndarray,
+        query_rgb: np.ndarray,
+        memory_depth: np.ndarray | None = None,
+        query_depth: np.ndarray | None = None,
+    ) -> np.ndarray:
         """(Q, 2) predicted positions (NaN where nothing was retrieved), in the frame of
-        ``memory_poses`` (M, 3)."""
+        ``memory_poses`` (M, 3). ``memory_depth`` (M, H, W) and ``query_depth`` (Q, H, W), metres,
+        are needed where :attr:`needs_depth`."""
         s = self.settings
         out = np.full((len(query_rgb), 2), np.nan)
         if len(memory_rgb) == 0 or len(query_rgb) == 0:
@@ -81,7 +104,15 @@ class ViewLocalizer:
         if s.retrieval_only:
             candidates = memory_poses[mj, :2]
         else:
-            focus = self.pose.decode(self.pose(mem_x[mj], query_x[qi])).numpy().astype(np.float64)
+            if self.needs_depth:
+                if memory_depth is None or query_depth is None:
+                    raise ValueError(
+                        "this view-localization checkpoint's P reads depth: pass memory_depth and query_depth"
+                    )
+                mem_x = views_to_tensor(memory_rgb, memory_depth, image_px=px)
+                query_x = views_to_tensor(query_rgb, query_depth, image_px=px)
+            heads = self.pose(mem_x[mj], query_x[qi])
+            focus = self.pose.decode(heads, beta_decoding=s.beta_decoding).numpy().astype(np.float64)
             relative = relative_pose_from_focus(focus[:, 0], focus[:, 1], focus[:, 2])
             candidates = compose(memory_poses[mj], relative)[:, :2]
         for i in range(q):

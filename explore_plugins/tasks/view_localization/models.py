@@ -11,6 +11,9 @@ the ImageNet ResNet-18 (nothing is downloaded; docs/method.md): a siamese image 
   With ``pose_fusion: early`` (docs/method.md) P's encoder instead sees the two views stacked
   (6 channels), ``f_ij = enc([x_i, x_j])`` and ``f_ji = enc([x_j, x_i])``, and the same heads read
   ``f_ij`` (d_i, |beta|, sign) and ``f_ji`` (d_j).
+
+With ``pose_depth`` (docs/method.md) P's views carry a fourth channel, the view's depth (metres /
+``DEPTH_SCALE_M``, clipped at ``MAX_DEPTH_M``); R always sees RGB.
 """
 
 from __future__ import annotations
@@ -25,6 +28,9 @@ from torch.nn import functional as F
 
 MAX_BASELINE = math.pi / 2  # |beta| <= 90 deg by the pair sampling
 POSE_FUSIONS = ("siamese", "early")
+BETA_DECODINGS = ("sign", "expected")
+DEPTH_SCALE_M = 5.0  # the depth channel is depth / 5 m, so typical indoor depths land in [0, 2]
+MAX_DEPTH_M = 10.0
 
 
 @dataclass(frozen=True)
@@ -36,6 +42,7 @@ class ViewLocalizationConfig:
     hidden_dim: int = 128  # the MLP heads' hidden size
     magnitude_bins: int = 0  # 0: regress |beta| (avd-like); > 0: that many classes (mp3d-like: 15)
     pose_fusion: str = "siamese"  # P's encoder: "siamese" (the paper's) or "early" (views stacked)
+    pose_depth: bool = False  # P's views carry a depth channel (not the paper's: docs/method.md)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -67,6 +74,18 @@ def images_to_tensor(rgb: np.ndarray, *, image_px: int) -> torch.Tensor:
     return x
 
 
+def views_to_tensor(rgb: np.ndarray, depth: np.ndarray | None, *, image_px: int) -> torch.Tensor:
+    """(N, H, W, 3) uint8 views and their (N, H, W) depth in metres (or None) -> (N, 3 or 4,
+    image_px, image_px): :func:`images_to_tensor` plus the depth channel (area resize)."""
+    x = images_to_tensor(rgb, image_px=image_px)
+    if depth is None:
+        return x
+    d = torch.from_numpy(np.ascontiguousarray(depth, np.float32))[:, None].clamp_(0.0, MAX_DEPTH_M) / DEPTH_SCALE_M
+    if d.shape[-1] != image_px or d.shape[-2] != image_px:
+        d = F.interpolate(d, size=(image_px, image_px), mode="area")
+    return torch.cat([x, d], dim=1)
+
+
 class RetrievalNet(nn.Module):
     """R: similarity logit of two views (siamese encoder + 2-layer MLP on a symmetric code)."""
 
@@ -95,7 +114,8 @@ class PosePredictor(nn.Module):
         self.config = config
         self.early = config.pose_fusion == "early"
         f, h = config.feature_dim, config.hidden_dim
-        self.encoder = ImageEncoder(image_px=config.image_px, feature_dim=f, channels=6 if self.early else 3)
+        channels = (4 if config.pose_depth else 3) * (2 if self.early else 1)
+        self.encoder = ImageEncoder(image_px=config.image_px, feature_dim=f, channels=channels)
         code = f if self.early else 2 * f
         self.distance = nn.Sequential(nn.Linear(code, h), nn.ReLU(), nn.Linear(h, 1))
         out = config.magnitude_bins if config.magnitude_bins > 0 else 1
@@ -115,7 +135,7 @@ class PosePredictor(nn.Module):
         }
 
     def forward(self, x_i: torch.Tensor, x_j: torch.Tensor) -> dict[str, torch.Tensor]:
-        """The heads' outputs for view pairs ``x_i``, ``x_j`` (B, 3, S, S): j relative to i."""
+        """The heads' outputs for view pairs ``x_i``, ``x_j`` (B, C, S, S): j relative to i."""
         if self.early:
             return self._heads(self.encoder(torch.cat([x_i, x_j], dim=1)), self.encoder(torch.cat([x_j, x_i], dim=1)))
         return self.heads(self.encoder(x_i), self.encoder(x_j))
@@ -124,13 +144,23 @@ class PosePredictor(nn.Module):
         n = self.config.magnitude_bins
         return (torch.arange(n, dtype=torch.float32) + 0.5) * (MAX_BASELINE / n)
 
-    def decode(self, out: dict[str, torch.Tensor]) -> torch.Tensor:
-        """(B, 3) predicted ``(d_i, d_j, beta)`` from the heads' outputs."""
+    def decode(self, out: dict[str, torch.Tensor], *, beta_decoding: str = "sign") -> torch.Tensor:
+        """(B, 3) predicted ``(d_i, d_j, beta)`` from the heads' outputs.
+
+        ``beta_decoding``: ``"sign"`` (the paper's) gives beta the sign the sign head prefers;
+        ``"expected"`` gives beta its expected value under the sign head's probability p,
+        ``(2p - 1) |beta|``, so an unsure P (p near 1/2) does not swing the candidate sideways
+        (docs/method.md)."""
+        if beta_decoding not in BETA_DECODINGS:
+            raise ValueError(f"beta_decoding: expected one of {BETA_DECODINGS}, got {beta_decoding!r}")
         if self.config.magnitude_bins > 0:
             magnitude = self.bin_centres()[out["magnitude"].argmax(dim=-1)]
         else:
             magnitude = out["magnitude"].clamp(0.0, MAX_BASELINE)
-        beta = torch.where(out["sign"] > 0, magnitude, -magnitude)
+        if beta_decoding == "expected":
+            beta = (2.0 * torch.sigmoid(out["sign"]) - 1.0) * magnitude
+        else:
+            beta = torch.where(out["sign"] > 0, magnitude, -magnitude)
         return torch.stack([out["d_i"], out["d_j"], beta], dim=-1)
 
     def loss(self, out: dict[str, torch.Tensor], labels: torch.Tensor) -> tuple[torch.Tensor, dict[str, float]]:

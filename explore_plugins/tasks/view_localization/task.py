@@ -19,10 +19,11 @@ from core.errors import ConfigError, TaskUnavailable
 from core.interfaces import Task
 from core.options import Opt
 from core.tasks import ExplorationRecord, GroundTruth, TaskScene
-from explore_plugins.tasks.exploration_views import gathered_views
+from explore_plugins.tasks.exploration_views import gathered_depth, gathered_views
 from explore_plugins.tasks.scene_views import render_views
 from explore_plugins.tasks.view_localization.geometry import PSR_RADII_M, pose_success_rate, relative_pose
 from explore_plugins.tasks.view_localization.localizer import LocalizerSettings, ViewLocalizer
+from explore_plugins.tasks.view_localization.models import BETA_DECODINGS
 
 
 def psr_value_name(radius: float) -> str:
@@ -48,22 +49,34 @@ class ViewLocalizationTask(Task):
         top_k: Annotated[int, Opt("retrieved views kept per landmark", ge=1)] = 10,
         inlier_radius_m: Annotated[float, Opt("RANSAC inlier radius", gt=0)] = 0.5,
         retrieval_only: Annotated[bool, Opt("place a landmark at the best retrieved view (no pose predictor)")] = False,
+        beta_decoding: Annotated[
+            str,
+            Opt(
+                "P's baseline angle: sign (the paper's) or expected (under the sign's probability)",
+                choices=BETA_DECODINGS,
+            ),
+        ] = "sign",
     ) -> None:
         """``checkpoint``: a ``view-localization`` trainer checkpoint; ``threshold``: the
         median-filtered retrieval score a memory view must exceed; ``top_k`` retrievals per
         query; ``inlier_radius_m`` of RANSAC; ``retrieval_only``: the nearest-retrieval baseline
-        (no pose predictor)."""
+        (no pose predictor); ``beta_decoding``: how P's sign head sets the sign of beta
+        (docs/method.md)."""
         if not 0.0 <= threshold < 1.0:
             raise ConfigError(
                 f"task 'view-localization' option threshold: expected 0 <= threshold < 1, got {threshold!r}"
             )
         if isinstance(top_k, bool) or not isinstance(top_k, int) or top_k < 1:
             raise ConfigError(f"task 'view-localization' option top_k: expected a positive integer, got {top_k!r}")
+        if beta_decoding not in BETA_DECODINGS:
+            raise ConfigError(
+                f"task 'view-localization' option beta_decoding: expected one of {BETA_DECODINGS}, got {beta_decoding!r}"
+            )
         self.checkpoint = Path(checkpoint)
         self.localizer = ViewLocalizer(
             checkpoint=self.checkpoint,
             settings=LocalizerSettings(threshold=float(threshold), top_k=top_k, inlier_radius_m=float(inlier_radius_m),
-                                       retrieval_only=bool(retrieval_only)),
+                                       retrieval_only=bool(retrieval_only), beta_decoding=beta_decoding),
         )  # fmt: skip
 
     def evaluate(self, *, record: ExplorationRecord, scene: TaskScene, truth: GroundTruth) -> dict[str, float]:
@@ -75,7 +88,11 @@ class ViewLocalizationTask(Task):
             )
         queries = render_views(truth.render, landmarks)  # the query images: ground truth the paper gives
         memory_rgb, memory_poses, true_start = gathered_views(record, truth)
-        predicted = self.localizer.localize(memory_rgb=memory_rgb, memory_poses=memory_poses, query_rgb=queries.rgb)
+        depth = (
+            {"memory_depth": gathered_depth(record), "query_depth": queries.depth} if self.localizer.needs_depth else {}
+        )
+        predicted = self.localizer.localize(memory_rgb=memory_rgb, memory_poses=memory_poses, query_rgb=queries.rgb,
+                                            **depth)  # fmt: skip
         # Both sides relative to the start: the agent's frame (estimated poses) starts at its own
         # estimate of p0, the truth at the true p0.
         pred_rel = np.full_like(predicted, np.nan)

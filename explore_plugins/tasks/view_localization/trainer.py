@@ -1,7 +1,7 @@
 """The ``view-localization`` trainer: R and P on pose pairs of the training scenes.
 
 Pairs are drawn once per run from ``scenes`` training scenes (pose-pair sampling of
-:mod:`.pairs`; the seed fixes them), then R (BCE on positives vs far negatives) and P
+:mod:`.pairs`: every acceptable pair on a viewpoint graph; the seed fixes them), then R (BCE on positives vs far negatives) and P
 (``L_d + L_mag + L_sign``) are trained independently with Adam (lr 1e-4, weight decay 1e-5,
 batch 128: the paper's settings) for ``iterations`` mini-batch steps each. The checkpoint holds
 both networks and their config; :class:`~.task.ViewLocalizationTask` loads it.
@@ -27,9 +27,9 @@ from explore_plugins.tasks.view_localization.models import (
     PosePredictor,
     RetrievalNet,
     ViewLocalizationConfig,
-    images_to_tensor,
+    views_to_tensor,
 )
-from explore_plugins.tasks.view_localization.pairs import PairSamplingConfig, sample_pairs
+from explore_plugins.tasks.view_localization.pairs import PairSamplingConfig, scene_pairs
 
 KIND = "view-localization"
 
@@ -50,6 +50,7 @@ class ViewLocalizationTrainerConfig(SupervisedBudget):
     pose_fusion: Annotated[
         str, Opt("P's encoder: siamese (the paper's) or early (the two views stacked)", choices=POSE_FUSIONS)
     ] = "siamese"
+    pose_depth: Annotated[bool, Opt("give P the views' depth as a fourth channel (not the paper's)")] = False
 
 
 class ViewLocalizationTrainer(Trainer):
@@ -66,18 +67,27 @@ class ViewLocalizationTrainer(Trainer):
         self.scenes, self.anchors, self.batch_size = c.scenes, c.anchors_per_scene, c.batch_size
         self.lr, self.weight_decay = float(c.lr), float(c.weight_decay)
         self.image_px, self.feature_dim, self.pose_fusion = c.image_px, c.feature_dim, c.pose_fusion
+        self.pose_depth = bool(c.pose_depth)
 
-    def _data(self, env: Any, seed: int) -> dict[str, np.ndarray]:
+    def _data(self, env: Any, seed: int) -> dict[str, Any]:
+        """The pairs of every training scene, as indices into one tensor of their views (network
+        input size, float16; depth as a fourth channel, which R ignores)."""
         rng = np.random.default_rng([seed, 7001])
         sampling = PairSamplingConfig(depth_range=get_profile(env.profile).tasks.pair_depth_range_m)
-        parts: dict[str, list[np.ndarray]] = {"pi": [], "pj": [], "labels": [], "ni": [], "nj": []}
+        views, parts, offset = [], {"pi": [], "pj": [], "labels": [], "ni": [], "nj": []}, 0
         for scene_id in training_scenes(env, self.scenes):
             navgrid = enter_scene(env, scene_id)
-            batch = sample_pairs(backend=env.backend, navgrid=navgrid, anchors=self.anchors,
-                                 config=sampling, rng=rng)  # fmt: skip
-            for key, value in (("pi", batch.image_i), ("pj", batch.image_j), ("labels", batch.labels),
-                               ("ni", batch.negative_i), ("nj", batch.negative_j)):  # fmt: skip
-                parts[key].append(value)
+            pairs = scene_pairs(backend=env.backend, navgrid=navgrid, anchors=self.anchors, config=sampling, rng=rng)
+            # keep only the views some pair uses, at the networks' input size
+            used, inverse = np.unique(np.concatenate([pairs.pair_i, pairs.pair_j, pairs.negative_i,
+                                                      pairs.negative_j]).astype(int), return_inverse=True)  # fmt: skip
+            if len(used):
+                views.append(views_to_tensor(pairs.rgb[used], pairs.depth[used], image_px=self.image_px).half())
+            cuts = np.cumsum([len(pairs.pair_i), len(pairs.pair_j), len(pairs.negative_i)])
+            for key, index in zip(("pi", "pj", "ni", "nj"), np.split(inverse + offset, cuts)):
+                parts[key].append(index)
+            parts["labels"].append(pairs.labels)
+            offset += len(used)
         data = {k: np.concatenate(v) for k, v in parts.items()}
         # Each pair read the other way round is a pair too: (j, i) with labels (d_j, d_i, -beta).
         data["pi"], data["pj"] = np.concatenate([data["pi"], data["pj"]]), np.concatenate([data["pj"], data["pi"]])
@@ -88,6 +98,7 @@ class ViewLocalizationTrainer(Trainer):
                 f"trainer '{KIND}': the training scenes gave {len(data['labels'])} pose pairs and "
                 f"{len(data['ni'])} negatives; use more scenes or anchors_per_scene"
             )
+        data["views"] = torch.cat(views)
         return data
 
     def train(
@@ -98,7 +109,7 @@ class ViewLocalizationTrainer(Trainer):
         try:
             config = ViewLocalizationConfig(image_px=self.image_px, feature_dim=self.feature_dim,
                                             magnitude_bins=get_profile(env.profile).tasks.magnitude_bins,
-                                            pose_fusion=self.pose_fusion)  # fmt: skip
+                                            pose_fusion=self.pose_fusion, pose_depth=self.pose_depth)  # fmt: skip
             data = self._data(env, seed)
             profile = env.profile
         finally:
@@ -106,12 +117,13 @@ class ViewLocalizationTrainer(Trainer):
         retrieval, pose = RetrievalNet(config), PosePredictor(config)
         opt_r = torch.optim.Adam(retrieval.parameters(), lr=self.lr, weight_decay=self.weight_decay)
         opt_p = torch.optim.Adam(pose.parameters(), lr=self.lr, weight_decay=self.weight_decay)
-        px = config.image_px
         labels = torch.from_numpy(data["labels"]).float()
         n_pos, n_neg = len(labels), len(data["ni"])
+        all_views, channels = data["views"], 4 if config.pose_depth else 3
+        index = {key: torch.from_numpy(data[key]) for key in ("pi", "pj", "ni", "nj")}
 
-        def images(key: str, index: torch.Tensor) -> torch.Tensor:
-            return images_to_tensor(data[key][index.numpy()], image_px=px)
+        def images(key: str, rows: torch.Tensor, *, rgb_only: bool = False) -> torch.Tensor:
+            return all_views[index[key][rows], : 3 if rgb_only else channels].float()
 
         batch = self.batch_size
         # Batches come from a generator of their own, so a resumed run draws what the first would have.
@@ -126,8 +138,8 @@ class ViewLocalizationTrainer(Trainer):
             p_loss.backward()
             opt_p.step()
             half = max(1, batch // 2)
-            a = torch.cat([images("pi", pos[:half]), images("ni", neg[:half])])
-            b = torch.cat([images("pj", pos[:half]), images("nj", neg[:half])])
+            a = torch.cat([images("pi", pos[:half], rgb_only=True), images("ni", neg[:half], rgb_only=True)])
+            b = torch.cat([images("pj", pos[:half], rgb_only=True), images("nj", neg[:half], rgb_only=True)])
             target = torch.cat([torch.ones(len(pos[:half])), torch.zeros(len(neg[:half]))])
             logits = retrieval(a, b)
             r_loss = F.binary_cross_entropy_with_logits(logits, target)

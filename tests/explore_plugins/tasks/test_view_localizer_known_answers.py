@@ -8,6 +8,7 @@ import torch
 
 from explore_plugins.tasks.view_localization.geometry import compose, pose_success_rate, relative_pose
 from explore_plugins.tasks.view_localization.localizer import LocalizerSettings, ViewLocalizer
+from explore_plugins.tasks.view_localization.models import ViewLocalizationConfig
 
 QUERY_OFFSET = 100  # query images hold 100 + their index, memory images their index
 
@@ -52,13 +53,13 @@ class _PerfectPose(torch.nn.Module):
         d_j = -y / np.sin(beta)  # (x, y) = (d_i - d_j cos beta, -d_j sin beta)
         return torch.from_numpy(np.stack([x + d_j * np.cos(beta), d_j, beta], axis=1))
 
-    def decode(self, out: torch.Tensor) -> torch.Tensor:
+    def decode(self, out: torch.Tensor, *, beta_decoding: str) -> torch.Tensor:
         return out
 
 
 def _localizer(memory, queries, *, retrieval_only=False) -> ViewLocalizer:
     loc = ViewLocalizer.__new__(ViewLocalizer)
-    loc.config = type("C", (), {"image_px": 8})()
+    loc.config = ViewLocalizationConfig(image_px=8)
     loc.retrieval, loc.pose = _PerfectRetrieval(memory, queries), _PerfectPose(memory, queries)
     loc.settings = LocalizerSettings(threshold=0.5, top_k=5, retrieval_only=retrieval_only)
     return loc
