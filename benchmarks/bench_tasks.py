@@ -59,7 +59,7 @@ def explore_episode(env, policy, *, scene: str, seed: int, steps: int):
         if term or trunc:
             break
     record = SimpleNamespace(views=SimpleNamespace(rgb=rgb, depth=depth), estimated_poses=np.stack(est))
-    scene_ns = SimpleNamespace(scene_id=scene, profile=env.profile)
+    scene_ns = SimpleNamespace(scene_id=scene, profile=env.profile, camera=env.camera)
     truth = SimpleNamespace(true_poses=np.stack(true), navgrid=env.context.navgrid,
                             landmark_views=env.context.extras["landmark_views"], render=env.backend.render)  # fmt: skip
     return record, scene_ns, truth
@@ -78,10 +78,10 @@ def quality(args) -> None:
             options = {**vl_options, "threshold": threshold, "top_k": top_k, "inlier_radius_m": radius}
             title = f"threshold {threshold:g}, top_k {top_k}, inlier radius {radius:g} m"
             names = []
-            for decoding in args.vl_beta_decodings:
-                names.append(f"R + P (beta {decoding}), {title}")
+            for decoding, check in itertools.product(args.vl_beta_decodings, args.vl_depth_check):
+                names.append(f"R + P (beta {decoding}{', depth check' if check else ''}), {title}")
                 tasks[names[-1]] = ViewLocalizationTask(checkpoint=args.vl_checkpoint, **options,
-                                                        beta_decoding=decoding)  # fmt: skip
+                                                        beta_decoding=decoding, depth_check=check)  # fmt: skip
             names.append(f"retrieval only, {title}")
             tasks[names[-1]] = ViewLocalizationTask(checkpoint=args.vl_checkpoint, **options, retrieval_only=True)
             vl_groups.append((f"view localization, {title}", names))
@@ -133,7 +133,7 @@ def quality(args) -> None:
             diff = [a[key] - b[key] for a, b in zip(values[name], values[baseline])]
             se = np.std(diff, ddof=1) / np.sqrt(len(diff)) if len(diff) > 1 else float("nan")
             print(
-                f"\n{key}: {name.split(', ')[0]} - {baseline.split(', ')[0]} per episode: mean {np.mean(diff):+.3f}, std {np.std(diff):.3f}, "
+                f"\n{key}: {name.split('), ')[0]}) - {baseline.split(', ')[0]} per episode: mean {np.mean(diff):+.3f}, std {np.std(diff):.3f}, "
                 f"standard error {se:.3f}, {sum(d > 0 for d in diff)} ahead / {sum(d < 0 for d in diff)} behind "
                 f"of n = {len(diff)}"
             )
@@ -197,6 +197,8 @@ def main() -> None:
     parser.add_argument("--vl-inlier-radius", type=float, nargs="+", default=[0.5], help="RANSAC inlier radii, m")
     parser.add_argument("--vl-beta-decodings", nargs="+", default=["sign"], choices=["sign", "expected"],
                         help="R + P rows: how P's sign head sets beta's sign (docs/method.md)")  # fmt: skip
+    parser.add_argument("--vl-depth-check", type=yaml.safe_load, nargs="+", default=[False],
+                        help="R + P rows without / with the depth check (false true)")  # fmt: skip
     parser.add_argument("--vl-option", action="append", default=[], help="view-localization task option key=value")
     parser.add_argument("--episodes", type=int, default=1)
     parser.add_argument("--steps", type=int, default=200)

@@ -93,3 +93,37 @@ def pose_success_rate(predicted: np.ndarray, true: np.ndarray, *, radius: float)
         raise ValueError("pose_success_rate: no views to score")
     err = np.linalg.norm(predicted - true, axis=1)
     return float(np.mean(np.nan_to_num(err, nan=np.inf) <= radius))
+
+
+def depth_scan(depth: np.ndarray, *, hfov_deg: float, max_depth: float, step: int = 2) -> np.ndarray:
+    """(N, W', 2) horizontal depth scans of (N, H, W) z-depth images (metres) in each view's frame
+    (x forward, y left): the points of the middle image row (the camera's height), every ``step``-th
+    column; NaN where there is no reading (0) or it is at ``max_depth``."""
+    depth = np.asarray(depth, np.float64)
+    n, h, w = depth.shape
+    z = depth[:, h // 2, ::step] if h % 2 else 0.5 * (depth[:, h // 2 - 1, ::step] + depth[:, h // 2, ::step])
+    fx = (w / 2.0) / np.tan(np.radians(hfov_deg) / 2.0)
+    left = -(np.arange(w)[::step] - (w - 1) / 2.0) / fx
+    z = np.where((z > 0) & (z < max_depth - 1e-3), z, np.nan)
+    return np.stack([z, z * left[None, :]], axis=-1)
+
+
+def scan_residuals(reference: np.ndarray, query: np.ndarray, relative: np.ndarray, *, cap_m: float) -> np.ndarray:
+    """(K, Hy) misfit of hypotheses: for each pair k, the reference view's scan (K, W, 2) moved into
+    the frame of the query pose ``relative[k, h]`` (K, Hy, 3: the query in the reference's frame),
+    against the query's scan (K, W, 2): the mean over the query's points of the distance to the
+    nearest moved point, capped at ``cap_m`` (a point that sees what the other view does not costs
+    the cap). NaN-free; a query scan with no points gives the cap."""
+    relative = np.asarray(relative, np.float64)
+    c, s = np.cos(relative[..., 2]), np.sin(relative[..., 2])  # (K, Hy)
+    d = reference[:, None, :, :] - relative[..., None, :2]  # (K, Hy, W, 2) reference points minus the query's position
+    moved_x = c[..., None] * d[..., 0] + s[..., None] * d[..., 1]
+    moved_y = -s[..., None] * d[..., 0] + c[..., None] * d[..., 1]
+    qx, qy = query[:, None, :, None, 0], query[:, None, :, None, 1]  # (K, 1, Wq, 1)
+    gap = np.hypot(qx - moved_x[:, :, None, :], qy - moved_y[:, :, None, :])  # (K, Hy, Wq, Wr)
+    nearest = np.fmin.reduce(np.where(np.isnan(gap), np.inf, gap), axis=-1)
+    nearest = np.minimum(nearest, cap_m)
+    valid = np.isfinite(query[:, None, :, 0])
+    counted = np.where(valid, nearest, 0.0).sum(axis=-1)
+    count = valid.sum(axis=-1)
+    return np.where(count > 0, counted / np.maximum(count, 1), cap_m)

@@ -7,7 +7,11 @@ retrieved view's frame, which is composed with that view's stored (estimated) po
 the candidates gives the position. A query with nothing above the threshold has no prediction
 (it fails PSR at every radius). ``retrieval_only`` skips P: the candidates are the retrieved
 views' own positions (the nearest-retrieval baseline of docs/benchmarks.md). A P trained with
-``pose_depth`` also reads the views' depth images (memory and query).
+``pose_depth`` also reads the views' depth images (memory and query). With ``depth_check``
+(docs/method.md) each retrieved pair's candidate is the best of a few hypotheses built from P's
+output (P's pose, P's pose with beta's sign flipped, the retrieved view's own position turned by
+0 or +-beta), judged by how well the retrieved view's depth scan, moved by the hypothesis, fits the
+query's.
 """
 
 from __future__ import annotations
@@ -21,8 +25,10 @@ import torch
 from explore_plugins.tasks.model_training import load_task_checkpoint
 from explore_plugins.tasks.view_localization.geometry import (
     compose,
+    depth_scan,
     ransac_position,
     relative_pose_from_focus,
+    scan_residuals,
     select_retrievals,
     smoothed_scores,
 )
@@ -47,6 +53,10 @@ class LocalizerSettings:
     inlier_radius_m: float = 0.5
     retrieval_only: bool = False
     beta_decoding: str = "sign"
+    depth_check: bool = False  # choose each pair's hypothesis by depth-scan fit (not the paper's)
+    hfov_deg: float = 90.0  # the views' camera (depth_check unprojects the scans with it)
+    max_depth_m: float = 10.0
+    check_cap_m: float = 1.0  # depth_check: a scan point's misfit is capped here
 
     def __post_init__(self) -> None:
         if self.beta_decoding not in BETA_DECODINGS:
@@ -69,7 +79,7 @@ class ViewLocalizer:
     @property
     def needs_depth(self) -> bool:
         """Whether :meth:`localize` needs the views' depth (a P trained with ``pose_depth``)."""
-        return self.config.pose_depth and not self.settings.retrieval_only
+        return (self.config.pose_depth or self.settings.depth_check) and not self.settings.retrieval_only
 
     @torch.no_grad()
     def localize(
@@ -104,19 +114,37 @@ class ViewLocalizer:
         if s.retrieval_only:
             candidates = memory_poses[mj, :2]
         else:
-            if self.needs_depth:
-                if memory_depth is None or query_depth is None:
-                    raise ValueError(
-                        "this view-localization checkpoint's P reads depth: pass memory_depth and query_depth"
-                    )
+            if self.needs_depth and (memory_depth is None or query_depth is None):
+                raise ValueError(
+                    "this localizer reads depth (pose_depth or depth_check): pass memory_depth and query_depth"
+                )
+            if self.config.pose_depth:
                 mem_x = views_to_tensor(memory_rgb, memory_depth, image_px=px)
                 query_x = views_to_tensor(query_rgb, query_depth, image_px=px)
             heads = self.pose(mem_x[mj], query_x[qi])
             focus = self.pose.decode(heads, beta_decoding=s.beta_decoding).numpy().astype(np.float64)
             relative = relative_pose_from_focus(focus[:, 0], focus[:, 1], focus[:, 2])
+            if s.depth_check:
+                relative = self._checked(relative, focus, np.asarray(memory_depth)[mj], np.asarray(query_depth)[qi])
             candidates = compose(memory_poses[mj], relative)[:, :2]
         for i in range(q):
             mine = candidates[qi == i]
             if len(mine):
                 out[i] = ransac_position(mine, inlier_radius=s.inlier_radius_m)
         return out
+
+    def _checked(self, relative: np.ndarray, focus: np.ndarray, memory_depth: np.ndarray,
+                 query_depth: np.ndarray) -> np.ndarray:  # fmt: skip
+        """(K, 3) per pair, the hypothesis whose moved depth scan fits the query's best, of: no
+        move, a turn by +-beta in place, P's pose and P's pose with beta's sign flipped (ties go to
+        the earlier, so an uninformative check keeps the retrieved view's position)."""
+        s = self.settings
+        beta = focus[:, 2]
+        zeros = np.zeros_like(beta)
+        flipped = relative_pose_from_focus(focus[:, 0], focus[:, 1], -beta)
+        hypotheses = np.stack([np.column_stack([zeros, zeros, zeros]), np.column_stack([zeros, zeros, beta]),
+                               np.column_stack([zeros, zeros, -beta]), relative, flipped], axis=1)  # fmt: skip
+        ref = depth_scan(memory_depth, hfov_deg=s.hfov_deg, max_depth=s.max_depth_m)
+        qry = depth_scan(query_depth, hfov_deg=s.hfov_deg, max_depth=s.max_depth_m)
+        misfit = scan_residuals(ref, qry, hypotheses, cap_m=s.check_cap_m)
+        return hypotheses[np.arange(len(beta)), np.argmin(misfit, axis=1)]

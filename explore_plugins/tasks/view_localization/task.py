@@ -10,6 +10,7 @@ within k metres. Paper: Sec. 4.2 and the appendix "View localization pipeline".
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, ClassVar
 
@@ -56,12 +57,16 @@ class ViewLocalizationTask(Task):
                 choices=BETA_DECODINGS,
             ),
         ] = "sign",
+        depth_check: Annotated[
+            bool, Opt("pick each retrieved pair's pose hypothesis by depth-scan fit (not the paper's; docs/method.md)")
+        ] = False,
     ) -> None:
         """``checkpoint``: a ``view-localization`` trainer checkpoint; ``threshold``: the
         median-filtered retrieval score a memory view must exceed; ``top_k`` retrievals per
         query; ``inlier_radius_m`` of RANSAC; ``retrieval_only``: the nearest-retrieval baseline
         (no pose predictor); ``beta_decoding``: how P's sign head sets the sign of beta
-        (docs/method.md)."""
+        (docs/method.md); ``depth_check``: choose each retrieved pair's candidate among P-derived
+        hypotheses by how well the depth scans fit (docs/method.md)."""
         if not 0.0 <= threshold < 1.0:
             raise ConfigError(
                 f"task 'view-localization' option threshold: expected 0 <= threshold < 1, got {threshold!r}"
@@ -76,7 +81,8 @@ class ViewLocalizationTask(Task):
         self.localizer = ViewLocalizer(
             checkpoint=self.checkpoint,
             settings=LocalizerSettings(threshold=float(threshold), top_k=top_k, inlier_radius_m=float(inlier_radius_m),
-                                       retrieval_only=bool(retrieval_only), beta_decoding=beta_decoding),
+                                       retrieval_only=bool(retrieval_only), beta_decoding=beta_decoding,
+                                       depth_check=bool(depth_check)),
         )  # fmt: skip
 
     def evaluate(self, *, record: ExplorationRecord, scene: TaskScene, truth: GroundTruth) -> dict[str, float]:
@@ -91,6 +97,10 @@ class ViewLocalizationTask(Task):
         depth = (
             {"memory_depth": gathered_depth(record), "query_depth": queries.depth} if self.localizer.needs_depth else {}
         )
+        if self.localizer.settings.depth_check:  # the scans are unprojected with the episode's camera
+            camera = scene.camera
+            self.localizer.settings = replace(self.localizer.settings, hfov_deg=camera.hfov_deg,
+                                              max_depth_m=camera.max_depth)  # fmt: skip
         predicted = self.localizer.localize(memory_rgb=memory_rgb, memory_poses=memory_poses, query_rgb=queries.rgb,
                                             **depth)  # fmt: skip
         # Both sides relative to the start: the agent's frame (estimated poses) starts at its own

@@ -125,3 +125,20 @@ def test_a_non_boolean_seen_prior_is_refused():
     assert ReconstructionTrainer().seen_prior is True and ReconstructionTrainer(seen_prior=False).seen_prior is False
     with pytest.raises(ConfigError, match="seen_prior"):
         ReconstructionTrainer(seen_prior="yes")
+
+
+def test_expected_beta_decoding_keeps_an_unsure_p_on_the_retrieved_view():
+    from explore_plugins.tasks.view_localization.models import PosePredictor, ViewLocalizationConfig
+
+    pose = PosePredictor(ViewLocalizationConfig(image_px=16, feature_dim=8, hidden_dim=8))
+    out = {"d_i": torch.full((4,), 2.0), "d_j": torch.full((4,), 2.0), "magnitude": torch.full((4,), 0.6),
+           "sign": torch.tensor([0.0, 30.0, -30.0, 1.0])}  # fmt: skip
+    paper = pose.decode(out)  # the sign head's preferred sign (a logit of 0 is not "beta > 0")
+    torch.testing.assert_close(paper[:, 2], torch.tensor([-0.6, 0.6, -0.6, 0.6]))
+    expected = pose.decode(out, beta_decoding="expected")  # (2 p - 1) |beta|
+    p = 1.0 / (1.0 + math.exp(-1.0))
+    torch.testing.assert_close(expected[:, 2], torch.tensor([0.0, 0.6, -0.6, (2 * p - 1) * 0.6]))
+    # an unsure sign with equal distances is the identity: the candidate is the retrieved view itself
+    np.testing.assert_allclose(relative_pose_from_focus(*expected[0].numpy()), [0.0, 0.0, 0.0], atol=1e-7)
+    with pytest.raises(ValueError, match="beta_decoding"):
+        pose.decode(out, beta_decoding="soft")
