@@ -85,6 +85,12 @@ def quality(args) -> None:
             names.append(f"retrieval only, {title}")
             tasks[names[-1]] = ViewLocalizationTask(checkpoint=args.vl_checkpoint, **options, retrieval_only=True)
             vl_groups.append((f"view localization, {title}", names))
+        if args.vl_baseline:  # retrieval only at its own (val-tuned) settings, compared with every R + P row
+            threshold, top_k, radius = args.vl_baseline
+            tuned = f"retrieval only, threshold {threshold:g}, top_k {int(top_k)}, inlier radius {radius:g} m"
+            tasks[tuned] = ViewLocalizationTask(checkpoint=args.vl_checkpoint, **vl_options, threshold=threshold,
+                                                top_k=int(top_k), inlier_radius_m=radius, retrieval_only=True)  # fmt: skip
+            vl_groups = [(title, [*names[:-1], tuned, names[-1]]) for title, names in vl_groups]
     if args.rec_checkpoint:
         tasks["transformer"] = ReconstructionTask(checkpoint=args.rec_checkpoint)
         if args.rec_paper_checkpoint:  # the same trainer with seen_prior: false
@@ -126,16 +132,19 @@ def quality(args) -> None:
         key = keys[1] if len(keys) > 1 else keys[0]  # PSR@1m / precision@2
         # view localization: every R + P row against retrieval only (the last row); reconstruction:
         # the transformer against the most frequent concepts
-        baseline = names[-1] if group != "reconstruction" else names[1] if len(names) > 1 else None
-        for name in names:
-            if baseline is None or name == baseline or (group == "reconstruction" and name != names[0]):
-                continue
+        if group == "reconstruction":
+            comparisons = [(names[0], names[1])] if len(names) > 1 else []
+        else:
+            baselines = [name for name in names if name.startswith("retrieval only")]
+            comparisons = [(n, b) for b in baselines for n in names if not n.startswith("retrieval only")]
+        for name, baseline in comparisons:
             diff = [a[key] - b[key] for a, b in zip(values[name], values[baseline])]
             se = np.std(diff, ddof=1) / np.sqrt(len(diff)) if len(diff) > 1 else float("nan")
+            short = name.split("), ")[0] + ")" if "), " in name else name
             print(
-                f"\n{key}: {name.split('), ')[0]}) - {baseline.split(', ')[0]} per episode: mean {np.mean(diff):+.3f}, std {np.std(diff):.3f}, "
-                f"standard error {se:.3f}, {sum(d > 0 for d in diff)} ahead / {sum(d < 0 for d in diff)} behind "
-                f"of n = {len(diff)}"
+                f"\n{key}: {short} - {baseline} per episode: "
+                f"mean {np.mean(diff):+.3f}, std {np.std(diff):.3f}, standard error {se:.3f}, "
+                f"{sum(d > 0 for d in diff)} ahead / {sum(d < 0 for d in diff)} behind of n = {len(diff)}"
             )
         print()
 
@@ -199,6 +208,8 @@ def main() -> None:
                         help="R + P rows: how P's sign head sets beta's sign (docs/method.md)")  # fmt: skip
     parser.add_argument("--vl-depth-check", type=yaml.safe_load, nargs="+", default=[False],
                         help="R + P rows without / with the depth check (false true)")  # fmt: skip
+    parser.add_argument("--vl-baseline", type=float, nargs=3, metavar=("THRESHOLD", "TOP_K", "RADIUS"),
+                        help="also compare every R + P row with retrieval only at these (its val-tuned) settings")  # fmt: skip
     parser.add_argument("--vl-option", action="append", default=[], help="view-localization task option key=value")
     parser.add_argument("--episodes", type=int, default=1)
     parser.add_argument("--steps", type=int, default=200)

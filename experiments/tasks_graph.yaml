@@ -24,8 +24,11 @@ metrics:
   - area-visited
 tasks:
   - id: view-localization
-    options: {threshold: 0.5}   # the retrieval threshold tuned on the val split (paper: 0.95; docs/benchmarks.md)
-    trainer: {id: view-localization, options: {scenes: 8, anchors_per_scene: 600, iterations: 600}}
+    # tuned on the val split (paper: threshold 0.95, top_k 10, sign decoding, no depth check;
+    # docs/benchmarks.md "Downstream tasks", docs/method.md "View localization")
+    options: {threshold: 0.5, top_k: 20, inlier_radius_m: 1.0, beta_decoding: expected, depth_check: true}
+    # P reads depth (pose_depth); scenes.count limits the train split too, so 4 train scenes here
+    trainer: {id: view-localization, options: {scenes: 40, anchors_per_scene: 600, iterations: 2000, pose_depth: true}}
   - id: reconstruction
     trainer: {id: reconstruction, options: {scenes: 8, episodes_per_scene: 2, iterations: 600}}
 seeds: [0]
