@@ -82,15 +82,17 @@ def test_pair_labels_give_the_true_relative_pose():
 def _episode(env: ExplorationEnv, steps: int, seed: int):
     obs, info = env.reset(seed=seed)
     rgb, est, true, transitions = [obs["rgb"]], [info["estimated_pose"].as_array()], [info["true_pose"].as_array()], []
+    depth = [obs["depth"][..., 0]]
     rng = np.random.default_rng(seed)
     for _ in range(steps):
         obs, _, _, _, info = env.step(int(rng.choice([0, 0, 1, 2])))
         rgb.append(obs["rgb"])
+        depth.append(obs["depth"][..., 0])
         est.append(info["estimated_pose"].as_array())
         true.append(info["true_pose"].as_array())
         transitions.append(env.last_transition)
-    record = SimpleNamespace(views=SimpleNamespace(rgb=rgb), estimated_poses=np.stack(est))
-    scene = SimpleNamespace(scene_id=env.context.episode.scene_id, profile="avd-like")
+    record = SimpleNamespace(views=SimpleNamespace(rgb=rgb, depth=depth), estimated_poses=np.stack(est))
+    scene = SimpleNamespace(scene_id=env.context.episode.scene_id, profile="avd-like", camera=CAMERA)
     landmarks = tuple(SimpleNamespace(pose=p) for p in (Pose(2.0, 1.0, 1.5), Pose(5.0, 4.0, 3.1)))
     truth = SimpleNamespace(true_poses=np.stack(true), navgrid=env.context.navgrid, landmark_views=landmarks,
                             render=env.backend.render)  # fmt: skip
@@ -107,6 +109,9 @@ def test_trained_models_drive_both_tasks(trained):
     assert (
         values["view_localization_psr_0.5m"] <= values["view_localization_psr_1m"] <= values["view_localization_psr_2m"]
     )
+    checked = ViewLocalizationTask(checkpoint=str(trained["vl"]), threshold=0.0, beta_decoding="expected",
+                                   depth_check=True).evaluate(record=record, scene=scene, truth=truth)  # fmt: skip
+    assert set(checked) == set(values) and all(0.0 <= v <= 1.0 for v in checked.values())
     rec = ReconstructionTask(checkpoint=str(trained["rec"]))
     values = rec.evaluate(record=record, scene=scene, truth=truth)
     assert set(values) == {f"reconstruction_precision_at_{k}" for k in range(1, 6)}

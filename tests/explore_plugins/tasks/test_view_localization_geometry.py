@@ -142,3 +142,11 @@ def test_expected_beta_decoding_keeps_an_unsure_p_on_the_retrieved_view():
     np.testing.assert_allclose(relative_pose_from_focus(*expected[0].numpy()), [0.0, 0.0, 0.0], atol=1e-7)
     with pytest.raises(ValueError, match="beta_decoding"):
         pose.decode(out, beta_decoding="soft")
+
+
+def test_an_unknown_beta_decoding_is_named():
+    from core.errors import ConfigError
+    from explore_plugins.tasks.view_localization.task import ViewLocalizationTask
+
+    with pytest.raises(ConfigError, match="option beta_decoding: expected one of .*'sign'.*got 'soft'"):
+        ViewLocalizationTask(checkpoint="unused.pt", beta_decoding="soft")
