@@ -37,6 +37,22 @@ def _cpu_of(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _wall_split(log_dir: Path) -> str:
+    """Mean wall seconds per update of the update itself and of the wait for the overlapped
+    rollout (TensorBoard ``perf/update_s``, ``perf/rollout_wait_s``; the first update left out)."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(log_dir), size_guidance={"scalars": 0})
+    events.Reload()
+    tags = set(events.Tags().get("scalars", []))
+    parts = []
+    for tag, name in (("perf/update_s", "update"), ("perf/rollout_wait_s", "rollout wait")):
+        values = [e.value for e in events.Scalars(tag)][1:] if tag in tags else []
+        if values:
+            parts.append(f"{name} {sum(values) / len(values):.2f} s")
+    return f"wall per update: {', '.join(parts)}; " if parts else ""
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("experiment", nargs="?", default="experiments/ppo_smooth_coverage_cpu.yaml")
@@ -87,17 +103,19 @@ def main() -> None:
     dropped = sorted(set(options) - set(known))  # options an older checkout's trainer lacks
     trainer = ppo.PPOTrainer(**{k: v for k, v in options.items() if k in known})
     started = time.perf_counter()
+    output_dir = Path(tempfile.mkdtemp(prefix="train-tp-"))
     trainer.train(make_env=make_env, policy_options=policy_options, reward=None,
-                  output_dir=Path(tempfile.mkdtemp(prefix="train-tp-")), seed=0)  # fmt: skip
+                  output_dir=output_dir, seed=0)  # fmt: skip
     wall = time.perf_counter() - started
     rate = trainer.last_loop.last_logs["perf/steps_per_s"]
     (w0, l0, c0), (w1, l1, c1) = marks[0], marks[-1]
     steps = per_update * (len(marks) - 1)
+    split = _wall_split(output_dir / "tensorboard")
     print(
         f"{args.label or 'run'}: {rate:.0f} env steps/s end to end (perf/steps_per_s, {args.updates} updates of "
         f"{per_update} steps, {wall:.0f} s wall incl. start-up); after update 1: {steps / (w1 - w0):.0f} steps/s, "
         f"CPU per 1,000 steps learner {1000 * (l1 - l0) / steps:.2f} s + workers {1000 * (c1 - c0) / steps:.2f} s; "
-        f"load {os.getloadavg()[0]:.1f}{f'; options this code lacks, dropped: {dropped}' if dropped else ''} "
+        f"{split}load {os.getloadavg()[0]:.1f}{f'; options this code lacks, dropped: {dropped}' if dropped else ''} "
         f"[{Path(ppo.__file__).parent}]",
         flush=True,
     )

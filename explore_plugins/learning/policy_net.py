@@ -20,11 +20,14 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
+import cv2
+import numpy as np
 import torch
 from torch import nn
 
 from core.errors import CheckpointError, ConfigError
 from core.types import NUM_ACTIONS
+from explore_plugins.learning.gru_sequence import gru_sequence
 
 ENCODERS = ("small-cnn", "resnet18")
 # The previous-action embedding has one extra row: "no action yet" at the start of an episode.
@@ -282,6 +285,9 @@ class ExplorationPolicyNet(nn.Module):
         self._init_weights()
         self.actor = _mlp_head(config.hidden_dim, config.head_dim, config.num_actions, gain=0.01)
         self.critic = _mlp_head(config.hidden_dim, config.head_dim, 1, gain=1.0)
+        self.encoder_dtype: torch.dtype = torch.float32
+        """Precision the three image encoders compute in: ``torch.bfloat16`` runs them under CPU
+        autocast (set by a trainer's ``encoder_precision``; the weights stay float32)."""
 
     def _init_weights(self) -> None:
         # Orthogonal sqrt(2) init (CleanRL's) keeps activations from shrinking through the ReLU
@@ -306,13 +312,26 @@ class ExplorationPolicyNet(nn.Module):
         (B,C,H',W') float in [0,1], average-pooled by ``downsample``. A rollout computes them once
         per frame and keeps them, so the update's epochs do not redo it (see :meth:`encode`)."""
 
+        factor = self.config.downsample
+
         def image(x: torch.Tensor) -> torch.Tensor:
-            # The permuted view keeps channels-last strides, which pooling keeps too: oneDNN's
-            # convolutions (forward and backward) ran ~10 % faster on them than on contiguous NCHW
-            # (torch 2.13 CPU; with older torch, pooling the permuted view was ~10x slower).
+            # The result is a permuted view with channels-last strides, the layout oneDNN's
+            # convolutions run fastest on here (torch 2.13 CPU).
+            batch, height, width, channels = x.shape
+            if factor > 1 and height % factor == 0 and width % factor == 0 and not x.requires_grad:
+                # OpenCV's area resize by an integer factor is the block mean: per image on the
+                # (H, W, C) float layout it took a quarter of the float-convert-and-pool below.
+                frames = x.numpy().astype(np.float32)
+                size = (width // factor, height // factor)
+                pooled = torch.from_numpy(
+                    np.stack([cv2.resize(f, size, interpolation=cv2.INTER_AREA) for f in frames]).reshape(
+                        batch, size[1], size[0], channels
+                    )
+                )
+                return pooled.div_(255.0).permute(0, 3, 1, 2)
             x = x.permute(0, 3, 1, 2).float().div_(255.0)
-            if self.config.downsample > 1:
-                x = nn.functional.avg_pool2d(x, self.config.downsample, ceil_mode=True)
+            if factor > 1:
+                x = nn.functional.avg_pool2d(x, factor, ceil_mode=True)
             return x
 
         return {key: image(obs[key]) for key in IMAGE_KEYS}
@@ -322,14 +341,16 @@ class ExplorationPolicyNet(nn.Module):
         given, are :meth:`prepare_images` of ``obs`` (whose own image keys are then not read)."""
         if images is None:
             images = self.prepare_images(obs)
-        visual = torch.cat(
-            [
-                self.rgb_encoder(images["rgb"]),
-                self.fine_encoder(images["fine_map"]),
-                self.coarse_encoder(images["coarse_map"]),
-            ],
-            dim=1,
-        )
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.encoder_dtype == torch.bfloat16):
+            visual = torch.cat(
+                [
+                    self.rgb_encoder(images["rgb"]),
+                    self.fine_encoder(images["fine_map"]),
+                    self.coarse_encoder(images["coarse_map"]),
+                ],
+                dim=1,
+            )
+        visual = visual.float()
         embedded = torch.cat(
             [
                 self.fuse(visual),
@@ -366,15 +387,20 @@ class ExplorationPolicyNet(nn.Module):
         """Unroll over (L, B, ...) observations from ``hidden0`` (B,H), masks (L,B); ``images``
         optionally (L, B, C, H', W') prepared images (:meth:`prepare_images`) of the same frames.
 
-        The encoders run once over all L*B frames. The GRU runs fused (``nn.GRU``) over each
-        stretch of time in which no env starts an episode, clearing states only at those starts
-        (habitat-lab's trick): far fewer small matrix products than a step-by-step cell loop.
+        The encoders run once over all L*B frames. With autograd on (an update), the GRU runs as
+        :func:`~explore_plugins.learning.gru_sequence.gru_sequence`, whose hand-written backward
+        costs about half of ``nn.GRU``'s on these short sequences; without (evaluation), ``nn.GRU``
+        runs fused over each stretch of time in which no env starts an episode, clearing states
+        only at those starts (habitat-lab's trick). Both compute the same equations.
         Returns logits (L,B,A), values (L,B), hidden states (L,B,H) after each step.
         """
         length, batch = masks.shape
         flat = {k: v.reshape(length * batch, *v.shape[2:]) for k, v in obs.items()}
         flat_images = None if images is None else {k: v.flatten(0, 1) for k, v in images.items()}
         inputs = self.encode(flat, flat_images).reshape(length, batch, -1)
+        if torch.is_grad_enabled():
+            states = gru_sequence(self.gru, inputs, hidden0, masks)
+            return self.actor(states), self.critic(states).squeeze(-1), states
         resets = (torch.nonzero((masks[1:] == 0).any(dim=1)).flatten() + 1).tolist()
         starts = [0, *resets, length]
         hidden = hidden0.unsqueeze(0)

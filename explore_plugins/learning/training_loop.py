@@ -13,6 +13,7 @@ import copy
 import random
 import threading
 import time
+import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -62,6 +63,9 @@ def reward_batch(*, reward: Any, storage: Any, last_features: torch.Tensor) -> d
     return batch
 
 
+ENCODER_PRECISIONS = ("float32", "bfloat16")
+
+
 @dataclass(frozen=True, kw_only=True)
 class LoopConfig:
     """Options every trainer has (its YAML ``options:``); each trainer's config class extends it
@@ -103,6 +107,16 @@ class LoopConfig:
     # More update threads can help on an idle many-core machine; on a shared one OpenMP threads
     # oversubscribed the cores and slowed updates 10-20x in our measurements: hence the default.
     update_threads: Annotated[int | None, Opt("intra-op threads during updates (null: torch_threads)", ge=1)] = None
+    # docs/method.md, "Mixed-precision encoders": bfloat16 halves the encoders' cost on CPUs with
+    # AVX512-BF16/AMX; the weights, the optimiser and everything after the encoders stay float32.
+    encoder_precision: Annotated[
+        str,
+        Opt(
+            "precision the image encoders compute in (forward and backward); bfloat16 runs them under CPU "
+            "autocast and is fast only on CPUs with AVX512-BF16 or AMX",
+            choices=ENCODER_PRECISIONS,
+        ),
+    ] = "float32"
 
     def __post_init__(self) -> None:
         if self.chunk_length is not None and self.rollout_length % self.chunk_length:
@@ -264,7 +278,15 @@ class LearningLoop(ABC):
         env_seeds = [seed * 10_007 + i for i in range(cfg.num_envs)]
 
         self.net = ExplorationPolicyNet(config=PolicyNetConfig.from_options(policy_options))
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=cfg.adam_eps, foreach=True)
+        self.net.encoder_dtype = getattr(torch, cfg.encoder_precision)
+        if cfg.encoder_precision == "bfloat16" and not _bfloat16_is_fast():
+            warnings.warn(
+                f"{self.algorithm} options.encoder_precision: bfloat16 on a CPU without AVX512-BF16/AMX is "
+                "emulated and slower than float32; set encoder_precision: float32 on this machine",
+                stacklevel=2,
+            )
+        # fused: one kernel for every parameter's Adam step (4x cheaper than foreach on a CPU)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=cfg.adam_eps, fused=True)
         self.env_steps = 0
         self.initialised_from: Path | None = None
         start_update = self._resume()
@@ -441,13 +463,19 @@ class LearningLoop(ABC):
                 storage.finish(next_value=rollout.next_value, gamma=self.gamma, gae_lambda=self.gae_lambda)
                 self.net.train()
                 torch.set_num_threads(cfg.update_threads or cfg.torch_threads)
+                update_started = time.perf_counter()
                 try:
                     losses = self.update(storage=storage, update=update)
                 finally:
                     torch.set_num_threads(cfg.torch_threads)
                 update += 1
+                waited_from = time.perf_counter()
                 if pending is not None:  # the next rollout must finish before its net changes
                     pending.wait()
+                # Where the wall time goes: the update itself, and (overlap) how long it then
+                # waited for the rollout collected meanwhile (0: the update is the slower side).
+                logs["perf/update_s"] = waited_from - update_started
+                logs["perf/rollout_wait_s"] = time.perf_counter() - waited_from
                 if actor is not self.net:
                     actor.load_state_dict(self.net.state_dict())
 
@@ -527,6 +555,14 @@ class _Prefetch:
             raise self._error
         assert self._result is not None
         return self._result
+
+
+def _bfloat16_is_fast() -> bool:
+    """Whether oneDNN runs bfloat16 natively on this CPU (AVX512-BF16 or AMX)."""
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
 
 
 def _plain(value: Any) -> bool:

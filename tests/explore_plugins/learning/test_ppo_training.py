@@ -244,7 +244,8 @@ def _losses_after(tmp_path, **overrides):
 def test_same_seed_gives_the_losses_of_the_code_before_the_throughput_work(tmp_path):
     # Known answer: the final update's losses of this 160-step seeded run, recorded with the
     # trainer as it was before prepared images were kept in the rollout and the identity pool was
-    # skipped (main 20886b9). Those changes must not move PPO's numbers.
+    # skipped (main 20886b9). Those changes must not move PPO's numbers, and neither may the
+    # later ones: fused Adam, the hand-written GRU backward of the update (gru_sequence).
     losses, weight_sum = _losses_after(tmp_path)
     assert losses["loss/policy_loss"] == pytest.approx(-0.0025996267795562744, rel=1e-4)
     assert losses["loss/value_loss"] == pytest.approx(0.6520347595214844, rel=1e-5)
