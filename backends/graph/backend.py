@@ -14,7 +14,9 @@ two views' poses. Beyond the SceneBackend contract it exposes ``current_view()``
 from __future__ import annotations
 
 import os
-from dataclasses import asdict
+import threading
+from collections import OrderedDict
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -32,6 +34,86 @@ from core.options import Opt
 from core.types import Action, CameraSpec, MotionSpec, Observation, OdometryDelta, Pose, SceneObject
 
 _ZERO = OdometryDelta(0.0, 0.0, 0.0)
+
+
+@dataclass
+class _OpenScene:
+    """A loaded scene: its cache (with the LRU of decoded views) and the per-view tables the hot
+    path fills on first use. Graph backends of one process share these (``shared_scenes``)."""
+
+    cache: SceneCache
+    fwd_node: np.ndarray
+    fwd_k: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    poses: list[list[Pose]]
+    moves: dict[tuple[int, int, int], tuple[int, int, bool, OdometryDelta]] = field(default_factory=dict)
+    visited_by_view: dict[int, frozenset[int]] = field(default_factory=dict)
+    users: int = 0  # backends that have it loaded now
+
+    @classmethod
+    def open(cls, cache: SceneCache, *, forward_cone_deg: float) -> _OpenScene:
+        graph = cache.graph
+        fwd_node, fwd_k = graph.forward_table(cone_deg=forward_cone_deg)
+        left, right = graph.turn_table()
+        # Per-view constants of the hot path: each view's pose; per (view, action) the view
+        # reached, the collision flag and the odometry delta are added to ``moves`` on first use.
+        poses = [[graph.view_pose(n, k) for k in range(graph.num_headings)] for n in range(graph.num_nodes)]
+        return cls(cache=cache, fwd_node=fwd_node, fwd_k=fwd_k, left=left, right=right, poses=poses)
+
+
+# Scenes kept open per process for every graph backend in it, most recently used last. Training
+# runs 8-16 envs per worker process over a few scenes: each env reopening its next episode's
+# scene cost ~10-17 ms a reset, and each env's own LRU decoded (and held) the same views again.
+_OPEN_SCENES: OrderedDict[tuple[Any, ...], _OpenScene] = OrderedDict()
+_OPEN_LOCK = threading.Lock()
+
+
+def _scene_key(path: Path, *, max_cached_views: int, forward_cone_deg: float) -> tuple[Any, ...] | None:
+    """The shared-scene key of a cache file: its identity on disk (a rebuilt or modified file is
+    another key) and the options its tables depend on; None while the file is missing."""
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return (str(path), st.st_ino, st.st_mtime_ns, st.st_size, max_cached_views, forward_cone_deg)
+
+
+def _close_stale(path: Path) -> None:
+    """Forget the shared scenes opened from an earlier version of ``path`` (rebuilt, damaged or
+    edited since), closing those no backend holds: HDF5 would otherwise reuse that open handle,
+    and its stale contents, when the file is opened again."""
+    with _OPEN_LOCK:
+        for key in [k for k in _OPEN_SCENES if k[0] == str(path)]:
+            scene = _OPEN_SCENES.pop(key)
+            if scene.users == 0:
+                scene.cache.close()
+
+
+def _release(scene: _OpenScene, *, closing: bool) -> None:
+    """A backend stops using ``scene`` (it loads another, or ``closing``). Unused scenes stay open
+    for the next load while they are among the ``shared_scenes`` most recent; a backend's
+    ``close()`` closes its scene once nobody else holds it, so the file is free again."""
+    with _OPEN_LOCK:
+        scene.users -= 1
+        if scene.users > 0:
+            return
+        listed = [k for k, v in _OPEN_SCENES.items() if v is scene]
+        if closing or not listed:
+            for key in listed:
+                del _OPEN_SCENES[key]
+            scene.cache.close()
+
+
+def _trim(limit: int) -> None:
+    """Keep at most ``limit`` shared scenes listed, dropping the least recently used first
+    (closed when unused; one still in use is closed by its last backend's release)."""
+    for key in list(_OPEN_SCENES):
+        if len(_OPEN_SCENES) <= limit:
+            break
+        scene = _OPEN_SCENES.pop(key)
+        if scene.users == 0:
+            scene.cache.close()
 
 
 class GraphBackend(SceneBackend):
@@ -63,6 +145,14 @@ class GraphBackend(SceneBackend):
             Opt("auto: build a missing or stale cache; never: fail", choices=("auto", "never")),
         ] = "auto",
         max_cached_views: Annotated[int, Opt("decoded views kept in memory (LRU)", ge=1)] = 1024,
+        shared_scenes: Annotated[
+            int,
+            Opt(
+                "scenes each process keeps open for all its graph backends, sharing their decoded views and "
+                "per-view tables (0: every backend opens its own and closes it on the next load)",
+                ge=0,
+            ),
+        ] = 4,
         progress: Annotated[bool, Opt("show a progress bar while building caches")] = False,
         scene_set: Annotated[str | None, Opt("scene set of the source backend (null: its default)")] = None,
     ) -> None:
@@ -71,6 +161,7 @@ class GraphBackend(SceneBackend):
         ``$EXPLORE_CACHE_DIR`` or ``~/.cache/explore-bench/graph``); ``avd_root``, the AVD folder
         whose scans ``scenes()`` lists; ``forward_cone_deg``; ``jitter`` (m) of built lattices;
         ``rebuild`` ``auto`` | ``never`` for missing/stale/damaged caches; ``max_cached_views`` (LRU);
+        ``shared_scenes`` open scenes shared by the process's graph backends;
         ``progress`` bar while building; ``scene_set`` as an experiment's ``scenes.set``:
         ``graph:<source set>`` lists that set of the source, ``avd:<root>`` the AVD scans there."""
         self.camera, self.motion = camera, motion
@@ -109,7 +200,11 @@ class GraphBackend(SceneBackend):
         self.cache_dir, self.avd_root = cache_dir, avd_root
         self.forward_cone_deg, self.jitter = float(forward_cone_deg), float(jitter)
         self.rebuild, self.max_cached_views, self.progress = rebuild, int(max_cached_views), bool(progress)
+        if isinstance(shared_scenes, bool) or not isinstance(shared_scenes, int) or shared_scenes < 0:
+            raise ConfigError(f"backend 'graph' option shared_scenes: expected an integer >= 0, got {shared_scenes!r}")
+        self.shared_scenes = shared_scenes
         self._cache: SceneCache | None = None
+        self._scene: _OpenScene | None = None  # what is loaded (shared when its users > 0)
         self._visited_by_view: dict[int, frozenset[int]] = {}
         self._digests: dict[str, str] = {}
         self.scene_id: str | None = None
@@ -241,8 +336,51 @@ class GraphBackend(SceneBackend):
         )
 
     def load(self, *, scene_id: str) -> None:
-        if self._cache is not None and self.scene_id == self._resolve(scene_id)[2]:
+        kind, _, canonical, params = self._resolve(scene_id)
+        if self._cache is not None and self.scene_id == canonical:
             return  # already open: keep the decoded views (envs may call load per episode)
+        scene = None
+        if self.shared_scenes:
+            if kind == "avd":  # every load, shared or not: a wrong HFOV is an error each time
+                self.check_scene(scene_id=scene_id)
+            path = cache_file(cache_dir=self.cache_dir, scene_id=canonical, params=params)
+            key = _scene_key(path, max_cached_views=self.max_cached_views, forward_cone_deg=self.forward_cone_deg)
+            with _OPEN_LOCK:
+                scene = _OPEN_SCENES.get(key) if key is not None else None
+                if scene is not None:
+                    _OPEN_SCENES.move_to_end(key)
+                    scene.users += 1
+            if scene is None:
+                _close_stale(path)
+        if scene is None:
+            scene = self._open_scene(scene_id=scene_id)
+            if self.shared_scenes:
+                key = _scene_key(scene.cache.path, max_cached_views=self.max_cached_views,
+                                 forward_cone_deg=self.forward_cone_deg)  # fmt: skip
+                with _OPEN_LOCK:
+                    scene.users += 1
+                    _OPEN_SCENES[key] = scene
+                    _trim(self.shared_scenes)
+        self._unload(closing=False)
+        self._scene, self._cache = scene, scene.cache
+        self._visited_by_view = scene.visited_by_view
+        self.scene_id = scene.cache.scene_id
+        self._fwd_node, self._fwd_k = scene.fwd_node, scene.fwd_k
+        self._left, self._right = scene.left, scene.right
+        self._poses, self._moves = scene.poses, scene.moves
+        self._node, self._k = 0, 0
+
+    def _unload(self, *, closing: bool) -> None:
+        """Let go of the loaded scene: its own cache is closed; a shared one is released."""
+        scene, self._scene, self._cache = self._scene, None, None
+        if scene is None:
+            return
+        if scene.users > 0:
+            _release(scene, closing=closing)
+        else:
+            scene.cache.close()
+
+    def _open_scene(self, *, scene_id: str) -> _OpenScene:
         path = self.build(scene_id=scene_id)
         cache = SceneCache(path=path, max_cached_views=self.max_cached_views)
         if (cache.camera.width, cache.camera.height) != (self.camera.width, self.camera.height):
@@ -251,19 +389,7 @@ class GraphBackend(SceneBackend):
                 f"graph cache {path} holds {cache.camera.width}x{cache.camera.height} views, "
                 f"the camera is {self.camera.width}x{self.camera.height}"
             )
-        if self._cache is not None:
-            self._cache.close()
-        self._cache = cache
-        self._visited_by_view: dict[int, frozenset[int]] = {}
-        self.scene_id = cache.scene_id
-        graph = cache.graph
-        self._fwd_node, self._fwd_k = graph.forward_table(cone_deg=self.forward_cone_deg)
-        self._left, self._right = graph.turn_table()
-        # Per-view constants of the hot path, built once per loaded scene: each view's pose, and
-        # per (view, action) the view reached, the collision flag and the odometry delta.
-        self._poses = [[graph.view_pose(n, k) for k in range(graph.num_headings)] for n in range(graph.num_nodes)]
-        self._moves: dict[tuple[int, int, int], tuple[int, int, bool, OdometryDelta]] = {}
-        self._node, self._k = 0, 0
+        return _OpenScene.open(cache, forward_cone_deg=self.forward_cone_deg)
 
     # ------------------------------------------------------------------ episode
 
@@ -347,9 +473,7 @@ class GraphBackend(SceneBackend):
         return self._poses[self._node][self._k]
 
     def close(self) -> None:
-        if self._cache is not None:
-            self._cache.close()
-            self._cache = None
+        self._unload(closing=True)
         if self._source is not None:
             self._source.close()
             self._source = None
