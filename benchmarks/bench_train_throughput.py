@@ -37,6 +37,17 @@ def _cpu_of(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _peak_rss_mb(pid: int) -> float:
+    """VmHWM (peak resident set) of a live process in MB (0 if it is gone)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return 0.0
+
+
 def _wall_split(log_dir: Path) -> str:
     """Mean wall seconds per update of the update itself and of the wait for the overlapped
     rollout (TensorBoard ``perf/update_s``, ``perf/rollout_wait_s``; the first update left out)."""
@@ -59,6 +70,9 @@ def main() -> None:
     ap.add_argument("--updates", type=int, default=12)
     ap.add_argument("--scenes", type=int, default=4, help="first N train scenes (built view caches load fast)")
     ap.add_argument("--set", action="append", default=[], help="override a trainer option, e.g. overlap=true")
+    ap.add_argument(
+        "--backend-set", action="append", default=[], help="override a backend option, e.g. shared_scenes=0"
+    )
     ap.add_argument("--label", default="")
     args = ap.parse_args()
 
@@ -76,8 +90,12 @@ def main() -> None:
     options.update(total_steps=per_update * args.updates, time_budget_minutes=None, checkpoint_every=10**6)
     policy_options = dict(method["policy"].get("options", {}))
     scenes = [f"{spec['scenes']['set']}/train-{i:03d}" for i in range(args.scenes)]
+    backend_options = dict(spec["backend"].get("options", {}))
+    for item in args.backend_set:
+        key, _, value = item.partition("=")
+        backend_options[key] = yaml.safe_load(value)
     make_env = EnvFactory(
-        backend=ComponentSpec(id=spec["backend"]["id"], options=spec["backend"].get("options", {})),
+        backend=ComponentSpec(id=spec["backend"]["id"], options=backend_options),
         env=EnvSpec(profile=spec["env"]["profile"], max_steps=spec["env"]["max_steps"]),
         reward=ComponentSpec(id=method["reward"], options={}),
         scenes=tuple(scenes),
@@ -87,9 +105,14 @@ def main() -> None:
     marks: list[tuple[float, float, float]] = []  # (wall, learner cpu, workers cpu) after each update
     original = ppo._PPOLoop.update
 
+    peak_rss_mb: dict[int, float] = {}
+
     def timed_update(self, **kwargs):
         out = original(self, **kwargs)
         workers = sum(_cpu_of(p.pid) for p in multiprocessing.active_children() if p.pid)
+        for p in multiprocessing.active_children():
+            if p.pid:
+                peak_rss_mb[p.pid] = max(peak_rss_mb.get(p.pid, 0.0), _peak_rss_mb(p.pid))
         marks.append((time.perf_counter(), time.process_time(), workers))
         return out
 
@@ -115,7 +138,8 @@ def main() -> None:
         f"{args.label or 'run'}: {rate:.0f} env steps/s end to end (perf/steps_per_s, {args.updates} updates of "
         f"{per_update} steps, {wall:.0f} s wall incl. start-up); after update 1: {steps / (w1 - w0):.0f} steps/s, "
         f"CPU per 1,000 steps learner {1000 * (l1 - l0) / steps:.2f} s + workers {1000 * (c1 - c0) / steps:.2f} s; "
-        f"{split}load {os.getloadavg()[0]:.1f}{f'; options this code lacks, dropped: {dropped}' if dropped else ''} "
+        f"{split}peak RSS per env worker {max(peak_rss_mb.values(), default=0):.0f} MB; "
+        f"load {os.getloadavg()[0]:.1f}{f'; options this code lacks, dropped: {dropped}' if dropped else ''} "
         f"[{Path(ppo.__file__).parent}]",
         flush=True,
     )

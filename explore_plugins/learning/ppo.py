@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import torch
-from torch.distributions import Categorical
 
 from core.interfaces import Reward, Trainer
 from core.options import Opt, build_options
@@ -101,15 +100,17 @@ class _PPOLoop(LearningLoop):
                 logits, values, _ = self.net.forward_sequence(
                     batch.obs, batch.hidden0, batch.masks, images=batch.images
                 )
-                dist = Categorical(logits=logits)
+                # Categorical's log-probabilities and entropy, without building the distribution
+                # (its argument checks and broadcasting cost more than the arithmetic here).
+                log_p = torch.log_softmax(logits, dim=-1)
                 terms = ppo_loss(
-                    new_log_probs=dist.log_prob(batch.actions),
+                    new_log_probs=log_p.gather(-1, batch.actions.unsqueeze(-1)).squeeze(-1),
                     old_log_probs=batch.old_log_probs,
                     advantages=batch.advantages,
                     values=values,
                     old_values=batch.old_values,
                     returns=batch.returns,
-                    entropy=dist.entropy(),
+                    entropy=-(log_p.exp() * log_p).sum(dim=-1),
                     clip=self.clip,
                     value_coef=self.value_coef,
                     entropy_coef=self.entropy_coef,

@@ -204,7 +204,9 @@ class RolloutStorage:
             time = t0s.unsqueeze(0) + torch.arange(chunk_length).unsqueeze(1)  # (L, B)
             env_idx = envs.unsqueeze(0).expand_as(time)
 
-            def take(x: torch.Tensor, time=time, env_idx=env_idx) -> torch.Tensor:
+            def take(x: torch.Tensor, time=time, env_idx=env_idx, envs=envs) -> torch.Tensor:
+                if chunk_length == self.steps:  # whole sequences: one gather of env columns
+                    return x[: self.steps].index_select(1, envs)  # (~10x cheaper on the images)
                 return x[time, env_idx]
 
             images = None if self.images is None else {k: take(v) for k, v in self.images.items()}

@@ -44,7 +44,13 @@ from explore_plugins.learning.policy_net import (
     architecture_signature,
 )
 from explore_plugins.learning.rollout import RolloutStorage, obs_to_tensors
-from explore_plugins.learning.vec_env import episode_ends, expert_actions, make_vector_env
+from explore_plugins.learning.vec_env import (
+    episode_ends,
+    expert_actions,
+    lowered_priority,
+    make_vector_env,
+    set_priority,
+)
 
 IMAGE_KEYS = ("rgb", "fine_map", "coarse_map")
 
@@ -109,6 +115,15 @@ class LoopConfig:
     update_threads: Annotated[int | None, Opt("intra-op threads during updates (null: torch_threads)", ge=1)] = None
     # docs/method.md, "Mixed-precision encoders": bfloat16 halves the encoders' cost on CPUs with
     # AVX512-BF16/AMX; the weights, the optimiser and everything after the encoders stay float32.
+    rollout_nice: Annotated[
+        int,
+        Opt(
+            "lower the scheduling priority (nice value) of the env worker processes and of the overlapped "
+            "rollout thread by this much, so that the update, the critical path on a CPU, runs first",
+            ge=0,
+            le=19,
+        ),
+    ] = 0
     encoder_precision: Annotated[
         str,
         Opt(
@@ -302,6 +317,7 @@ class LearningLoop(ABC):
             num_workers=cfg.num_workers,
             seed=seed + start_update,
             expert_factory=self.expert_factory(),
+            worker_nice=cfg.rollout_nice,
         )
         from torch.utils.tensorboard import SummaryWriter  # imported late: slow, and only for training
 
@@ -433,7 +449,7 @@ class LearningLoop(ABC):
                 self.env_steps += per_rollout
                 if overlap and spare is not None and more(self.env_steps):
                     storage.carry_over(into=spare)
-                    pending = _Prefetch(storage=spare)
+                    pending = _Prefetch(storage=spare, priority=lowered_priority(cfg.rollout_nice))
                     pending.start(
                         lambda target=spare, steps=self.env_steps, at=update + 1: self._collect(
                             envs=envs, storage=target, net=actor, generator=actor_generator, carry=carry,
@@ -529,14 +545,16 @@ class _Stopped(Exception):
 class _Prefetch:
     """A rollout collected in a thread (torch and the env pipes release the GIL while they work)."""
 
-    def __init__(self, *, storage: RolloutStorage) -> None:
-        self.storage = storage
+    def __init__(self, *, storage: RolloutStorage, priority: int | None = None) -> None:
+        self.storage, self.priority = storage, priority
         self._result: _Rollout | None = None
         self._error: BaseException | None = None
         self._thread: threading.Thread | None = None
 
     def start(self, collect: Callable[[], _Rollout]) -> None:
         def target() -> None:
+            if self.priority is not None:
+                set_priority(self.priority, thread_id=threading.get_native_id())
             try:
                 self._result = collect()
             except BaseException as error:  # re-raised in the learner's thread by result()

@@ -11,6 +11,7 @@ next episode's first; the last step's info is in ``info["final_info"]``.
 from __future__ import annotations
 
 import inspect
+import os
 from collections.abc import Callable
 from typing import Any
 
@@ -80,17 +81,40 @@ class _WorkerFactory:
         rank: int,
         expert_factory: Callable[[], Policy] | None,
         seed: int,
+        priority: int | None = None,
     ) -> None:
         self.make_env, self.rank, self.expert_factory, self.seed = make_env, rank, expert_factory, seed
+        self.priority = priority
 
     def __call__(self) -> gymnasium.Env:
         # One simulator per process: extra intra-op threads only fight the other workers.
         import torch
 
         torch.set_num_threads(1)
+        if self.priority is not None:  # a worker process: lower its scheduling priority (nice value)
+            set_priority(self.priority)
         env = call_make_env(self.make_env, rank=self.rank)
         expert = self.expert_factory() if self.expert_factory is not None else None
         return TrainingEnvWrapper(env, expert=expert, expert_seed=self.seed * 1000 + self.rank * 100_000)
+
+
+def set_priority(nice: int, *, thread_id: int = 0) -> None:
+    """Set the nice value of this process (``thread_id`` 0) or of one of its threads (Linux: a
+    native thread id); only ever lowered priority, so no privileges are needed. Best effort."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, thread_id, min(19, nice))
+    except (AttributeError, OSError):  # not on this platform, or not allowed: run as is
+        pass
+
+
+def lowered_priority(increment: int) -> int | None:
+    """The nice value ``increment`` above this process's own (None for 0 or where unknown)."""
+    if increment <= 0:
+        return None
+    try:
+        return min(19, os.getpriority(os.PRIO_PROCESS, 0) + increment)
+    except (AttributeError, OSError):
+        return None
 
 
 def make_vector_env(
@@ -101,12 +125,18 @@ def make_vector_env(
     seed: int,
     expert_factory: Callable[[], Policy] | None = None,
     num_workers: int = 2,
+    worker_nice: int = 0,
 ) -> Any:
     """``num_envs`` wrapped envs: ``batched`` (``num_workers`` processes stepping several envs
-    each, one shared-memory batch), ``async`` (one process each, shared memory) or ``sync``."""
+    each, one shared-memory batch), ``async`` (one process each, shared memory) or ``sync``.
+    ``worker_nice`` lowers the worker processes' scheduling priority by that much."""
     if num_envs < 1:
         raise ConfigError(f"trainer options: num_envs must be >= 1, got {num_envs}")
-    fns = [_WorkerFactory(make_env=make_env, rank=i, expert_factory=expert_factory, seed=seed) for i in range(num_envs)]
+    priority = lowered_priority(worker_nice) if vectorization in ("batched", "async") else None
+    fns = [
+        _WorkerFactory(make_env=make_env, rank=i, expert_factory=expert_factory, seed=seed, priority=priority)
+        for i in range(num_envs)
+    ]
     if vectorization == "batched":
         from explore_plugins.learning.batched_vec_env import BatchedVectorEnv
 

@@ -81,3 +81,49 @@ def test_a_bfloat16_ppo_run_trains_and_the_option_is_checked(tmp_path):
     assert logs["perf/update_s"] > 0 and logs["perf/rollout_wait_s"] >= 0
     with pytest.raises(ConfigError, match="encoder_precision.*float32.*bfloat16"):
         PPOTrainer(encoder_precision="float16")
+
+
+def test_whole_sequence_mini_batches_gather_what_indexing_gives():
+    from explore_plugins.learning.rollout import RolloutStorage
+
+    steps, envs = 6, 5
+    storage = RolloutStorage(steps=steps, num_envs=envs, obs_shapes={k: (4, 4, 3) for k in ("rgb", "fine_map", "coarse_map")},
+                             hidden_dim=3)  # fmt: skip
+    g = torch.Generator().manual_seed(0)
+    for value in (*storage.obs.values(), storage.actions):
+        value.copy_(torch.randint(0, 3, value.shape, generator=g))
+    storage.advantages = torch.randn(steps, envs, generator=g)
+    storage.hidden.copy_(torch.randn(storage.hidden.shape, generator=g))  # tells the envs apart
+    storage.put_images(t=0, images={"rgb": torch.rand(envs, 3, 2, 2, generator=g)})
+    for t in range(1, steps + 1):
+        storage.put_images(t=t, images={"rgb": torch.rand(envs, 3, 2, 2, generator=g)})
+    batches = list(
+        storage.mini_batches(num_mini_batch=2, chunk_length=steps, generator=torch.Generator().manual_seed(1))
+    )
+    columns = []
+    for batch in batches:
+        env_ids = [int(torch.nonzero((storage.hidden[0] == h).all(dim=1))[0]) for h in batch.hidden0]
+        columns += env_ids
+        index = torch.tensor(env_ids)
+        assert torch.equal(batch.images["rgb"], storage.images["rgb"][:steps][:, index])
+        assert torch.equal(batch.actions, storage.actions[:, index])
+        assert torch.equal(batch.advantages, storage.advantages[:, index])
+        assert torch.equal(batch.obs["collision"], storage.obs["collision"][:steps][:, index])
+    assert sorted(columns) == list(range(envs))
+
+
+def test_rollout_nice_lowers_the_env_workers_priority_only():
+    import os
+
+    from explore_plugins.learning.vec_env import make_vector_env
+
+    base = os.getpriority(os.PRIO_PROCESS, 0)
+    envs = make_vector_env(make_env=ToyExplorationEnv, num_envs=2, vectorization="batched", seed=0, worker_nice=3)
+    try:
+        envs.reset(seed=0)  # the workers have built their envs (and set their priority) by now
+        assert [os.getpriority(os.PRIO_PROCESS, p.pid) for p in envs._processes] == [min(19, base + 3)] * 2
+    finally:
+        envs.close()
+    sync = make_vector_env(make_env=ToyExplorationEnv, num_envs=1, vectorization="sync", seed=0, worker_nice=3)
+    sync.close()
+    assert os.getpriority(os.PRIO_PROCESS, 0) == base  # in-process envs leave the learner alone
