@@ -85,13 +85,14 @@ class _WorkerFactory:
     ) -> None:
         self.make_env, self.rank, self.expert_factory, self.seed = make_env, rank, expert_factory, seed
         self.priority = priority
+        self._creator = os.getpid()  # vector envs also build a throw-away env in this process
 
     def __call__(self) -> gymnasium.Env:
         # One simulator per process: extra intra-op threads only fight the other workers.
         import torch
 
         torch.set_num_threads(1)
-        if self.priority is not None:  # a worker process: lower its scheduling priority (nice value)
+        if self.priority is not None and os.getpid() != self._creator:  # in a worker process only
             set_priority(self.priority)
         env = call_make_env(self.make_env, rank=self.rank)
         expert = self.expert_factory() if self.expert_factory is not None else None
