@@ -8,10 +8,12 @@
 #
 # CPU-budget settings (the paper's defaults stay the code defaults): the network pools its 84x84
 # inputs 3x (28x28) before the small CNNs and uses 256-D fused/GRU layers, 128-D heads;
-# 16 envs stepped by 2 worker processes (8 each, one shared-memory batch) so the learner's
-# forward runs at batch 16; lr 5e-4; overlap: true collects the next rollout while the learner updates
-# (one update of policy lag, docs/method.md "Overlapped rollouts"). Everything else is the paper's: clip 0.2, 4 epochs,
-# 4 recurrent mini-batches, value 0.5, entropy 0.01, gamma 0.99, GAE 0.95, rollout 50.
+# 32 envs (the paper's AVD number) stepped by 2 worker processes (16 each, one shared-memory batch)
+# so the learner's forward runs at batch 32; lr 5e-4; overlap: true collects the next rollout while
+# the learner updates (one update of policy lag, docs/method.md "Overlapped rollouts");
+# encoder_precision: bfloat16 runs the image encoders in bfloat16 (fast on CPUs with AVX512-BF16/AMX;
+# use float32 elsewhere; docs/method.md "Mixed-precision encoders"). Everything else is the paper's:
+# clip 0.2, 4 epochs, 4 recurrent mini-batches, value 0.5, entropy 0.01, gamma 0.99, GAE 0.95, rollout 50.
 name: ppo-smooth-coverage-cpu
 backend:
   id: graph
@@ -26,9 +28,9 @@ methods:
     reward: smooth-coverage
     trainer:
       id: ppo
-      options: {total_steps: 10000000, time_budget_minutes: 15, num_envs: 16, vectorization: batched,
+      options: {total_steps: 10000000, time_budget_minutes: 15, num_envs: 32, vectorization: batched,
                 num_workers: 2, rollout_length: 50, num_mini_batch: 4, lr: 5.0e-4, checkpoint_every: 10,
-                overlap: true}
+                overlap: true, encoder_precision: bfloat16}
   - {name: random-actions, policy: random-actions}
   - {name: forward-action-plus, policy: forward-action-plus}
 metrics:
