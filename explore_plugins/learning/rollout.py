@@ -206,7 +206,9 @@ class RolloutStorage:
 
             def take(x: torch.Tensor, time=time, env_idx=env_idx, envs=envs) -> torch.Tensor:
                 if chunk_length == self.steps:  # whole sequences: one gather of env columns
-                    return x[: self.steps].index_select(1, envs)  # (~10x cheaper on the images)
+                    if x.dim() == 5:  # images: gather on their channels-last layout and keep it
+                        return x.movedim(2, -1)[: self.steps].index_select(1, envs).movedim(-1, 2)
+                    return x[: self.steps].index_select(1, envs)
                 return x[time, env_idx]
 
             images = None if self.images is None else {k: take(v) for k, v in self.images.items()}

@@ -106,6 +106,8 @@ def test_whole_sequence_mini_batches_gather_what_indexing_gives():
         columns += env_ids
         index = torch.tensor(env_ids)
         assert torch.equal(batch.images["rgb"], storage.images["rgb"][:steps][:, index])
+        # and in the channels-last layout the rollout made them in (the convolutions' fast one)
+        assert batch.images["rgb"].flatten(0, 1).is_contiguous(memory_format=torch.channels_last)
         assert torch.equal(batch.actions, storage.actions[:, index])
         assert torch.equal(batch.advantages, storage.advantages[:, index])
         assert torch.equal(batch.obs["collision"], storage.obs["collision"][:steps][:, index])
