@@ -8,8 +8,9 @@
 #
 # CPU-budget settings (the paper's defaults stay the code defaults): the network pools its 84x84
 # inputs 3x (28x28) before the small CNNs and uses 256-D fused/GRU layers, 128-D heads;
-# 32 envs (the paper's AVD number) stepped by 2 worker processes (16 each, one shared-memory batch)
-# so the learner's forward runs at batch 32; lr 5e-4; overlap: true collects the next rollout while
+# 16 envs stepped by 2 worker processes (8 each, one shared-memory batch) so the learner's
+# forward runs at batch 16 (32, the paper's AVD number, ran 4 % more env steps/s but half the
+# updates in the 15 minutes and learned less: docs/benchmarks.md "Learning throughput"); lr 5e-4; overlap: true collects the next rollout while
 # the learner updates (one update of policy lag, docs/method.md "Overlapped rollouts");
 # encoder_precision: bfloat16 runs the image encoders in bfloat16 (fast on CPUs with AVX512-BF16/AMX;
 # use float32 elsewhere; docs/method.md "Mixed-precision encoders"). Everything else is the paper's:
@@ -28,7 +29,7 @@ methods:
     reward: smooth-coverage
     trainer:
       id: ppo
-      options: {total_steps: 10000000, time_budget_minutes: 15, num_envs: 32, vectorization: batched,
+      options: {total_steps: 10000000, time_budget_minutes: 15, num_envs: 16, vectorization: batched,
                 num_workers: 2, rollout_length: 50, num_mini_batch: 4, lr: 5.0e-4, checkpoint_every: 10,
                 overlap: true, encoder_precision: bfloat16}
   - {name: random-actions, policy: random-actions}
