@@ -318,7 +318,7 @@ class ExplorationPolicyNet(nn.Module):
             # The result is a permuted view with channels-last strides, the layout oneDNN's
             # convolutions run fastest on here (torch 2.13 CPU).
             batch, height, width, channels = x.shape
-            if factor > 1 and height % factor == 0 and width % factor == 0 and not x.requires_grad:
+            if factor > 1 and height % factor == 0 and width % factor == 0 and x.device.type == "cpu":
                 # OpenCV's area resize by an integer factor is the block mean: per image on the
                 # (H, W, C) float layout it took a quarter of the float-convert-and-pool below.
                 frames = x.numpy().astype(np.float32)
