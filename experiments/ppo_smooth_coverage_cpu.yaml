@@ -31,7 +31,7 @@ methods:
       id: ppo
       options: {total_steps: 10000000, time_budget_minutes: 15, num_envs: 16, vectorization: batched,
                 num_workers: 2, rollout_length: 50, num_mini_batch: 4, lr: 5.0e-4, checkpoint_every: 10,
-                overlap: true, encoder_precision: bfloat16}
+                overlap: true, encoder_precision: bfloat16, rollout_nice: 5}
   - {name: random-actions, policy: random-actions}
   - {name: forward-action-plus, policy: forward-action-plus}
 metrics:

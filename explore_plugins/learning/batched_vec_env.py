@@ -13,6 +13,7 @@ Env ``i`` is built with ``rank=i`` and reset with ``seed[i]`` wherever it lives.
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import traceback
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -132,6 +133,7 @@ class BatchedVectorEnv:
             self._pipes.append(parent)
             self._processes.append(process)
         self._closed = False
+        self._owner = os.getpid()  # a forked rollout process steps these envs but never closes them
 
     def _gather(self) -> list[Any]:
         replies = [pipe.recv() for pipe in self._pipes]
@@ -183,6 +185,8 @@ class BatchedVectorEnv:
         if self._closed:
             return
         self._closed = True
+        if os.getpid() != self._owner:  # a forked copy: the workers are the owner's to stop
+            return
         for pipe, process in zip(self._pipes, self._processes):
             if not terminate and process.is_alive():
                 try:

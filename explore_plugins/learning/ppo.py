@@ -15,6 +15,7 @@ from typing import Annotated, Any
 
 import torch
 
+from core.errors import ConfigError
 from core.interfaces import Reward, Trainer
 from core.options import Opt, build_options
 from explore_plugins.learning.rollout import RolloutStorage
@@ -144,6 +145,30 @@ class PPOConfig(LoopConfig):
             "one: rollouts then come from the policy one update behind the learner's"
         ),
     ] = False
+    overlap_in: Annotated[
+        str,
+        Opt(
+            "where an overlapped rollout is collected: process (a forked child with its own interpreter lock, "
+            "so the update does not wait for the rollout's Python; batched or async vectorization on a platform "
+            "that forks), thread (in the learner process), or auto (process where it can, else thread)",
+            choices=("auto", "process", "thread"),
+        ),
+    ] = "auto"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        from explore_plugins.learning.rollout_process import fork_available
+
+        if self.overlap_in == "process":
+            if self.vectorization == "sync":
+                raise ConfigError(
+                    "ppo options.overlap_in: 'process' needs vectorization 'batched' or 'async' (a sync vector env "
+                    "steps its envs in the learner process); use overlap_in 'thread' or 'auto'"
+                )
+            if not fork_available():
+                raise ConfigError(
+                    "ppo options.overlap_in: 'process' needs a platform that forks; use overlap_in 'thread' or 'auto'"
+                )
 
 
 class PPOTrainer(Trainer):

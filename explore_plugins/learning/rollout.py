@@ -114,6 +114,19 @@ class RolloutStorage:
         for key, value in images.items():
             self.images[key][t].copy_(value)
 
+    def share_memory_(self) -> RolloutStorage:
+        """Move every buffer to shared memory in place, so that a forked rollout process
+        (``overlap_in: process``) fills what the learner reads. The prepared images must be
+        allocated first (one :meth:`put_images`): buffers created later would be private."""
+        if self.images is None:
+            raise RuntimeError("RolloutStorage.share_memory_: put_images once first (the image buffers)")
+        tensors = [*self.obs.values(), *self.images.values()]
+        tensors += [self.hidden, self.features, self.masks, self.actions, self.expert_actions]
+        tensors += [self.expert_executed, self.log_probs, self.values, self.rewards, self.dones]
+        for tensor in tensors:
+            tensor.share_memory_()
+        return self
+
     def set_first(self, *, obs: dict[str, torch.Tensor], hidden: torch.Tensor, masks: torch.Tensor) -> None:
         """Seed slot 0 with the observation / state the next rollout starts from."""
         for key, value in obs.items():

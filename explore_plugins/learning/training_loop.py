@@ -44,6 +44,7 @@ from explore_plugins.learning.policy_net import (
     architecture_signature,
 )
 from explore_plugins.learning.rollout import RolloutStorage, obs_to_tensors
+from explore_plugins.learning.rollout_process import RolloutProcess, _Ticket, fork_available
 from explore_plugins.learning.vec_env import (
     episode_ends,
     expert_actions,
@@ -431,13 +432,28 @@ class LearningLoop(ABC):
         actor = copy.deepcopy(self.net) if overlap else self.net
         actor_generator = self.actor_generator if overlap else self.generator
         spare = new_storage() if overlap else None
-        stop = threading.Event()
-        pending: _Prefetch | None = None
+        stop: Any = threading.Event()
+        pending: _Prefetch | _Ticket | None = None
         rollout: _Rollout | None = None
+        collector: RolloutProcess | None = None
+        if overlap and spare is not None and _overlap_in_process(cfg):
+            # overlap_in process (rollout_process.py): the storages' image buffers must exist
+            # before they move to shared memory, so slot 0's prepared images are kept first.
+            with torch.no_grad():
+                first_images = actor.prepare_images(storage.last()[0])
+            for target in (storage, spare):
+                target.put_images(t=0, images=first_images)
+            collector = RolloutProcess(
+                loop=self, envs=envs, actor=actor, storages=[storage, spare], carry=carry,
+                generator=actor_generator, threads=cfg.torch_threads, priority=lowered_priority(cfg.rollout_nice),
+            )  # fmt: skip
+            stop = collector.stop
         try:
             while more(self.env_steps):
                 # ---- Phase 1: the rollout of the current policy (overlap: the one collected meanwhile).
-                if pending is None:
+                if pending is None and collector is not None:
+                    rollout = collector.start(storage=storage, update=update, env_steps=self.env_steps).result()
+                elif pending is None:
                     rollout = self._collect(envs=envs, storage=storage, net=actor, generator=actor_generator,
                                             carry=carry, update=update, env_steps=self.env_steps)  # fmt: skip
                 else:
@@ -447,7 +463,10 @@ class LearningLoop(ABC):
                     for key, value in row.items():
                         writer.add_scalar(f"episode/{key}", value, self.env_steps + offset)
                 self.env_steps += per_rollout
-                if overlap and spare is not None and more(self.env_steps):
+                if collector is not None and spare is not None and more(self.env_steps):
+                    storage.carry_over(into=spare)
+                    pending = collector.start(storage=spare, update=update + 1, env_steps=self.env_steps)
+                elif overlap and spare is not None and more(self.env_steps):
                     storage.carry_over(into=spare)
                     pending = _Prefetch(storage=spare, priority=lowered_priority(cfg.rollout_nice))
                     pending.start(
@@ -509,7 +528,13 @@ class LearningLoop(ABC):
         finally:
             if pending is not None:  # stopped early (budget, error): let the prefetch end first
                 stop.set()
-                pending.wait()
+                try:
+                    pending.wait()
+                finally:
+                    if collector is not None:
+                        collector.close()
+            elif collector is not None:
+                collector.close()
 
         if saved_update != update:
             last_path = self._save(update=update)
@@ -573,6 +598,14 @@ class _Prefetch:
             raise self._error
         assert self._result is not None
         return self._result
+
+
+def _overlap_in_process(config: Any) -> bool:
+    """Whether an overlapped rollout runs in a forked process (PPOConfig ``overlap_in``)."""
+    where = getattr(config, "overlap_in", "thread")
+    if where == "auto":
+        return config.vectorization != "sync" and fork_available()
+    return where == "process"
 
 
 def _bfloat16_is_fast() -> bool:
