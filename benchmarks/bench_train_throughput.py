@@ -4,7 +4,8 @@ Trains the experiment's first PPO method (its policy and trainer options, ``time
 and ``total_steps`` replaced by ``--updates`` updates) on ``--scenes`` of its train scenes and
 prints env steps/s as the trainer logs it (TensorBoard ``perf/steps_per_s``: every rollout and
 update after the envs' first reset), plus the CPU seconds spent per 1,000 env steps by the
-learner process (all its threads) and by the env workers over the same span, measured from the
+learner process (all its threads) and by its child processes (the env workers and, with
+``overlap_in: process``, the rollout process) over the same span, measured from the
 end of the first update to the end of the last (start-up, scene loading and the first rollout
 excluded). On an idle machine with ``C`` cores, ``1000 * C / (cpu per 1,000 steps)`` bounds
 the rate from above.
@@ -137,8 +138,8 @@ def main() -> None:
     print(
         f"{args.label or 'run'}: {rate:.0f} env steps/s end to end (perf/steps_per_s, {args.updates} updates of "
         f"{per_update} steps, {wall:.0f} s wall incl. start-up); after update 1: {steps / (w1 - w0):.0f} steps/s, "
-        f"CPU per 1,000 steps learner {1000 * (l1 - l0) / steps:.2f} s + workers {1000 * (c1 - c0) / steps:.2f} s; "
-        f"{split}peak RSS per env worker {max(peak_rss_mb.values(), default=0):.0f} MB; "
+        f"CPU per 1,000 steps learner {1000 * (l1 - l0) / steps:.2f} s + children {1000 * (c1 - c0) / steps:.2f} s; "
+        f"{split}peak RSS per child {max(peak_rss_mb.values(), default=0):.0f} MB; "
         f"load {os.getloadavg()[0]:.1f}{f'; options this code lacks, dropped: {dropped}' if dropped else ''} "
         f"[{Path(ppo.__file__).parent}]",
         flush=True,

@@ -136,7 +136,18 @@ class BatchedVectorEnv:
         self._owner = os.getpid()  # a forked rollout process steps these envs but never closes them
 
     def _gather(self) -> list[Any]:
-        replies = [pipe.recv() for pipe in self._pipes]
+        replies = []
+        for pipe, process, group in zip(self._pipes, self._processes, self.groups):
+            try:
+                replies.append(pipe.recv())
+            except (EOFError, ConnectionResetError):  # killed, or out of memory: no traceback to send
+                exit_code = process.exitcode if os.getpid() == self._owner else None
+                self.close(terminate=True)
+                raise TrainingError(
+                    f"the env worker of envs {group} (pid {process.pid}) died"
+                    + ("" if exit_code is None else f" (exit code {exit_code})")
+                    + " without a reply; its envs' last episodes are lost"
+                ) from None
         for status, payload in replies:
             if status == "error":
                 self.close(terminate=True)

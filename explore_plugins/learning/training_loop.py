@@ -320,9 +320,7 @@ class LearningLoop(ABC):
             expert_factory=self.expert_factory(),
             worker_nice=cfg.rollout_nice,
         )
-        from torch.utils.tensorboard import SummaryWriter  # imported late: slow, and only for training
-
-        writer = SummaryWriter(log_dir=str(self.output_dir / "tensorboard"))
+        writer = _LazyWriter(log_dir=self.output_dir / "tensorboard")
         try:
             return self._loop(envs=envs, writer=writer, env_seeds=env_seeds, start_update=start_update)
         finally:
@@ -543,6 +541,27 @@ class LearningLoop(ABC):
     # PPO overrides these; imitation has no critic targets worth tuning.
     gamma: float = 0.99
     gae_lambda: float = 0.95
+
+
+class _LazyWriter:
+    """A TensorBoard ``SummaryWriter`` made at the first scalar: its writer thread then starts
+    after a rollout process (``overlap_in: process``) has been forked, so that the fork copies
+    a process with no other thread running."""
+
+    def __init__(self, *, log_dir: Path) -> None:
+        self.log_dir = log_dir
+        self._writer: Any = None
+
+    def add_scalar(self, tag: str, value: float, step: int) -> None:
+        if self._writer is None:
+            from torch.utils.tensorboard import SummaryWriter  # imported late: slow, and only for training
+
+            self._writer = SummaryWriter(log_dir=str(self.log_dir))
+        self._writer.add_scalar(tag, value, step)
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
 
 
 @dataclass

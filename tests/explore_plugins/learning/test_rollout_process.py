@@ -150,3 +150,38 @@ def test_the_cpu_experiment_file_overlaps_in_a_process():
     from explore_plugins.learning.training_loop import _overlap_in_process
 
     assert _overlap_in_process(config)
+
+
+def test_the_child_is_forked_before_the_tensorboard_writer_thread_starts(tmp_path, monkeypatch):
+    import threading
+
+    from explore_plugins.learning import rollout_process
+
+    seen = []
+    original = rollout_process.RolloutProcess.__init__
+
+    def recording_init(self, **kwargs):
+        seen.append(sorted(type(t).__name__ for t in threading.enumerate()))
+        original(self, **kwargs)
+
+    monkeypatch.setattr(rollout_process.RolloutProcess, "__init__", recording_init)
+    _train(_trainer(total_steps=80, overlap_in="process"), tmp_path)
+    assert len(seen) == 1 and "_AsyncWriterThread" not in seen[0]
+    assert (tmp_path / "tensorboard").is_dir() and any((tmp_path / "tensorboard").iterdir())
+
+
+def test_an_env_worker_killed_by_its_pid_is_a_training_error_naming_it(tmp_path, monkeypatch):
+    import signal
+
+    learner = os.getpid()
+    collect = _PPOLoop._collect
+
+    def killing_collect(self, **kwargs):
+        if os.getpid() != learner and kwargs["update"] >= 1:
+            os.kill(kwargs["envs"]._processes[1].pid, signal.SIGKILL)  # from the rollout process
+        return collect(self, **kwargs)
+
+    monkeypatch.setattr(_PPOLoop, "_collect", killing_collect)
+    with pytest.raises(TrainingError, match=r"env worker of envs \[2, 3\] \(pid \d+\) died without a reply"):
+        _train(_trainer(overlap_in="process"), tmp_path)
+    assert _no_children_left()
