@@ -120,7 +120,7 @@ class LoopConfig:
         int,
         Opt(
             "lower the scheduling priority (nice value) of the env worker processes and of the overlapped "
-            "rollout thread by this much, so that the update, the critical path on a CPU, runs first",
+            "rollout (its process or thread) by this much, so that the update, the critical path on a CPU, runs first",
             ge=0,
             le=19,
         ),

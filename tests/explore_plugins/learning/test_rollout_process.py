@@ -46,10 +46,11 @@ def _no_children_left():
     return [p for p in multiprocessing.active_children() if p.is_alive()] == []
 
 
-def test_a_process_overlapped_run_is_the_thread_overlapped_run_number_for_number(tmp_path):
+@pytest.mark.parametrize("vectorization", ["batched", "async"])
+def test_a_process_overlapped_run_is_the_thread_overlapped_run_number_for_number(tmp_path, vectorization):
     runs = {}
     for where in ("thread", "process"):
-        trainer = _trainer(overlap_in=where)
+        trainer = _trainer(overlap_in=where, vectorization=vectorization)
         payload = read_checkpoint(path=_train(trainer, tmp_path / where))
         runs[where] = (payload, trainer.last_loop.last_logs)
     (thread, thread_logs), (process, process_logs) = runs["thread"], runs["process"]
