@@ -165,3 +165,24 @@ def test_explore_run_with_a_dead_ray_address_fails_quickly_with_a_config_error(t
     assert f"no Ray cluster answers at 10.255.255.1:{port} within 2 s" in result.stderr + result.stdout
     assert "Traceback" not in result.stderr
     assert time.monotonic() - started < 60
+
+
+def _ppo_weight_sum(output_dir: str) -> float:
+    """PPO on the toy env with the overlapped rollout in a forked child process and two forked
+    env workers: what a real training job does inside a Ray worker."""
+    from explore_plugins.learning.checkpoint import read_checkpoint
+    from explore_plugins.learning.ppo import PPOTrainer
+    from explore_plugins.learning.toy_env import ToyExplorationEnv
+
+    tiny = {"feature_dim": 16, "fused_dim": 32, "embed_dim": 8, "hidden_dim": 32, "head_dim": 16}
+    trainer = PPOTrainer(total_steps=160, num_envs=4, vectorization="batched", num_workers=2, rollout_length=20,
+                         ppo_epochs=2, lr=1e-3, overlap=True, overlap_in="process")  # fmt: skip
+    path = trainer.train(make_env=ToyExplorationEnv, policy_options=tiny, reward=None,
+                         output_dir=Path(output_dir), seed=0)  # fmt: skip
+    return sum(float(t.double().abs().sum()) for t in read_checkpoint(path=path)["model"].values())
+
+
+def test_a_ppo_job_forks_its_rollout_process_inside_a_ray_worker(tmp_path, local_ray):
+    remote = local_ray.remote(num_cpus=1)(_ppo_weight_sum)
+    in_ray = local_ray.get(remote.remote(str(tmp_path / "ray")), timeout=120)
+    assert in_ray == _ppo_weight_sum(str(tmp_path / "here"))  # the same run, number for number
