@@ -13,7 +13,7 @@
 # updates in the 15 minutes and learned less: docs/benchmarks.md "Learning throughput"); lr 5e-4; overlap: true collects the next rollout while
 # the learner updates (one update of policy lag, docs/method.md "Overlapped rollouts"), in a forked
 # child process (overlap_in: auto), whose env workers and itself run at nice +5 (rollout_nice: 5) so
-# that the update, the critical path, wins the core: 844 env steps/s over the 15 minutes;
+# that the update, the critical path, wins the core: 740-844 env steps/s over the 15 minutes;
 # encoder_precision: bfloat16 runs the image encoders in bfloat16 (fast on CPUs with AVX512-BF16/AMX;
 # use float32 elsewhere; docs/method.md "Mixed-precision encoders"). Everything else is the paper's:
 # clip 0.2, 4 epochs, 4 recurrent mini-batches, value 0.5, entropy 0.01, gamma 0.99, GAE 0.95, rollout 50.

@@ -150,7 +150,7 @@ class PPOConfig(LoopConfig):
         Opt(
             "where an overlapped rollout is collected: process (a forked child with its own interpreter lock, "
             "so the update does not wait for the rollout's Python; batched or async vectorization on a platform "
-            "that forks), thread (in the learner process), or auto (process where it can, else thread)",
+            "that forks), thread (in the learner process), or auto (process on Linux where it can, else thread)",
             choices=("auto", "process", "thread"),
         ),
     ] = "auto"

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import random
+import sys
 import threading
 import time
 import warnings
@@ -622,8 +623,8 @@ class _Prefetch:
 def _overlap_in_process(config: Any) -> bool:
     """Whether an overlapped rollout runs in a forked process (PPOConfig ``overlap_in``)."""
     where = getattr(config, "overlap_in", "thread")
-    if where == "auto":
-        return config.vectorization != "sync" and fork_available()
+    if where == "auto":  # Linux only: elsewhere (macOS) forking a process that holds torch is less safe
+        return config.vectorization != "sync" and fork_available() and sys.platform.startswith("linux")
     return where == "process"
 
 
