@@ -42,8 +42,19 @@ def _train(trainer, output_dir, *, make_env=ToyExplorationEnv, seed=0):
     return trainer.train(make_env=make_env, policy_options=TINY, reward=None, output_dir=output_dir, seed=seed)
 
 
+_CHILDREN_BEFORE: set[int] = set()
+
+
+@pytest.fixture(autouse=True)
+def _children_before():
+    """The processes this test's worker had already (other tests' pools): not this test's."""
+    _CHILDREN_BEFORE.clear()
+    _CHILDREN_BEFORE.update(p.pid for p in multiprocessing.active_children() if p.pid)
+
+
 def _no_children_left():
-    return [p for p in multiprocessing.active_children() if p.is_alive()] == []
+    """No process started by this test (rollout process, env workers) is still alive."""
+    return [p for p in multiprocessing.active_children() if p.is_alive() and p.pid not in _CHILDREN_BEFORE] == []
 
 
 @pytest.mark.parametrize("vectorization", ["batched", "async"])
