@@ -65,8 +65,9 @@ class RolloutProcess:
         ctx = mp.get_context("fork")
         self.stop = ctx.Event()
         self._conn, child_conn = ctx.Pipe()
-        self._waiting: int | None = None  # index of the storage being filled
-        self._args = dict(loop=loop, envs=envs, actor=actor, carry=carry, generator=generator)
+        self._busy = False  # a rollout is being collected
+        self.loop, self.envs, self.actor = loop, envs, actor
+        self.carry, self.generator = carry, generator
         self.process = ctx.Process(
             target=self._serve,
             args=(child_conn, threads, priority),
@@ -89,8 +90,7 @@ class RolloutProcess:
         torch.set_num_threads(threads)
         if priority is not None:
             set_priority(priority)
-        loop, envs, actor = self._args["loop"], self._args["envs"], self._args["actor"]
-        carry, generator = self._args["carry"], self._args["generator"]
+        loop, envs, actor, carry, generator = self.loop, self.envs, self.actor, self.carry, self.generator
         while True:
             try:
                 command = conn.recv()
@@ -136,11 +136,11 @@ class RolloutProcess:
 
     def start(self, *, storage: Any, update: int, env_steps: int) -> _Ticket:
         """Begin filling ``storage`` (from its slot 0) with the rollout ``update`` collects."""
-        if self._waiting is not None:
+        if self._busy:
             raise RuntimeError("a rollout is already being collected")
         index = next(i for i, s in enumerate(self.storages) if s is storage)
         self._conn.send(("collect", index, update, env_steps))
-        self._waiting = index
+        self._busy = True
         return _Ticket(collector=self, storage=storage)
 
     def _receive(self) -> tuple[str, Any]:
@@ -153,7 +153,7 @@ class RolloutProcess:
                 "while collecting a rollout"
             ) from None
         finally:
-            self._waiting = None
+            self._busy = False
         return status, payload
 
     def close(self) -> None:
@@ -191,9 +191,8 @@ class _Ticket:
             raise payload
         if status == "stopped":
             raise _Stopped
-        loop = self.collector._args["loop"]
-        loop.actor_generator.set_state(torch.from_numpy(payload["generator"]))
-        carry = self.collector._args["carry"]
+        self.collector.generator.set_state(torch.from_numpy(payload["generator"]))  # the learner's copy
+        carry = self.collector.carry
         carry.expert = None if payload["expert"] is None else torch.from_numpy(payload["expert"])
         self.storage.step = self.storage.steps  # the child's count of filled slots
         return _Rollout(

@@ -462,18 +462,18 @@ class LearningLoop(ABC):
                     for key, value in row.items():
                         writer.add_scalar(f"episode/{key}", value, self.env_steps + offset)
                 self.env_steps += per_rollout
-                if collector is not None and spare is not None and more(self.env_steps):
+                if overlap and spare is not None and more(self.env_steps):
                     storage.carry_over(into=spare)
-                    pending = collector.start(storage=spare, update=update + 1, env_steps=self.env_steps)
-                elif overlap and spare is not None and more(self.env_steps):
-                    storage.carry_over(into=spare)
-                    pending = _Prefetch(storage=spare, priority=lowered_priority(cfg.rollout_nice))
-                    pending.start(
-                        lambda target=spare, steps=self.env_steps, at=update + 1: self._collect(
-                            envs=envs, storage=target, net=actor, generator=actor_generator, carry=carry,
-                            update=at, env_steps=steps, stop=stop,
-                        )
-                    )  # fmt: skip
+                    if collector is not None:
+                        pending = collector.start(storage=spare, update=update + 1, env_steps=self.env_steps)
+                    else:
+                        pending = _Prefetch(storage=spare, priority=lowered_priority(cfg.rollout_nice))
+                        pending.start(
+                            lambda target=spare, steps=self.env_steps, at=update + 1: self._collect(
+                                envs=envs, storage=target, net=actor, generator=actor_generator, carry=carry,
+                                update=at, env_steps=steps, stop=stop,
+                            )
+                        )  # fmt: skip
 
                 # ---- Phase 2: trainer-side rewards (curiosity on GRU states).
                 logs: dict[str, float] = {"rollout/env_reward": float(np.mean(rollout.rewards))}
@@ -525,15 +525,13 @@ class LearningLoop(ABC):
                 if pending is None:
                     storage.carry_over()
         finally:
-            if pending is not None:  # stopped early (budget, error): let the prefetch end first
-                stop.set()
-                try:
+            try:
+                if pending is not None:  # stopped early (budget, error): let the prefetch end first
+                    stop.set()
                     pending.wait()
-                finally:
-                    if collector is not None:
-                        collector.close()
-            elif collector is not None:
-                collector.close()
+            finally:
+                if collector is not None:
+                    collector.close()
 
         if saved_update != update:
             last_path = self._save(update=update)
